@@ -1,0 +1,43 @@
+"""Package set-up for cable_vernier (ament_python layout, also pip-installable)."""
+from glob import glob
+import os
+
+from setuptools import find_packages, setup
+
+package_name = 'cable_vernier'
+
+
+def share(pattern):
+    """Data files under share/cable_vernier, keeping their folder."""
+    files = [f for f in glob(pattern, recursive=True) if os.path.isfile(f)]
+    by_dir = {}
+    for f in files:
+        by_dir.setdefault(os.path.dirname(f), []).append(f)
+    return [(os.path.join('share', package_name, d), fs) for d, fs in sorted(by_dir.items())]
+
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*', 'bench']),
+    package_data={package_name: ['data/*']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ] + share('config/**/*.yaml') + share('config/**/*.dbc') + share('launch/*.py'),
+    install_requires=['setuptools', 'numpy', 'pyyaml', 'python-can', 'cantools',
+                      'matplotlib', 'rosbags'],
+    extras_require={'test': ['pytest', 'hypothesis']},
+    zip_safe=True,
+    maintainer='cable_vernier developers',
+    maintainer_email='dev@cable-vernier.invalid',
+    description='Cable length measurement for CDPR with coloured marks and the Vernier '
+                'principle.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'cable-vernier = cable_vernier.cli:main',
+        ],
+    },
+)
