@@ -38,6 +38,9 @@ setup(
     entry_points={
         'console_scripts': [
             'cable-vernier = cable_vernier.cli:main',
+            'winch_estimator = cable_vernier.ros.estimator_node:main',
+            'winch_sim = cable_vernier.ros.sim_node:main',
+            'can_bridge = cable_vernier.can.bridge_node:main',
         ],
     },
 )

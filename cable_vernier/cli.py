@@ -1,6 +1,8 @@
 """``cable-vernier``: one console script, one subcommand per module of cable_vernier.commands.
 
-Each command module has ``add_arguments(parser)`` and ``run(args) -> int``; ``main`` never
+Each command module defines ``NAME`` (the subcommand), ``HELP`` (one line),
+``add_arguments(parser)`` and ``run(args) -> int``; modules are found by listing the
+package, so adding a subcommand touches no shared file. ``main`` never
 lets a traceback reach the user for bad input: VernierError and argument errors become one
 line on stderr and a non-zero exit code.
 """
@@ -8,17 +10,23 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import pkgutil
 import sys
 from typing import Sequence
 
 from cable_vernier import __version__
 from cable_vernier.core.errors import VernierError
 
-# (subcommand, module under cable_vernier.commands, one-line help)
-COMMANDS: list[tuple[str, str, str]] = [
-    ('sequence', 'sequence', 'generate or check a mark colour sequence'),
-    ('events', 'events', 'sensor-event table of a winch geometry (eq. 4)'),
-]
+from cable_vernier import commands
+
+
+def command_modules() -> list:
+    found = []
+    for info in pkgutil.iter_modules(commands.__path__):
+        module = importlib.import_module(f'{commands.__name__}.{info.name}')
+        if hasattr(module, 'NAME') and hasattr(module, 'run'):
+            found.append(module)
+    return sorted(found, key=lambda m: m.NAME)
 
 
 class UsageError(Exception):
@@ -31,13 +39,13 @@ class Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = Parser(prog='cable-vernier', description=__doc__.splitlines()[0])
+    parser = Parser(prog='cable-vernier', description='Cable length measurement for CDPR '
+                    'with coloured marks and the Vernier principle.')
     parser.add_argument('--version', action='version', version=f'%(prog)s {__version__}')
     sub = parser.add_subparsers(dest='command', metavar='COMMAND', parser_class=Parser)
     sub.required = True
-    for name, module_name, help_text in COMMANDS:
-        module = importlib.import_module(f'cable_vernier.commands.{module_name}')
-        p = sub.add_parser(name, help=help_text, description=help_text)
+    for module in command_modules():
+        p = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP)
         module.add_arguments(p)
         p.set_defaults(run=module.run)
     return parser

@@ -7,6 +7,9 @@ from cable_vernier.commands.common import (add_geometry_arguments, fmt, geometry
                                            print_json)
 from cable_vernier.core.events import EventTable
 
+NAME = 'events'
+HELP = 'sensor-event table of a winch geometry (eq. 4)'
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_geometry_arguments(parser)

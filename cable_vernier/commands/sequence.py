@@ -8,6 +8,9 @@ from cable_vernier.core.errors import ConfigError
 from cable_vernier.core.sequences import (de_bruijn, format_sequence, parse_sequence,
                                           window_repeats)
 
+NAME = 'sequence'
+HELP = 'generate or check a mark colour sequence'
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--colors', '--colours', type=positive_int_arg, metavar='K',
