@@ -49,7 +49,7 @@ def probability_arg(text: str) -> float:
 
 
 def add_geometry_arguments(parser: argparse.ArgumentParser, marks: str = 'count') -> None:
-    """--config FILE, or the geometry by hand: --marks K (or --sequence) --dc --dm (--height|--sensors)."""
+    """--config FILE, or by hand: --marks K (or --sequence) --dc --dm (--height | --sensors)."""
     g = parser.add_argument_group('winch geometry (--config, or the values by hand)')
     g.add_argument('--config', metavar='FILE',
                    help='winch YAML (a path, or a name in config/ such as paper29)')

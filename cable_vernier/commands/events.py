@@ -53,6 +53,6 @@ def run(args: argparse.Namespace) -> int:
               + ', '.join(fmt(v) for v in prediction))
     if args.coincident:
         for c in table.coincidences():
-            print(f'  rho {fmt(float(c.rho))}: ' + ', '.join(f'(mark {a}, sensor {b})'
-                                                         for a, b in c.pairs))
+            pairs = ', '.join(f'(mark {a}, sensor {b})' for a, b in c.pairs)
+            print(f'  rho {fmt(float(c.rho))}: {pairs}')
     return 0
