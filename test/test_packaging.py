@@ -73,9 +73,10 @@ def test_core_imports_no_adapter_library():
 
 
 def test_flake8_clean():
-    result = subprocess.run(
-        [sys.executable, '-m', 'flake8', 'cable_vernier', 'test', 'bench', 'setup.py',
-         'launch'], cwd=ROOT, capture_output=True, text=True)
+    paths = [p for p in ('cable_vernier', 'test', 'bench', 'launch', 'setup.py')
+             if (ROOT / p).exists()]
+    result = subprocess.run([sys.executable, '-m', 'flake8', *paths], cwd=ROOT,
+                            capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
 
 
