@@ -1,0 +1,347 @@
+"""rosbag2 bags (MCAP or sqlite3 storage, ROS 2 Jazzy message types) through rosbags.
+
+No rclpy here: messages are deserialized with rosbags' typestore, whose message objects have
+the same field names as rclpy's. Every rosbags, storage or decoding error is translated into
+a :mod:`cable_vernier.bag.errors` class naming the bag, the topic and the type.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import functools
+import logging
+from pathlib import Path
+from typing import Any, Iterable, Iterator
+
+from rosbags.interfaces import (MessageDefinitionFormat, Qos, QosDurability, QosHistory,
+                                QosLiveliness, QosReliability, QosTime)
+from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
+from rosbags.typesys import get_types_from_idl, get_types_from_msg, get_typestore, Stores
+from rosbags.typesys.store import Typestore
+
+from cable_vernier.bag.errors import (BagCorruptError, BagError, BagNotFoundError,
+                                      BagWriteError, MessageDecodeError, MissingTopicError,
+                                      UnknownMessageTypeError, WrongMessageTypeError)
+
+log = logging.getLogger(__name__)
+
+STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+BAG_VERSION = 9  # what ros2 bag on Jazzy writes
+
+
+@functools.lru_cache(maxsize=1)
+def jazzy_typestore() -> Typestore:
+    """The ROS 2 Jazzy message types (shared; never register into it)."""
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def message_class(msgtype: str) -> Any:
+    """rosbags class of a Jazzy message type, e.g. ``message_class('sensor_msgs/msg/Image')``."""
+    return jazzy_typestore().types[msgtype]
+
+
+def normalize_type(msgtype: str) -> str:
+    """'sensor_msgs/JointState' -> 'sensor_msgs/msg/JointState' (rosbag2 always has /msg/)."""
+    parts = msgtype.split('/')
+    return f'{parts[0]}/msg/{parts[1]}' if len(parts) == 2 else msgtype
+
+
+def stamp_ns(stamp: Any) -> int:
+    """builtin_interfaces/Time (rclpy or rosbags) in integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+@dataclass(frozen=True)
+class TopicInfo:
+    name: str
+    msgtype: str
+    count: int
+    qos: tuple[Qos, ...] = ()
+
+
+def definitions_in(connection: Any) -> dict:
+    """Message types defined by a connection's stored definition (MCAP schemas, sqlite3 v9)."""
+    msgdef = connection.msgdef
+    if msgdef.format == MessageDefinitionFormat.MSG and msgdef.data:
+        return dict(get_types_from_msg(msgdef.data, connection.msgtype))
+    if msgdef.format == MessageDefinitionFormat.IDL and msgdef.data:
+        sep = '=' * 80 + '\n'
+        types: dict = {}
+        if msgdef.data.startswith(f'{sep}IDL: '):
+            for part in msgdef.data.split(sep)[1:]:
+                types.update(get_types_from_idl(part.split('\n', 1)[1]))
+        else:
+            types.update(get_types_from_idl(msgdef.data))
+        return types
+    return {}
+
+
+class BagReader:
+    """A rosbag2 bag opened for reading (a bag directory, or a single .mcap/.db3 file).
+
+    Use as a context manager. ``topics`` lists what the bag holds; ``raw_messages`` yields
+    serialized messages in storage (receive-time) order; ``messages`` deserializes them.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.name = str(path)
+        if not self.path.exists():
+            raise BagNotFoundError(self.name, 'no such bag')
+        try:
+            self.reader = Reader(self.path)
+        except (ReaderError, FileNotFoundError) as exc:
+            raise BagCorruptError(self.name, f'not a rosbag2 bag: {exc}') from None
+        self.typestore = jazzy_typestore()
+        self._decoders: dict[str, Any] = {}
+        self.is_open = False
+
+    def open(self) -> 'BagReader':
+        try:
+            self.reader.open()
+        except FileNotFoundError as exc:
+            raise BagCorruptError(self.name, f'not a rosbag2 bag: {exc}') from None
+        except ReaderError as exc:
+            raise BagCorruptError(self.name, f'unreadable (truncated or corrupt?): {exc}') \
+                from None
+        except Exception as exc:  # storage libraries (apsw, zstd) raise their own classes
+            raise BagCorruptError(self.name, f'unreadable (truncated or corrupt?): '
+                                  f'{type(exc).__name__}: {exc}') from None
+        self.is_open = True
+        self._register_bag_types()
+        return self
+
+    def close(self) -> None:
+        if self.is_open:
+            self.is_open = False
+            try:
+                self.reader.close()
+            except Exception as exc:  # closing a damaged storage must not hide the first error
+                log.warning('%s: error while closing: %s', self.name, exc)
+
+    def __enter__(self) -> 'BagReader':
+        return self.open()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _register_bag_types(self) -> None:
+        """Types that are not Jazzy's but are defined in the bag go into a private store."""
+        extra: dict = {}
+        for connection in self.reader.connections:
+            if connection.msgtype in self.typestore.fielddefs:
+                continue
+            try:
+                extra.update(definitions_in(connection))
+            except Exception as exc:  # a broken definition: the type stays unknown
+                log.warning('%s: topic %s: cannot parse the definition of %s: %s', self.name,
+                            connection.topic, connection.msgtype, exc)
+        extra = {k: v for k, v in extra.items() if k not in self.typestore.fielddefs}
+        if extra:
+            store = get_typestore(Stores.ROS2_JAZZY)
+            store.register(extra)
+            self.typestore = store
+
+    # --- what is in the bag
+
+    @property
+    def storage(self) -> str:
+        """'mcap' or 'sqlite3'."""
+        suffix = {'.mcap': 'mcap', '.db3': 'sqlite3'}
+        if self.path.is_dir():
+            for file in self.path.iterdir():
+                if file.suffix in suffix:
+                    return suffix[file.suffix]
+        return suffix.get(self.path.suffix, 'unknown')
+
+    @property
+    def topics(self) -> dict[str, TopicInfo]:
+        found: dict[str, TopicInfo] = {}
+        for connection in self.reader.connections:
+            qos = tuple(getattr(connection.ext, 'offered_qos_profiles', ()) or ())
+            old = found.get(connection.topic)
+            count = connection.msgcount + (old.count if old else 0)
+            found[connection.topic] = TopicInfo(connection.topic, connection.msgtype, count,
+                                                qos or (old.qos if old else ()))
+        return found
+
+    @property
+    def start_ns(self) -> int:
+        return self.reader.start_time if self.reader.message_count else 0
+
+    @property
+    def end_ns(self) -> int:
+        return self.reader.end_time if self.reader.message_count else 0
+
+    @property
+    def duration(self) -> float:
+        """Seconds from the first to the last message."""
+        return max(0, self.end_ns - self.start_ns - 1) / 1e9 if self.reader.message_count else 0.0
+
+    @property
+    def message_count(self) -> int:
+        return self.reader.message_count
+
+    def known_type(self, msgtype: str) -> bool:
+        return msgtype in self.typestore.fielddefs
+
+    def require(self, topic: str, msgtype: str | None = None) -> TopicInfo:
+        """The topic's info; MissingTopicError / WrongMessageTypeError naming it otherwise."""
+        info = self.topics.get(topic)
+        if info is None:
+            have = ', '.join(sorted(self.topics)) or 'none'
+            raise MissingTopicError(self.name, topic,
+                                    f'no topic {topic!r} in the bag (topics: {have})')
+        if msgtype is not None and info.msgtype != msgtype:
+            raise WrongMessageTypeError(self.name, topic, info.msgtype, msgtype)
+        return info
+
+    # --- messages
+
+    def raw_messages(self, topics: Iterable[str] | None = None
+                     ) -> Iterator[tuple[str, str, int, bytes]]:
+        """(topic, msgtype, receive time ns, CDR bytes) in storage order."""
+        if topics is None:
+            connections = list(self.reader.connections)
+        else:
+            wanted = set(topics)
+            for topic in wanted:
+                self.require(topic)
+            connections = [c for c in self.reader.connections if c.topic in wanted]
+        if not connections:
+            return
+        try:
+            for connection, timestamp, data in self.reader.messages(connections):
+                yield connection.topic, connection.msgtype, timestamp, data
+        except ReaderError as exc:
+            raise BagCorruptError(self.name, f'unreadable (truncated or corrupt?): {exc}') \
+                from None
+        except BagError:
+            raise
+        except (OSError, ValueError, KeyError, IndexError, EOFError, RuntimeError) as exc:
+            raise BagCorruptError(self.name, f'unreadable (truncated or corrupt?): '
+                                  f'{type(exc).__name__}: {exc}') from None
+        except Exception as exc:  # apsw errors do not derive from the builtin classes
+            if type(exc).__module__.split('.')[0] in ('apsw', 'zstd', 'backports'):
+                raise BagCorruptError(self.name, f'unreadable (truncated or corrupt?): '
+                                      f'{type(exc).__name__}: {exc}') from None
+            raise
+
+    def decoder(self, topic: str, msgtype: str) -> Any:
+        """A function bytes -> message for that type, or UnknownMessageTypeError naming it."""
+        fn = self._decoders.get(msgtype)
+        if fn is None:
+            if not self.known_type(msgtype):
+                raise UnknownMessageTypeError(self.name, topic, msgtype)
+            fn = functools.partial(self.typestore.deserialize_cdr, typename=msgtype)
+            self._decoders[msgtype] = fn
+        return fn
+
+    def deserialize(self, topic: str, msgtype: str, timestamp: int, data: bytes) -> Any:
+        decode = self.decoder(topic, msgtype)
+        try:
+            return decode(data)
+        except Exception as exc:  # SerdeError, struct.error, IndexError, ... on bad bytes
+            raise MessageDecodeError(self.name, topic, msgtype, timestamp,
+                                     f'{type(exc).__name__}: {exc}') from None
+
+    def messages(self, topics: Iterable[str] | None = None
+                 ) -> Iterator[tuple[str, int, Any]]:
+        """(topic, receive time ns, deserialized message) in storage order."""
+        for topic, msgtype, timestamp, data in self.raw_messages(topics):
+            yield topic, timestamp, self.deserialize(topic, msgtype, timestamp, data)
+
+
+def open_bag(path: str | Path) -> BagReader:
+    """``with open_bag(path) as bag: ...``"""
+    return BagReader(path)
+
+
+def qos_profile(reliable: bool = True, transient_local: bool = False, depth: int = 10) -> Qos:
+    """A rosbags Qos record, for offered_qos_profiles in the bag metadata (0 s = default)."""
+    default = QosTime(0, 0)
+    return Qos(QosHistory.KEEP_LAST, depth,
+               QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
+               QosDurability.TRANSIENT_LOCAL if transient_local else QosDurability.VOLATILE,
+               default, default, QosLiveliness.AUTOMATIC, default, False)
+
+
+class BagWriter:
+    """A new rosbag2 bag (directory) for writing; ``storage`` is 'mcap' or 'sqlite3'.
+
+    Topics are added with their type (a Jazzy type, or one registered with ``typestore``);
+    messages are written as CDR bytes (``write_raw``, e.g. rclpy's serialized messages) or as
+    rosbags message objects (``write``).
+    """
+
+    def __init__(self, path: str | Path, storage: str = 'mcap',
+                 typestore: Typestore | None = None) -> None:
+        self.path = Path(path)
+        self.name = str(path)
+        if storage not in STORAGES:
+            raise BagWriteError(self.name, f'unknown storage {storage!r} (mcap or sqlite3)')
+        self.storage = storage
+        self.typestore = typestore or jazzy_typestore()
+        try:
+            self.writer = Writer(self.path, version=BAG_VERSION,
+                                 storage_plugin=STORAGES[storage])
+        except WriterError as exc:
+            raise BagWriteError(self.name, str(exc)) from None
+        self.connections: dict[str, Any] = {}
+        self.is_open = False
+
+    def open(self) -> 'BagWriter':
+        try:
+            self.writer.open()
+        except WriterError as exc:
+            raise BagWriteError(self.name, str(exc)) from None
+        except OSError as exc:
+            raise BagWriteError(self.name, f'cannot create: {exc}') from None
+        self.is_open = True
+        return self
+
+    def close(self) -> None:
+        if self.is_open:
+            self.is_open = False
+            try:
+                self.writer.close()
+            except (WriterError, OSError) as exc:
+                raise BagWriteError(self.name, f'cannot finish the bag: {exc}') from None
+
+    def __enter__(self) -> 'BagWriter':
+        return self.open()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def add_topic(self, topic: str, msgtype: str, qos: Iterable[Qos] = ()) -> None:
+        """Declare a topic; UnknownMessageTypeError when the type has no definition here."""
+        msgtype = normalize_type(msgtype)
+        if topic in self.connections:
+            return
+        if msgtype not in self.typestore.fielddefs:
+            raise UnknownMessageTypeError(self.name, topic, msgtype,
+                                          f'topic {topic!r}: unknown message type {msgtype!r} '
+                                          '(not a ROS 2 Jazzy type): cannot store its '
+                                          'definition')
+        try:
+            self.connections[topic] = self.writer.add_connection(
+                topic, msgtype, typestore=self.typestore, offered_qos_profiles=list(qos))
+        except WriterError as exc:
+            raise BagWriteError(self.name, f'topic {topic!r}: {exc}') from None
+
+    def write_raw(self, topic: str, timestamp: int, data: bytes | memoryview) -> None:
+        try:
+            connection = self.connections[topic]
+        except KeyError:
+            raise BagWriteError(self.name, f'topic {topic!r} was not added') from None
+        try:
+            self.writer.write(connection, int(timestamp), data)
+        except (WriterError, OSError) as exc:
+            raise BagWriteError(self.name, f'topic {topic!r}: {exc}') from None
+
+    def write(self, topic: str, timestamp: int, message: Any) -> None:
+        """Serialize a rosbags message object (``message_class(type)(...)``) and write it."""
+        msgtype = self.connections[topic].msgtype if topic in self.connections else None
+        if msgtype is None:
+            raise BagWriteError(self.name, f'topic {topic!r} was not added')
+        self.write_raw(topic, timestamp, self.typestore.serialize_cdr(message, msgtype))
