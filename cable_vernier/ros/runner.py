@@ -1,0 +1,79 @@
+"""Running a node as a program: one-line errors for bad parameters, clean shutdown.
+
+Follows demo_nodes_py's talker (catch KeyboardInterrupt and ExternalShutdownException, then
+``rclpy.try_shutdown()``), with one change: rclpy's own signal handlers are not installed, so
+on Ctrl-C or SIGTERM the context is still valid when ``node.stop()`` runs and a node that
+moves hardware can still publish its stop command.
+"""
+from __future__ import annotations
+
+import signal
+import sys
+from typing import Callable, Sequence
+
+import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
+from cable_vernier.core.errors import VernierError
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+
+def raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def stop_nodes(nodes) -> None:
+    for node in nodes:
+        stop = getattr(node, 'stop', None)
+        if stop is not None:
+            try:
+                stop()
+            except Exception as exc:  # noqa: BLE001 - keep stopping the others
+                print(f'{node.get_name()}: stop failed: {exc}', file=sys.stderr)
+
+
+def run_nodes(program: str, factories: Sequence[Callable[[], object]],
+              args: Sequence[str] | None = None, duration: float | None = None) -> int:
+    """Create the nodes, spin them in one executor until interrupted (or ``duration`` s)."""
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # noqa: BLE001 - rcl's errors on bad --ros-args have no base class
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        print(f'{program}: error: bad ROS arguments: {first}', file=sys.stderr)
+        return 2
+    previous = signal.signal(signal.SIGTERM, raise_interrupt)
+    nodes = []
+    try:
+        try:
+            for factory in factories:
+                nodes.append(factory())
+        except VernierError as exc:
+            print(f'{program}: error: {exc}', file=sys.stderr)
+            return 2
+        executor = SingleThreadedExecutor()
+        for node in nodes:
+            executor.add_node(node)
+        clock = nodes[0].get_clock() if nodes else None
+        end = None
+        if duration is not None and clock is not None:
+            end = clock.now().nanoseconds + int(duration * 1e9)
+        try:
+            # Short waits so Ctrl-C is seen even when no message arrives.
+            while rclpy.ok() and (end is None or clock.now().nanoseconds < end):
+                executor.spin_once(timeout_sec=0.1)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        return 0
+    finally:
+        if rclpy.ok():
+            stop_nodes(nodes)
+        for node in nodes:
+            node.destroy_node()
+        signal.signal(signal.SIGTERM, previous)
+        rclpy.try_shutdown()
+
+
+def strip_ros_args(argv: Sequence[str]) -> list[str]:
+    """Arguments before --ros-args (for programs with their own options)."""
+    argv = list(argv)
+    return argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
