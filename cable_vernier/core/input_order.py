@@ -1,0 +1,107 @@
+"""One deterministic order for the two input streams of a winch (encoder, colour readings).
+
+The estimator's output depends on how encoder samples and colour readings interleave. Live,
+they arrive on two topics whose relative arrival order is up to the middleware; in a bag, it
+is up to the recorder. To make the live node and offline replay feed the estimator exactly
+the same sequence, both push their inputs through a :class:`StampOrder`, which releases them
+sorted by (message stamp, stream: encoder first, arrival within the stream) — a function of
+the two per-stream sequences alone, whatever their interleaving, as long as neither stream
+lags the other by more than ``max_skew`` seconds of stamp time.
+
+Release rule: an input of stamp t is released once every other stream has shown an input
+that sorts after it (so none can still come before it). A stream that falls more than
+``max_skew`` behind no longer holds the other back: inputs up to (newest stamp - max_skew)
+are released, and a later input older than what was released is rejected as late (counted).
+Within a stream, a stamp older than the previous one is rejected as going backwards.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import heapq
+import math
+from typing import Any
+
+ENCODER = 0
+COLOURS = 1
+STREAMS = (ENCODER, COLOURS)
+STREAM_NAMES = {ENCODER: 'joint_states', COLOURS: 'color_readings'}
+
+
+@dataclass(frozen=True, order=True)
+class Input:
+    """One input of the estimator: ``value`` is the angle (encoder) or the readings."""
+
+    stamp: float
+    stream: int
+    seq: int
+    value: Any = field(compare=False)
+    extra: Any = field(compare=False, default=None)   # passed through (e.g. the frame_id)
+
+
+class StampOrder:
+    """Merges the encoder and colour streams of one winch into stamp order."""
+
+    def __init__(self, max_skew: float = 0.1) -> None:
+        if not max_skew > 0:
+            raise ValueError(f'max_skew must be positive: {max_skew}')
+        self.max_skew = float(max_skew)
+        self.reset()
+
+    def reset(self) -> None:
+        self.heap: list[Input] = []
+        self.last = {s: -math.inf for s in STREAMS}
+        self.released: tuple[float, int] = (-math.inf, -1)
+        self.seq = 0
+        self.counters = {'backwards': 0, 'late': 0}
+
+    def push(self, stream: int, stamp: float, value: Any, extra: Any = None
+             ) -> tuple[list[Input], str | None]:
+        """Add one input; returns the inputs now released (in order) and, when this input is
+        rejected, the reason ('backwards' within its stream, or 'late')."""
+        if stream not in self.last:
+            raise ValueError(f'unknown stream {stream}')
+        if stamp < self.last[stream]:
+            self.counters['backwards'] += 1
+            return [], 'backwards'
+        if (stamp, stream) < self.released:
+            self.counters['late'] += 1
+            return [], 'late'
+        self.last[stream] = stamp
+        heapq.heappush(self.heap, Input(stamp, stream, self.seq, value, extra))
+        self.seq += 1
+        return self._release(), None
+
+    def _releasable(self, item: Input) -> bool:
+        key = (item.stamp, item.stream)
+        newest = max(self.last.values())
+        if item.stamp <= newest - self.max_skew:
+            return True
+        return all(key < (self.last[s], s) for s in STREAMS if s != item.stream)
+
+    def _release(self) -> list[Input]:
+        out = []
+        while self.heap and self._releasable(self.heap[0]):
+            item = heapq.heappop(self.heap)
+            self.released = max(self.released, (item.stamp, item.stream))
+            out.append(item)
+        return out
+
+    def flush(self) -> list[Input]:
+        """Release everything held (end of a bag, or a stream that went silent)."""
+        out = [heapq.heappop(self.heap) for _ in range(len(self.heap))]
+        if out:
+            self.released = max(self.released, (out[-1].stamp, out[-1].stream))
+        return out
+
+    def flush_older(self, stamp: float) -> list[Input]:
+        """Release what is older than ``stamp`` (a node's timer when one stream stopped)."""
+        out = []
+        while self.heap and self.heap[0].stamp < stamp:
+            item = heapq.heappop(self.heap)
+            self.released = max(self.released, (item.stamp, item.stream))
+            out.append(item)
+        return out
+
+    @property
+    def pending(self) -> int:
+        return len(self.heap)
