@@ -265,7 +265,10 @@ def print_report(r: dict) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.max_sensors < 2:
         raise ConfigError('--max-sensors', 'must be at least 2')
-    config = load_config(args.config)
+    try:
+        config = load_config(args.config)
+    except ConfigError as exc:
+        raise ConfigError('--config', str(exc)) from None
     progress = Progress()
     report = build_report(config, None if args.no_plots else args.out, args.max_sensors,
                           progress)
