@@ -1,4 +1,6 @@
-"""Run every bench/bench_*.py with the checkout's .venv python (else this interpreter); print their JSON as one JSON object.
+"""Run every bench/bench_*.py; print their JSON as one JSON object (keyed by script name).
+
+Each script runs with the checkout's .venv python (else this interpreter).
 
 Progress goes to stderr; a benchmark that fails or prints no JSON is reported with its
 return code and the tail of its stderr instead of its result. Exit code 1 if any failed.
