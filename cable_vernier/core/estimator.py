@@ -1,0 +1,923 @@
+"""Cable-length tracking: drum encoder between sensor events, exact lengths at the events.
+
+States: uninitialized -> initializing (identification filter of
+``cable_vernier.core.initialization``) -> tracking -> lost (-> initializing again), every
+transition logged with its reason.
+
+Tracking is a small Kalman filter whose state, at an anchor drum angle ``theta_a``, is
+
+    x = [rho_a, r, e]   length at the anchor, effective drum radius d(rho)/d(theta), strain
+
+Between events the length is ``rho_a + r * (theta - theta_a)`` and its variance grows with the
+cable travelled. A sensor event (mark k1 centred on sensor k) measures, by eq. (3) with a
+uniformly stretched free cable, ``rho_nominal(k1, k) = rho(theta_c) - e * L(k1)`` where
+``L(k1) = (K - k1) dc + b`` is the mark's distance from B at rest: the events of one mark on
+two sensors are ``dm`` apart whatever the strain, those of two marks on one sensor
+``(1 + e) dc`` apart, which makes the strain observable next to the radius.
+
+The drum radius is tracked per layer: with ``coiled_at_zero`` (cable on the drum at
+rho = 0) the drum geometry predicts at which lengths the layers change; each layer keeps its
+own learned radius, and each layer change its learned position (refitted from the events on
+both sides after every crossing), so a second pass over a layer change is predicted well.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+from enum import Enum
+import logging
+import math
+from typing import Any
+
+import numpy as np
+
+from cable_vernier.core.colors import ColourClassifier
+from cable_vernier.core.config import WinchConfig
+from cable_vernier.core.events import EventTable
+
+LOG = logging.getLogger(__name__)
+TWO_PI = 2.0 * math.pi
+
+
+class EstimatorState(str, Enum):
+    UNINITIALIZED = 'uninitialized'
+    INITIALIZING = 'initializing'
+    TRACKING = 'tracking'
+    LOST = 'lost'
+
+
+@dataclass(frozen=True)
+class LengthSample:
+    stamp: float
+    length: float                     # m
+    velocity: float                   # m/s (positive when paying out)
+    sigma: float                      # m, standard deviation of length
+
+
+@dataclass(frozen=True)
+class VernierEvent:
+    stamp: float                      # s, time of the mark centre
+    sensor: int                       # 1-based
+    mark: int                         # k1 of the matched mark, 0 when unmatched
+    colour: int                       # colour id seen
+    rho: float                        # m, length of the matched event (strain compensated)
+    residual: float                   # m, rho minus the prediction before the update
+    accepted: bool
+    reason: str = ''                  # why it was rejected / what it was used for
+
+
+@dataclass
+class EstimatorParams:
+    """Tuning of the estimator; every length in m, angle in rad, time in s."""
+
+    init_method: str = 'robust'
+    misread: float = 0.02             # expected rates, for the identification filter
+    miss: float = 0.02
+    spurious: float = 0.01
+    odometry_sigma_rel: float = 0.05  # relative error of encoder x nominal radius (layers)
+    coiled_at_zero: float | None = None   # cable on the drum at rho = 0; None: layers learned
+    path_length: float | None = None  # cable from the drum to the exit A; None: mast height
+    boundary_sigma: float = 0.3       # m, uncertainty of a predicted (never seen) layer change
+    colour_latency: float = 0.0       # s, subtracted from colour stamps
+    background: tuple[int, int, int] = (25, 25, 25)
+    colour_enter: float = 0.35
+    colour_leave: float = 0.5
+    event_sigma: float = 0.002        # m, standard deviation of a detected mark centre
+    gate_sigmas: float = 4.0
+    gate_min: float = 0.01            # m
+    gate_max_fraction: float = 0.3    # of dc: gate never wider than this
+    length_noise: float = 2e-7        # m^2 per m travelled (random walk of the length)
+    radius_noise: float = 1e-10       # m^2 per m travelled (random walk of the radius)
+    radius_sigma_rel: float = 0.01    # prior of an unseen layer's radius
+    strain_sigma: float = 0.01        # prior of the strain
+    strain_noise: float = 1e-10       # per s (random walk of the strain)
+    lost_after: int = 4               # consecutive rejected events (from >= 2 sensors)
+    dead_after: int = 3               # expected events a sensor missed in a row
+    health_margin: float = 0.05       # m past an expected event before calling it missed
+    stuck_travel: float = 0.15        # m of cable travel with a mark seen continuously
+    max_velocity: float = 60.0        # rad/s; a faster encoder step is a jump -> lost
+    jump_tolerance: float = 0.5       # rad allowed beyond max_velocity * dt
+    encoder_buffer: int = 4000        # encoder samples kept for time alignment
+    colour_buffer: int = 4000         # colour readings waiting for the encoder
+    prior_track_sigma: float = 0.05   # a prior at least this good starts tracking directly
+
+
+@dataclass
+class _Pulse:
+    on: bool = False
+    colour: int = 0
+    votes: dict = field(default_factory=dict)
+    theta_rise: float = 0.0
+    theta_last: float = 0.0
+    t_rise: float = 0.0
+    t_last: float = 0.0
+    theta_min: float = 0.0
+    theta_max: float = 0.0
+    void: str = ''
+
+
+class _SimpleInitFilter:
+    """Fallback identification (used only if core.initialization is missing or fails).
+
+    Elimination on (sensor, colour) of successive events, hypotheses snapped to the table.
+    """
+
+    def __init__(self, config: WinchConfig, table: dict, odometry_sigma_rel: float) -> None:
+        self.table = table
+        self.rel = odometry_sigma_rel
+        self.reset()
+
+    def reset(self) -> None:
+        self._hyp: list[float] | None = None   # offsets: length = offset + travel
+        self._travel = 0.0
+        self._events = 0
+        self._first_travel = 0.0
+
+    def on_odometry(self, travel: float) -> None:
+        self._travel = travel
+
+    def on_event(self, travel: float, sensor: int, colour: int) -> None:
+        self._travel = travel
+        rhos = self.table.get((sensor, colour), ([], []))[0]
+        if self._hyp is None:
+            self._hyp = [r - travel for r in rhos]
+            self._first_travel = travel
+            self._events = 1
+            return
+        tol = 0.03 + self.rel * abs(travel - self._first_travel)
+        kept = []
+        for offset in self._hyp:
+            predicted = offset + travel
+            best = min(rhos, key=lambda r: abs(r - predicted), default=None)
+            if best is not None and abs(best - predicted) <= tol:
+                kept.append(best - travel)
+        self._hyp = kept
+        self._events += 1
+
+    @property
+    def identified(self) -> bool:
+        return self._hyp is not None and len(self._hyp) == 1 and self._events >= 3
+
+    @property
+    def failed(self) -> bool:
+        return self._hyp is not None and not self._hyp
+
+    def length(self) -> float | None:
+        return self._hyp[0] + self._travel if self.identified else None
+
+    def sigma(self) -> float | None:
+        return 0.005 if self.identified else None
+
+    def hypotheses(self) -> list:
+        return list(self._hyp or [])
+
+    def initial_length(self) -> float | None:
+        return self._hyp[0] if self.identified else None
+
+
+class LengthEstimator:
+    """One winch's cable length from the drum angle and the colour sensors."""
+
+    def __init__(self, config: WinchConfig, params: EstimatorParams | None = None) -> None:
+        self.config = config
+        self.params = p = params if params is not None else EstimatorParams()
+        self.sensors = config.mast.sensors
+        self.marks = config.cable.marks
+        self.dc = float(config.cable.mark_spacing)
+        self.dm = float(config.mast.sensor_spacing)
+        self.h = float(config.mast.height)
+        self.b = float(config.cable.dead_length)
+        self.mark_width = float(config.cable.mark_width)
+        self.nominal_radius = config.drum.radius
+        self.cable_diameter = config.drum.cable_diameter
+        self.path_length = p.path_length if p.path_length is not None else self.h
+        table = EventTable.from_config(config)
+        rho = (table.rho / table.scale).astype(float)
+        # (sensor, colour) -> (sorted rho list, marks), for matching by colour and length.
+        self._by_key: dict[tuple[int, int], tuple[list[float], list[int]]] = {}
+        for r, m, s in zip(rho.tolist(), table.mark.tolist(), table.sensor.tolist()):
+            key = (int(s), int(config.cable.sequence[int(m) - 1]))
+            rl, ml = self._by_key.setdefault(key, ([], []))
+            rl.append(float(r))
+            ml.append(int(m))
+        self._all_rho = rho.tolist()
+        self._all_sensor = [int(s) for s in table.sensor.tolist()]
+        self._all_mark = [int(m) for m in table.mark.tolist()]
+        self.rho_min = float(rho[0])
+        self.rho_max = float(rho[-1])
+        self.classifier = ColourClassifier(config.palette, self.sensors, p.background,
+                                           p.colour_enter, p.colour_leave)
+        self._layer_bounds, self._layer_radius = self._nominal_layers()
+        self._gate_max = p.gate_max_fraction * self.dc
+        self.transitions: list[tuple[float, str, str, str]] = []
+        self.counters: dict[str, int] = {}
+        self.reset()
+
+    # Layers ------------------------------------------------------------------------------
+    def _nominal_layers(self) -> tuple[list[float], list[float]]:
+        """Lengths at which the layer changes (decreasing) and each layer's nominal radius."""
+        drum = self.config.drum
+        radii = [drum.radius + i * drum.cable_diameter for i in range(64)]
+        coiled0 = self.params.coiled_at_zero
+        if coiled0 is None:
+            return [], radii
+        bounds = []
+        content = 0.0
+        for i in range(63):
+            content += TWO_PI * drum.turns_per_layer * radii[i]
+            bound = coiled0 - content
+            bounds.append(bound)
+            if bound < -5.0:
+                break
+        return bounds, radii
+
+    def _layer_of(self, rho: float) -> int:
+        layer = 0
+        for bound in self._bounds:
+            if rho < bound:
+                layer += 1
+            else:
+                break
+        return layer
+
+    def _layer_prior(self, layer: int) -> tuple[float, float]:
+        """Radius (effective) and its variance for a layer: learned, else from neighbours."""
+        if layer in self._learned_radius:
+            return self._learned_radius[layer]
+        nominal = self._layer_radius[min(layer, len(self._layer_radius) - 1)]
+        # Shift the nominal radius by what the nearest learned layer taught us.
+        if self._learned_radius:
+            near = min(self._learned_radius, key=lambda i: abs(i - layer))
+            r_near, _ = self._learned_radius[near]
+            pitch = self.cable_diameter
+            others = [i for i in self._learned_radius if i != near]
+            if others:
+                other = min(others, key=lambda i: abs(i - near))
+                pitch = (self._learned_radius[other][0] - r_near) / (other - near)
+            value = r_near + (layer - near) * pitch
+            return value, (self.params.radius_sigma_rel * value) ** 2
+        return nominal, (self.params.radius_sigma_rel * nominal) ** 2
+
+    # Public API --------------------------------------------------------------------------
+    def reset(self) -> None:
+        p = self.params
+        self.state = EstimatorState.UNINITIALIZED
+        self.counters = {k: 0 for k in (
+            'encoder_samples', 'colour_readings', 'events_used', 'events_rejected',
+            'events_during_init', 'pulses_discarded', 'bad_input', 'colour_too_old',
+            'colour_dropped', 'encoder_jumps', 'lost', 'init_restarts', 'layer_changes',
+            'sensor_failures')}
+        self._times: deque[float] = deque(maxlen=p.encoder_buffer)
+        self._angles: deque[float] = deque(maxlen=p.encoder_buffer)
+        self._pending: deque[tuple[float, Any]] = deque()
+        self._last_colour_stamp = -math.inf
+        self._pulses = [_Pulse() for _ in range(self.sensors)]
+        self._events_out: list[VernierEvent] = []
+        self.classifier.reset()
+        self._filter: Any = None
+        self._filter_origin = 0.0
+        self._filter_fed = 0.0
+        self._prior: tuple[float, float, float] | None = None
+        self._bounds = list(self._layer_bounds)
+        self._bound_var = [p.boundary_sigma ** 2] * len(self._bounds)
+        self._learned_radius: dict[int, tuple[float, float]] = {}
+        self._clear_tracking()
+        self._health = ['ok'] * self.sensors
+        self._missed = [0] * self.sensors
+        self._pulse_travel = [-math.inf] * self.sensors
+        self._velocity = 0.0
+        self._last_reason = ''
+
+    def _clear_tracking(self) -> None:
+        self._rho_a = math.nan
+        self._theta_a = 0.0
+        self._t_a = 0.0
+        self._r = self.nominal_radius
+        self._e = 0.0
+        self._P = [0.0] * 6           # p00 p01 p02 p11 p12 p22 (rho, r, e) at the anchor
+        self._travel_a = 0.0          # m of cable travelled since the anchor
+        self._travel = 0.0            # m of cable travelled in total (health bookkeeping)
+        self._layer = 0
+        self._rejects = 0
+        self._reject_sensors: set[int] = set()
+        self._accepted: deque[tuple[float, float, int]] = deque(maxlen=24)
+        self._crossing: tuple[int, int, float, int] | None = None
+        self._health_index = 0
+
+    @property
+    def length(self) -> float | None:
+        if self.state != EstimatorState.TRACKING or not self._times:
+            return None
+        return self._rho_a + self._r * (self._angles[-1] - self._theta_a)
+
+    @property
+    def sigma(self) -> float | None:
+        if self.state != EstimatorState.TRACKING or not self._times:
+            return None
+        return self._sigma_at(self._angles[-1])
+
+    @property
+    def radius(self) -> float | None:
+        if self.state != EstimatorState.TRACKING:
+            return None
+        return self._r / (1.0 + self._e)
+
+    @property
+    def strain(self) -> float | None:
+        if self.state != EstimatorState.TRACKING:
+            return None
+        return self._e
+
+    @property
+    def strain_sigma(self) -> float | None:
+        if self.state != EstimatorState.TRACKING:
+            return None
+        return math.sqrt(max(self._P[5], 0.0))
+
+    @property
+    def hypotheses_alive(self) -> int:
+        if self.state == EstimatorState.TRACKING:
+            return 1
+        if self._filter is None:
+            return 0
+        try:
+            return len(self._filter.hypotheses())
+        except Exception:  # noqa: BLE001 - diagnostics only
+            return 0
+
+    def sensor_health(self) -> list[str]:
+        return list(self._health)
+
+    def pop_events(self) -> list[VernierEvent]:
+        out = self._events_out
+        self._events_out = []
+        return out
+
+    def layer_model(self) -> dict[str, list[float]]:
+        """Learned layer changes (m of cable length) and radii (m), for inspection."""
+        return {'bounds': list(self._bounds),
+                'radii': [self._learned_radius.get(i, (math.nan, 0.0))[0]
+                          for i in range(len(self._bounds) + 1)]}
+
+    def status(self) -> dict[str, str | float | int]:
+        out: dict[str, str | float | int] = {
+            'state': self.state.value, 'reason': self._last_reason}
+        length = self.length
+        out['length'] = length if length is not None else math.nan
+        sigma = self.sigma
+        out['sigma'] = sigma if sigma is not None else math.nan
+        radius = self.radius
+        out['radius'] = radius if radius is not None else math.nan
+        strain = self.strain
+        out['strain'] = strain if strain is not None else math.nan
+        out['layer'] = self._layer
+        out['hypotheses_alive'] = self.hypotheses_alive
+        for i, h in enumerate(self._health):
+            out[f'sensor_{i + 1}'] = h
+        out.update(self.counters)
+        return out
+
+    def set_length(self, length: float, sigma: float = 0.001) -> None:
+        """Manual initialization: the length now (at the latest encoder sample)."""
+        if not (math.isfinite(length) and math.isfinite(sigma) and sigma > 0):
+            self.counters['bad_input'] += 1
+            return
+        theta = self._angles[-1] if self._angles else 0.0
+        t = self._times[-1] if self._times else 0.0
+        self._start_tracking(length, sigma, theta, t, 'set_length')
+
+    def set_prior(self, length: float, sigma: float, angle: float) -> None:
+        """Warm start: the length was ``length`` +- ``sigma`` at drum angle ``angle``."""
+        if not (math.isfinite(length) and math.isfinite(sigma) and sigma > 0
+                and math.isfinite(angle)):
+            self.counters['bad_input'] += 1
+            return
+        if sigma <= self.params.prior_track_sigma:
+            t = self._times[-1] if self._times else 0.0
+            r, _ = self._layer_prior(self._layer_of(length))
+            theta = self._angles[-1] if self._angles else angle
+            self._start_tracking(length + r * (theta - angle), sigma, theta, t, 'prior')
+            return
+        self._prior = (length, sigma, angle)
+        if self._angles:
+            self._start_filter(self._times[-1], 'prior given')
+
+    # Transitions -------------------------------------------------------------------------
+    def _transition(self, new: EstimatorState, reason: str, stamp: float) -> None:
+        old = self.state
+        self.state = new
+        self._last_reason = reason
+        self.transitions.append((stamp, old.value, new.value, reason))
+        if len(self.transitions) > 1000:
+            del self.transitions[:500]
+        LOG.info('estimator %s -> %s at t=%.3f: %s', old.value, new.value, stamp, reason)
+
+    def _start_filter(self, stamp: float, reason: str) -> None:
+        self._filter = self._make_filter()
+        self._filter_origin = self._angles[-1] if self._angles else 0.0
+        self._filter_fed = 0.0
+        self._transition(EstimatorState.INITIALIZING, reason, stamp)
+
+    def _odometry_radius(self) -> float:
+        """Radius for the identification filter's odometry: the mid-range layer."""
+        if not self._bounds:
+            return self.nominal_radius
+        mid = 0.5 * (self.rho_min + self.rho_max)
+        return self._layer_prior(self._layer_of(mid))[0]
+
+    def _make_filter(self) -> Any:
+        p = self.params
+        kwargs: dict[str, Any] = {'misread': p.misread, 'miss': p.miss,
+                                  'spurious': p.spurious,
+                                  'odometry_sigma_rel': p.odometry_sigma_rel}
+        if self._prior is not None:
+            length, sigma, angle = self._prior
+            theta = self._angles[-1] if self._angles else angle
+            kwargs['prior_length'] = length + self._odometry_radius() * (theta - angle)
+            kwargs['prior_sigma'] = sigma
+        try:
+            from cable_vernier.core.initialization import make_filter
+        except ImportError:
+            make_filter = None
+        if make_filter is not None:
+            try:
+                return make_filter(p.init_method, self.config, **kwargs)
+            except Exception as exc:  # noqa: BLE001 - a foreign module: fall back, loudly
+                LOG.warning('initialization filter %r unavailable (%s); using the fallback',
+                            p.init_method, exc)
+        return _SimpleInitFilter(self.config, self._by_key, p.odometry_sigma_rel)
+
+    def _start_tracking(self, length: float, sigma: float, theta: float, stamp: float,
+                        reason: str) -> None:
+        p = self.params
+        self._clear_tracking()
+        self._layer = self._layer_of(length)
+        r, var_r = self._layer_prior(self._layer)
+        self._rho_a = length
+        self._theta_a = theta
+        self._t_a = stamp
+        self._r = r
+        self._e = 0.0
+        self._P = [sigma * sigma, 0.0, 0.0, var_r, 0.0, p.strain_sigma ** 2]
+        self._filter = None
+        self._prior = None
+        self._health_index = self._index_above(length)
+        self._transition(EstimatorState.TRACKING, reason, stamp)
+
+    def _lose(self, reason: str, stamp: float) -> None:
+        self.counters['lost'] += 1
+        self._clear_tracking()
+        self._filter = self._make_filter()
+        self._filter_origin = self._angles[-1] if self._angles else 0.0
+        self._filter_fed = 0.0
+        self._transition(EstimatorState.LOST, reason, stamp)
+
+    # Encoder -----------------------------------------------------------------------------
+    def on_encoder(self, stamp: float, angle: float) -> LengthSample | None:
+        try:
+            stamp = float(stamp)
+            angle = float(angle)
+        except (TypeError, ValueError):
+            self.counters['bad_input'] += 1
+            return None
+        if not (math.isfinite(stamp) and math.isfinite(angle)):
+            self.counters['bad_input'] += 1
+            return None
+        times = self._times
+        if times:
+            last_t = times[-1]
+            if stamp <= last_t:
+                self.counters['bad_input'] += 1
+                return None
+            last_theta = self._angles[-1]
+            dt = stamp - last_t
+            dtheta = angle - last_theta
+            if abs(dtheta) > self.params.max_velocity * dt + self.params.jump_tolerance:
+                self.counters['encoder_jumps'] += 1
+                times.append(stamp)
+                self._angles.append(angle)
+                self._pending.clear()
+                self._pulses = [_Pulse() for _ in range(self.sensors)]
+                if self.state == EstimatorState.TRACKING:
+                    self._lose(f'encoder jump of {dtheta:.3f} rad in {dt:.4f} s', stamp)
+                elif self.state != EstimatorState.UNINITIALIZED:
+                    self._filter = self._make_filter()
+                    self._filter_origin = angle
+                    self._filter_fed = 0.0
+                return None
+            self._velocity = 0.8 * self._velocity + 0.2 * dtheta / dt
+        else:
+            dtheta = 0.0
+        times.append(stamp)
+        self._angles.append(angle)
+        self.counters['encoder_samples'] += 1
+        state = self.state
+        if state == EstimatorState.UNINITIALIZED:
+            self._start_filter(stamp, 'first encoder sample')
+            state = self.state
+        if state == EstimatorState.TRACKING:
+            self._advance(angle, dtheta)
+        pending = self._pending
+        while pending and pending[0][0] <= stamp:
+            t, ids = pending.popleft()
+            self._colour_at(t, ids)
+        state = self.state
+        if state == EstimatorState.TRACKING:
+            rho = self._rho_a + self._r * (angle - self._theta_a)
+            self._check_health(rho)
+            return LengthSample(stamp, rho, self._r * self._velocity, self._sigma_at(angle))
+        if self._filter is not None:
+            travel = (angle - self._filter_origin) * self._odometry_radius()
+            if abs(travel - self._filter_fed) > 0.002:
+                self._filter_fed = travel
+                try:
+                    self._filter.on_odometry(travel)
+                except Exception as exc:  # noqa: BLE001 - foreign filter: never crash
+                    LOG.warning('initialization filter failed on odometry: %s', exc)
+                    self._filter = self._make_filter()
+                    self._filter_origin = angle
+        return None
+
+    def _advance(self, angle: float, dtheta: float) -> None:
+        """Follow the drum between events; switch layer when the length crosses a change."""
+        self._travel_a += abs(dtheta) * self._r
+        self._travel += abs(dtheta) * self._r
+        if not self._bounds:
+            return
+        rho = self._rho_a + self._r * (angle - self._theta_a)
+        layer = self._layer
+        if layer < len(self._bounds) and rho < self._bounds[layer]:
+            self._cross(layer, layer + 1, self._bounds[layer], angle)
+        elif layer > 0 and rho > self._bounds[layer - 1]:
+            self._cross(layer, layer - 1, self._bounds[layer - 1], angle)
+
+    def _cross(self, old: int, new: int, bound: float, angle: float) -> None:
+        """Move the anchor to the predicted layer change and take the new layer's radius."""
+        r_old = self._r
+        theta_b = self._theta_a + (bound - self._rho_a) / r_old
+        self._move_anchor(theta_b, self._times[-1])
+        self._learned_radius[old] = (self._r, self._P[3])
+        r_new, var_new = self._layer_prior(new)
+        p00, p01, p02, p11, p12, p22 = self._P
+        # Where the change really is stays uncertain until learned: an angle error there
+        # turns into a length error of (r_new - r_old) * angle.
+        index = min(old, new)
+        angle_var = self._bound_var[index] / (r_old * r_old)
+        p00 += (r_new - r_old) ** 2 * angle_var
+        self._P = [p00, 0.0, p02, var_new, 0.0, p22]
+        self._r = r_new
+        self._layer = new
+        self._crossing = (index, old, theta_b, 0)
+        self.counters['layer_changes'] += 1
+        LOG.debug('layer %d -> %d at rho %.3f (radius %.5f -> %.5f)', old, new, bound,
+                  r_old, r_new)
+        # A fast move may cross two changes in one sample.
+        rho = self._rho_a + self._r * (angle - self._theta_a)
+        if new < len(self._bounds) and rho < self._bounds[new] and new > old:
+            self._cross(new, new + 1, self._bounds[new], angle)
+        elif new > 0 and rho > self._bounds[new - 1] and new < old:
+            self._cross(new, new - 1, self._bounds[new - 1], angle)
+
+    def _move_anchor(self, theta: float, stamp: float) -> None:
+        """Predict the state to drum angle ``theta`` (process noise for the travel so far)."""
+        p = self.params
+        d = theta - self._theta_a
+        p00, p01, p02, p11, p12, p22 = self._P
+        travel = self._travel_a
+        # x' = F x, F = [[1, d, 0], [0, 1, 0], [0, 0, 1]]
+        n00 = p00 + 2.0 * d * p01 + d * d * p11 + p.length_noise * travel
+        n01 = p01 + d * p11
+        n02 = p02 + d * p12
+        n11 = p11 + p.radius_noise * travel
+        n22 = p22 + p.strain_noise * max(0.0, stamp - self._t_a)
+        self._P = [n00, n01, n02, n11, p12, n22]
+        self._rho_a += self._r * d
+        self._theta_a = theta
+        self._t_a = stamp
+        self._travel_a = 0.0
+
+    def _sigma_at(self, theta: float) -> float:
+        p00, p01, _, p11, _, _ = self._P
+        d = theta - self._theta_a
+        var = p00 + 2.0 * d * p01 + d * d * p11 + self.params.length_noise * self._travel_a
+        return math.sqrt(var) if var > 0.0 else 0.0
+
+    # Sensor health -----------------------------------------------------------------------
+    def _index_above(self, rho: float) -> int:
+        """Index of the first table event above ``rho``."""
+        lo, hi = 0, len(self._all_rho)
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if self._all_rho[mid] <= rho:
+                lo = mid + 1
+            else:
+                hi = mid
+        return lo
+
+    def _check_health(self, rho: float) -> None:
+        """Count expected events each sensor missed once the length is past them."""
+        i = self._health_index
+        all_rho = self._all_rho
+        margin = self.params.health_margin
+        while i < len(all_rho) and rho > self._event_length(i) + margin:
+            self._expected(i)
+            i += 1
+        while i > 0 and rho < self._event_length(i - 1) - margin:
+            i -= 1
+            self._expected(i)
+        self._health_index = i
+
+    def _event_length(self, i: int) -> float:
+        mark = self._all_mark[i]
+        return self._all_rho[i] + self._e * ((self.marks - mark) * self.dc + self.b)
+
+    def _expected(self, i: int) -> None:
+        k = self._all_sensor[i] - 1
+        window = 2.0 * self.params.health_margin + self.mark_width + 0.05
+        if self._travel - self._pulse_travel[k] <= window:
+            return
+        self._missed[k] += 1
+        if self._missed[k] >= self.params.dead_after and self._health[k] == 'ok':
+            self._set_health(k, 'dead', f'missed {self._missed[k]} expected events')
+
+    def _set_health(self, k: int, value: str, reason: str) -> None:
+        if self._health[k] == value:
+            return
+        if value != 'ok':
+            self.counters['sensor_failures'] += 1
+            LOG.warning('sensor %d %s: %s', k + 1, value, reason)
+        else:
+            LOG.info('sensor %d recovered: %s', k + 1, reason)
+        self._health[k] = value
+
+    # Colour readings ---------------------------------------------------------------------
+    def on_colours(self, stamp: float, readings: Any) -> None:
+        try:
+            stamp = float(stamp) - self.params.colour_latency
+        except (TypeError, ValueError):
+            self.counters['bad_input'] += 1
+            return
+        if not math.isfinite(stamp) or stamp <= self._last_colour_stamp:
+            self.counters['bad_input'] += 1
+            return
+        ids = self._classify(readings)
+        if ids is None:
+            self.counters['bad_input'] += 1
+            return
+        self._last_colour_stamp = stamp
+        self.counters['colour_readings'] += 1
+        if self._times and stamp <= self._times[-1]:
+            self._colour_at(stamp, ids)
+            return
+        if len(self._pending) >= self.params.colour_buffer:
+            self._pending.popleft()
+            self.counters['colour_dropped'] += 1
+        self._pending.append((stamp, ids))
+
+    def _classify(self, readings: Any) -> list[int] | None:
+        if not isinstance(readings, np.ndarray):
+            try:
+                readings = np.asarray(readings)
+            except Exception:  # noqa: BLE001 - anything unconvertible is bad input
+                return None
+        shape = readings.shape
+        if readings.dtype.kind not in 'ui':
+            return None
+        if len(shape) == 2 and shape == (self.sensors, 3):
+            if readings.min() < 0 or readings.max() > 255:
+                return None
+            return self.classifier.classify_rgb(readings.tolist())
+        if len(shape) == 1 and shape[0] == self.sensors:
+            ids, bad = self.classifier.classify_ids(readings.tolist())
+            if bad:
+                self.counters['bad_input'] += bad
+            return ids
+        return None
+
+    def _angle_at(self, t: float) -> float | None:
+        times = self._times
+        angles = self._angles
+        n = len(times)
+        if n == 0 or t < times[0]:
+            return None
+        i = n - 1
+        while i > 0 and times[i - 1] > t:
+            i -= 1
+        if i == 0:
+            return angles[0]
+        t0 = times[i - 1]
+        t1 = times[i]
+        if t >= t1:
+            return angles[i]
+        w = (t - t0) / (t1 - t0)
+        return angles[i - 1] + w * (angles[i] - angles[i - 1])
+
+    def _moving(self, t: float, theta: float) -> bool:
+        """Whether the drum turned in the 0.2 s before t (more than encoder quantization)."""
+        before = self._angle_at(t - 0.2)
+        if before is None:
+            return True
+        cpr = self.config.drum.counts_per_rev
+        return abs(theta - before) > 2.5 * TWO_PI / cpr
+
+    def _colour_at(self, t: float, ids: list[int]) -> None:
+        theta = self._angle_at(t)
+        if theta is None:
+            self.counters['colour_too_old'] += 1
+            return
+        radius = self._r if self.state == EstimatorState.TRACKING else self._odometry_radius()
+        max_angle = (self.params.stuck_travel + self.mark_width) / radius
+        for k in range(self.sensors):
+            colour = ids[k]
+            pulse = self._pulses[k]
+            if pulse.on:
+                if colour == pulse.colour or (colour and colour in pulse.votes):
+                    pulse.votes[colour] = pulse.votes.get(colour, 0) + 1
+                    pulse.theta_last = theta
+                    pulse.t_last = t
+                    if theta < pulse.theta_min:
+                        pulse.theta_min = theta
+                    elif theta > pulse.theta_max:
+                        pulse.theta_max = theta
+                    if not pulse.void and pulse.theta_max - pulse.theta_min > max_angle:
+                        pulse.void = 'stuck'
+                        self._set_health(k, 'stuck', 'mark seen over too long a travel')
+                    continue
+                self._end_pulse(k, pulse)
+            if colour:
+                pulse.on = True
+                pulse.colour = colour
+                pulse.votes = {colour: 1}
+                pulse.theta_rise = pulse.theta_last = pulse.theta_min = pulse.theta_max = theta
+                pulse.t_rise = pulse.t_last = t
+                pulse.void = '' if self._moving(t, theta) else 'no motion'
+
+    def _end_pulse(self, k: int, pulse: _Pulse) -> None:
+        pulse.on = False
+        if pulse.void:
+            self.counters['pulses_discarded'] += 1
+            if pulse.void == 'no motion':
+                self._set_health(k, 'stuck', 'mark appeared without drum motion')
+            return
+        lo = min(pulse.theta_rise, pulse.theta_last)
+        hi = max(pulse.theta_rise, pulse.theta_last)
+        tol = 0.25 * self.mark_width / self.nominal_radius
+        if pulse.theta_max > hi + tol or pulse.theta_min < lo - tol:
+            # The drum reversed inside the mark: its centre is not between the edges.
+            self.counters['pulses_discarded'] += 1
+            return
+        colour = max(pulse.votes, key=pulse.votes.get)
+        theta_c = 0.5 * (pulse.theta_rise + pulse.theta_last)
+        t_c = 0.5 * (pulse.t_rise + pulse.t_last)
+        self._on_event(t_c, k + 1, colour, theta_c)
+
+    # Events ------------------------------------------------------------------------------
+    def _on_event(self, t: float, sensor: int, colour: int, theta: float) -> None:
+        state = self.state
+        if state == EstimatorState.TRACKING:
+            self._track_event(t, sensor, colour, theta)
+            return
+        if self._filter is None:
+            return
+        self.counters['events_during_init'] += 1
+        travel = (theta - self._filter_origin) * self._odometry_radius()
+        try:
+            self._filter.on_event(travel, sensor, colour)
+            identified = self._filter.identified
+            failed = self._filter.failed
+        except Exception as exc:  # noqa: BLE001 - foreign filter: never crash
+            LOG.warning('initialization filter failed on an event: %s', exc)
+            identified, failed = False, True
+        if state == EstimatorState.LOST:
+            self._transition(EstimatorState.INITIALIZING, 'first event after loss', t)
+        self._events_out.append(VernierEvent(t, sensor, 0, colour, math.nan, math.nan, False,
+                                             'initializing'))
+        if identified:
+            length = self._filter.length()
+            sigma = self._filter.sigma()
+            if length is None or not math.isfinite(length):
+                return
+            theta_now = self._angles[-1]
+            now_travel = (theta_now - self._filter_origin) * self._odometry_radius()
+            # The filter's length is at its latest travel (this event); bring it to now.
+            length += now_travel - travel
+            sigma = max(sigma or 0.0, self.params.event_sigma)
+            self._start_tracking(length, sigma, theta_now, self._times[-1],
+                                 f'identified after {self.counters["events_during_init"]} '
+                                 'events')
+        elif failed:
+            self.counters['init_restarts'] += 1
+            self._filter = self._make_filter()
+            self._filter_origin = self._angles[-1]
+            self._filter_fed = 0.0
+            self._transition(EstimatorState.INITIALIZING,
+                             'identification failed (no consistent hypothesis): restarted', t)
+
+    def _track_event(self, t: float, sensor: int, colour: int, theta: float) -> None:
+        p = self.params
+        k = sensor - 1
+        self._pulse_travel[k] = self._travel
+        self._missed[k] = 0
+        rho_pred = self._rho_a + self._r * (theta - self._theta_a)
+        candidates = self._by_key.get((sensor, colour))
+        if not candidates:
+            self._reject(t, sensor, 0, colour, math.nan, math.nan, 'no such event')
+            return
+        rhos, marks = candidates
+        e = self._e
+        best = -1
+        best_res = math.inf
+        for i, r in enumerate(rhos):
+            length = (self.marks - marks[i]) * self.dc + self.b
+            res = r + e * length - rho_pred
+            if abs(res) < abs(best_res):
+                best, best_res = i, res
+        mark = marks[best]
+        L = (self.marks - mark) * self.dc + self.b
+        rho_event = rhos[best] + e * L
+        # Innovation variance with H = [1, d, -L] on (rho_a, r, e), travel noise included.
+        d = theta - self._theta_a
+        p00, p01, p02, p11, p12, p22 = self._P
+        ph0 = p00 + d * p01 - L * p02
+        ph1 = p01 + d * p11 - L * p12
+        ph2 = p02 + d * p12 - L * p22
+        s = ph0 + d * ph1 - L * ph2 + p.length_noise * self._travel_a + p.event_sigma ** 2
+        gate = min(self._gate_max, max(p.gate_min, p.gate_sigmas * math.sqrt(max(s, 0.0))))
+        health = self._health[k]
+        if abs(best_res) > gate:
+            self._reject(t, sensor, mark, colour, rho_event, best_res,
+                         f'outside the gate ({best_res:+.4f} m, gate {gate:.4f} m)')
+            return
+        if health != 'ok':
+            self._set_health(k, 'ok', 'consistent event')
+        # Update at the event: move the anchor to the event's drum angle, then H = [1, 0, -L].
+        self._move_anchor(theta, t)
+        p00, p01, p02, p11, p12, p22 = self._P
+        a0 = p00 - L * p02
+        a1 = p01 - L * p12
+        a2 = p02 - L * p22
+        s = a0 - L * a2 + p.event_sigma ** 2
+        innovation = rhos[best] - (self._rho_a - self._e * L)
+        self._rho_a += a0 / s * innovation
+        self._r += a1 / s * innovation
+        self._e += a2 / s * innovation
+        self._P = [p00 - a0 * a0 / s, p01 - a0 * a1 / s, p02 - a0 * a2 / s,
+                   p11 - a1 * a1 / s, p12 - a1 * a2 / s, p22 - a2 * a2 / s]
+        self._rejects = 0
+        self._reject_sensors.clear()
+        self.counters['events_used'] += 1
+        self._events_out.append(VernierEvent(t, sensor, mark, colour, rho_event, best_res, True,
+                                             'used'))
+        corrected = self._rho_a
+        self._accepted.append((theta, corrected, self._layer))
+        self._learned_radius[self._layer] = (self._r, self._P[3])
+        self._learn_boundary()
+
+    def _reject(self, t: float, sensor: int, mark: int, colour: int, rho: float,
+                residual: float, reason: str) -> None:
+        self.counters['events_rejected'] += 1
+        self._events_out.append(VernierEvent(t, sensor, mark, colour, rho, residual, False,
+                                             reason))
+        if self._health[sensor - 1] != 'ok':
+            return
+        self._rejects += 1
+        self._reject_sensors.add(sensor)
+        if self._rejects >= self.params.lost_after and len(self._reject_sensors) >= 2:
+            self._lose(f'{self._rejects} inconsistent events in a row from sensors '
+                       f'{sorted(self._reject_sensors)}', t)
+
+    def _learn_boundary(self) -> None:
+        """After a layer change, refit where it was from the events on both sides."""
+        crossing = self._crossing
+        if crossing is None:
+            return
+        index, old, theta_b, _ = crossing
+        new = self._layer
+        side_new = [(th, rho) for th, rho, layer in self._accepted if layer == new]
+        side_old = [(th, rho) for th, rho, layer in self._accepted if layer == old]
+        if len(side_new) < 6:
+            return
+        self._crossing = None
+        if len(side_old) < 4:
+            return
+        r_old = self._learned_radius.get(old, (self._r, 0.0))[0]
+        r_new = self._r
+        if abs(r_new - r_old) < 0.2 * self.cable_diameter:
+            return
+        c_old = sum(rho - r_old * th for th, rho in side_old) / len(side_old)
+        c_new = sum(rho - r_new * th for th, rho in side_new) / len(side_new)
+        theta_fit = (c_old - c_new) / (r_new - r_old)
+        rho_fit = c_old + r_old * theta_fit
+        var_fit = (self.params.event_sigma ** 2 * (1.0 / len(side_old) + 1.0 / len(side_new))
+                   / (r_new - r_old) ** 2) * r_old * r_old
+        prior = self._bounds[index]
+        var_prior = self._bound_var[index]
+        if abs(rho_fit - prior) > 4.0 * math.sqrt(var_prior + var_fit) + 0.05:
+            LOG.warning('layer change %d refit at %.3f m, far from %.3f m: ignored', index,
+                        rho_fit, prior)
+            return
+        var = 1.0 / (1.0 / var_prior + 1.0 / var_fit)
+        self._bounds[index] = var * (prior / var_prior + rho_fit / var_fit)
+        self._bound_var[index] = var
+        LOG.debug('layer change %d learned at %.4f m (+- %.4f)', index, self._bounds[index],
+                  math.sqrt(var))
