@@ -25,11 +25,20 @@ def test_shipped_dbc_is_found_and_complete():
     assert CODEC.counter_modulus == 2 ** 32
 
 
-@given(winches, st.integers(-2 ** 40, 2 ** 40), st.integers(0, 10 ** 6))
-def test_encoder_round_trip(winch, counts, sequence):
-    arbitration_id, data = CODEC.encode_encoder(winch, counts, sequence)
+@given(winches, st.integers(-2 ** 40, 2 ** 40), st.integers(0, 10 ** 6),
+       st.floats(-32.767, 32.767))
+def test_encoder_round_trip(winch, counts, sequence, velocity):
+    arbitration_id, data = CODEC.encode_encoder(winch, counts, sequence, velocity)
     frame = CODEC.decode(arbitration_id, data)
-    assert frame == EncoderFrame(winch, counts % 2 ** 32, sequence % 256)
+    assert (frame.winch, frame.counts, frame.sequence) == (winch, counts % 2 ** 32,
+                                                           sequence % 256)
+    assert abs(frame.velocity - velocity) <= 0.5e-3 + 1e-9
+
+
+def test_encoder_velocity_saturates_and_is_optional():
+    assert CODEC.decode(*CODEC.encode_encoder(0, 0, 0, 99.0)).velocity == 32.767
+    assert CODEC.decode(*CODEC.encode_encoder(0, 0, 0, -99.0)).velocity == -32.767
+    assert CODEC.decode(*CODEC.encode_encoder(0, 0, 0, float('nan'))).velocity == 0.0
 
 
 @given(winches, st.integers(1, 16), st.integers(0, 1000),
@@ -203,7 +212,7 @@ def test_replacement_dbc_with_other_ids_layout_and_a_16_bit_counter(tmp_path):
     assert codec.counter_modulus == 2 ** 16 and codec.cycle_modulus == 16
     arbitration_id, data = codec.encode_encoder(2, 70000, 17)
     assert arbitration_id == 258 and len(data) == 3
-    assert codec.decode(arbitration_id, data) == EncoderFrame(2, 70000 % 65536, 1)
+    assert codec.decode(arbitration_id, data) == EncoderFrame(2, 70000 % 65536, 1, None)
     arbitration_id, data = codec.encode_command(5, -12.345)
     assert arbitration_id == 325 and len(data) == 2
     assert math.isclose(codec.decode(arbitration_id, data).velocity, -12.345, abs_tol=1e-3)

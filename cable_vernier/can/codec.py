@@ -6,7 +6,8 @@ scale and offset are free. Every message ID in the DBC is the base ID of winch 0
 (0..15) uses ``base + w``, so one bus carries up to 16 winches and every device keeps a
 unique ID (two devices must never send the same ID on a CAN bus).
 
-    EncoderPosition        Counts (wrapping device counter), Sequence
+    EncoderPosition        Counts (wrapping device counter), Sequence, [Velocity] (rad/s,
+                           optional)
     ColourReading          Sensor, Cycle, Mode (0 rgb, 1 class), SensorFault, Red, Green,
                            Blue, ClassId
     DriveVelocityCommand   Velocity (rad/s, sent by the bridge)
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass
+import math
 import os
 from typing import Any, Union
 
@@ -67,6 +69,7 @@ class EncoderFrame:
     winch: int
     counts: int               # raw counter value, wrapped by the device
     sequence: int
+    velocity: float | None = None   # rad/s, when the DBC has the signal
 
 
 @dataclass(frozen=True)
@@ -155,6 +158,10 @@ class CanCodec:
             raise ConfigError('dbc', f'{self.path}: EncoderPosition.Counts must be an unsigned '
                               'integer counter (scale 1, offset 0)')
         self.counter_modulus = 1 << counts.length
+        self.encoder_velocity: tuple[float, float] | None = None
+        if 'Velocity' in {s.name for s in self.messages['EncoderPosition'].signals}:
+            self.encoder_velocity = (self.signal_min('EncoderPosition', 'Velocity'),
+                                     self.signal_max('EncoderPosition', 'Velocity'))
         self.sequence_modulus = 1 << self.messages['EncoderPosition'].get_signal_by_name(
             'Sequence').length
         self.cycle_modulus = 1 << self.messages['ColourReading'].get_signal_by_name(
@@ -169,6 +176,13 @@ class CanCodec:
             return float(s.maximum)
         raw_max = (1 << (s.length - 1)) - 1 if s.is_signed else (1 << s.length) - 1
         return raw_max * s.scale + s.offset
+
+    def signal_min(self, message: str, signal: str) -> float:
+        s = self.messages[message].get_signal_by_name(signal)
+        if s.minimum is not None:
+            return float(s.minimum)
+        raw_min = -(1 << (s.length - 1)) if s.is_signed else 0
+        return raw_min * s.scale + s.offset
 
     def arbitration_id(self, name: str, winch: int) -> int:
         if not 0 <= winch < WINCH_ID_SPAN:
@@ -215,7 +229,9 @@ class CanCodec:
 
     def typed(self, name: str, winch: int, v: dict[str, Any]) -> Decoded:
         if name == 'EncoderPosition':
-            return EncoderFrame(winch, int(v['Counts']), int(v['Sequence']))
+            velocity = v.get('Velocity')
+            return EncoderFrame(winch, int(v['Counts']), int(v['Sequence']),
+                                None if velocity is None else float(velocity))
         if name == 'ColourReading':
             return ColourFrame(winch, int(v['Sensor']), int(v['Cycle']),
                                'class' if int(v['Mode']) else 'rgb', bool(v['SensorFault']),
@@ -234,10 +250,16 @@ class CanCodec:
         message = self.messages[name]
         return self.arbitration_id(name, winch), bytes(message.encode(values, strict=True))
 
-    def encode_encoder(self, winch: int, counts: int, sequence: int) -> tuple[int, bytes]:
-        return self.encode('EncoderPosition', winch,
-                           {'Counts': counts % self.counter_modulus,
-                            'Sequence': sequence % self.sequence_modulus})
+    def encode_encoder(self, winch: int, counts: int, sequence: int,
+                       velocity: float = 0.0) -> tuple[int, bytes]:
+        """The counter is wrapped here; the velocity (rad/s) is saturated to the signal's range
+        (it is only informative) and left out when the DBC has no Velocity signal."""
+        values: dict[str, Any] = {'Counts': counts % self.counter_modulus,
+                                  'Sequence': sequence % self.sequence_modulus}
+        if self.encoder_velocity is not None:
+            low, high = self.encoder_velocity
+            values['Velocity'] = min(high, max(low, velocity)) if math.isfinite(velocity) else 0.0
+        return self.encode('EncoderPosition', winch, values)
 
     def encode_colour(self, winch: int, sensor: int, cycle: int, rgb: tuple[int, int, int] = (
             0, 0, 0), class_id: int | None = None, fault: bool = False) -> tuple[int, bytes]:
@@ -258,10 +280,8 @@ class CanCodec:
 
     def command_limit(self) -> float:
         """Largest |velocity| the command frame can carry, rad/s."""
-        s = self.messages['DriveVelocityCommand'].get_signal_by_name('Velocity')
-        low = s.minimum if s.minimum is not None else -self.signal_max(
-            'DriveVelocityCommand', 'Velocity')
-        return float(min(abs(low), self.signal_max('DriveVelocityCommand', 'Velocity')))
+        return min(abs(self.signal_min('DriveVelocityCommand', 'Velocity')),
+                   self.signal_max('DriveVelocityCommand', 'Velocity'))
 
 
 class CounterUnwrapper:

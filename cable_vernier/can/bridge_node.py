@@ -1,0 +1,504 @@
+"""``can_bridge``: one node per CAN bus, serving one or several winches.
+
+Opens a python-can bus from parameters, decodes the winch devices' frames with the DBC, and
+publishes, in each winch's namespace, ``joint_states`` (sensor_msgs/JointState, the drum
+angle) and ``color_readings`` (sensor_msgs/Image, one row per sensor, rgb8 or mono8) exactly
+as winch_sim does, stamped at reception with the node clock. ``drum_velocity_command``
+(std_msgs/Float64, rad/s) is encoded into the drive's command frame.
+
+Threads: a reader thread blocks in ``bus.recv`` and puts frames into a thread-safe queue,
+then triggers a guard condition; the executor drains the queue (rclpy objects are only
+touched from the executor). Faults (bus errors, bus-off, silent devices) go to /diagnostics,
+the bus is reopened with exponential back-off; nothing here lets an exception out of a
+callback.
+"""
+from __future__ import annotations
+
+import math
+import queue
+import sys
+import threading
+import time
+from typing import Any, Sequence
+
+import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
+import can
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+import rclpy
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType)
+from rclpy.node import Node
+from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import Float64
+
+from cable_vernier.can.bridge import (AngleOut, BridgeCore, BusEvent, ColoursOut, WinchSpec)
+from cable_vernier.can.codec import CanCodec, DEVICES
+from cable_vernier.config_file import load_config
+from cable_vernier.core.errors import ConfigError, VernierError
+
+OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+# name: (default, unit, description, low, high)
+PARAMETERS: dict[str, tuple[Any, str, str, Any, Any]] = {
+    'interface': ('socketcan', '', 'python-can interface (socketcan, virtual, pcan, kvaser, '
+                  'slcan, ...)', None, None),
+    'channel': ('can0', '', 'python-can channel of the interface', None, None),
+    'bitrate': (500000, 'bit/s', 'bitrate passed to the interface (0: leave it as set up; '
+                'socketcan takes it from `ip link`)', 0, 10_000_000),
+    'dbc': ('', '', 'DBC file of the frames (empty: the shipped config/cable_vernier.dbc)',
+            None, None),
+    'winches': ([''], '', 'namespace of each winch served (relative to the node; "" = the '
+                "node's own namespace)", None, None),
+    'winch_ids': ([0], '', 'winch id of each winch on the bus (0..15, added to the DBC base '
+                  'IDs)', None, None),
+    'config_files': (['paper29'], '', 'winch YAML of each winch (path or name in config/; one '
+                     'entry serves all winches): sensors and encoder counts per revolution',
+                     None, None),
+    'devices': (list(DEVICES), '', 'devices whose heartbeat is expected on every winch',
+                None, None),
+    'drum_joint': ('drum', '', 'joint name of the drum in joint_states', None, None),
+    'frame_id': ('mast', '', 'frame_id of color_readings (the mast frame)', None, None),
+    'heartbeat_period': (1.0, 's', 'heartbeat period assumed until a device announces its own',
+                         0.001, 3600.0),
+    'heartbeat_tolerance': (1.5, '', 'a device is silent when no heartbeat came for this many '
+                            'periods', 1.0, 100.0),
+    'reconnect_min': (0.5, 's', 'first delay before reopening a failed bus (then doubled)',
+                      0.01, 3600.0),
+    'reconnect_max': (10.0, 's', 'longest delay between two attempts to reopen the bus',
+                      0.01, 3600.0),
+    'diagnostics_period': (1.0, 's', 'period of /diagnostics', 0.01, 3600.0),
+    'queue_limit': (100000, 'frames', 'frames waiting for the executor beyond which new ones '
+                    'are dropped (and counted)', 10, 10_000_000),
+}
+DRAIN_BATCH = 2000
+
+
+def descriptor(name: str) -> ParameterDescriptor:
+    default, unit, text, low, high = PARAMETERS[name]
+    result = ParameterDescriptor(name=name, description=text + (f' ({unit})' if unit else ''),
+                                 read_only=True)
+    if isinstance(default, float):
+        result.floating_point_range = [FloatingPointRange(from_value=float(low),
+                                                          to_value=float(high))]
+    elif isinstance(default, int) and low is not None:
+        result.integer_range = [IntegerRange(from_value=low, to_value=high, step=1)]
+    elif isinstance(default, list):
+        result.type = (ParameterType.PARAMETER_INTEGER_ARRAY if isinstance(default[0], int)
+                       else ParameterType.PARAMETER_STRING_ARRAY)
+    return result
+
+
+def checked(name: str, value: Any) -> Any:
+    default, unit, _, low, high = PARAMETERS[name]
+    if isinstance(default, list):
+        if not isinstance(value, (list, tuple)) or not value:
+            raise ConfigError(name, f'must be a non-empty list (got {value!r})')
+        kind = type(default[0])
+        if not all(isinstance(v, kind) and not isinstance(v, bool) for v in value):
+            raise ConfigError(name, f'must be a list of {kind.__name__} (got {value!r})')
+        return list(value)
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not math.isfinite(value):
+            raise ConfigError(name, f'must be a number (got {value!r})')
+        value = float(value)
+    elif isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(name, f'must be an integer (got {value!r})')
+    elif not isinstance(value, str):
+        raise ConfigError(name, f'must be a string (got {value!r})')
+    if low is not None and not low <= value <= high:
+        raise ConfigError(name, f'must be in [{low:g}, {high:g}] {unit} (got {value!r})')
+    return value
+
+
+class BusReader(threading.Thread):
+    """Blocks in bus.recv; hands frames (or the exception that ended it) to the executor."""
+
+    def __init__(self, bus: can.BusABC, frames: queue.SimpleQueue, wake, limit: int) -> None:
+        super().__init__(name='can_bridge_reader', daemon=True)
+        self.bus = bus
+        self.frames = frames
+        self.wake = wake
+        self.limit = limit
+        self.stopping = threading.Event()
+        self.overflow = 0
+
+    def run(self) -> None:
+        while not self.stopping.is_set():
+            try:
+                message = self.bus.recv(0.1)
+            except Exception as exc:  # noqa: BLE001 - any bus failure ends this reader
+                if not self.stopping.is_set():
+                    self.frames.put(exc)
+                    self.wake()
+                return
+            if message is None:
+                continue
+            if self.frames.qsize() >= self.limit:
+                self.overflow += 1
+                continue
+            self.frames.put(message)
+            self.wake()
+
+
+class CanBridgeNode(Node):
+    """The bridge between one CAN bus and the winches' ROS topics."""
+
+    def __init__(self, node_name: str = 'can_bridge', **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self.p = self.declare_parameters_checked()
+        self.codec = CanCodec(self.p['dbc'] or None)
+        self.core = BridgeCore(self.codec, self.winch_specs(),
+                               heartbeat_period=self.p['heartbeat_period'],
+                               heartbeat_tolerance=self.p['heartbeat_tolerance'])
+        self.joint_pubs: dict[str, Any] = {}
+        self.colour_pubs: dict[str, Any] = {}
+        self.commanded: set[str] = set()
+        for name in self.core.by_name:
+            prefix = f'{name}/' if name else ''
+            self.joint_pubs[name] = self.create_publisher(JointState, prefix + 'joint_states',
+                                                          100)
+            self.colour_pubs[name] = self.create_publisher(Image, prefix + 'color_readings',
+                                                           100)
+            self.create_subscription(Float64, prefix + 'drum_velocity_command',
+                                     lambda msg, n=name: self.on_command(n, msg), 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.frames: queue.SimpleQueue = queue.SimpleQueue()
+        self.pending = False
+        self.guard = self.create_guard_condition(self.drain)
+        self.bus: can.BusABC | None = None
+        self.reader: BusReader | None = None
+        self.bus_state = 'closed'
+        self.bus_detail = ''
+        self.last_error = ''
+        self.reconnects = 0
+        self.open_failures = 0
+        self.backoff = self.p['reconnect_min']
+        self.next_attempt = 0.0
+        self.overflow_before = 0
+        self.published = {'joint_states': 0, 'color_readings': 0}
+        self.send_errors = 0
+        self.commands_not_sent = 0
+        self.last_diagnostics = 0.0
+        self.open_bus()
+        self.create_timer(0.1, self.maintain)
+
+    # parameters ---------------------------------------------------------------------------
+
+    def declare_parameters_checked(self) -> dict[str, Any]:
+        overrides = getattr(self, '_parameter_overrides', {})
+        values = {}
+        for name, spec in PARAMETERS.items():
+            value = overrides[name].value if name in overrides else spec[0]
+            value = checked(name, value)
+            self.declare_parameter(name, value, descriptor(name), ignore_override=True)
+            values[name] = value
+        if values['reconnect_max'] < values['reconnect_min']:
+            raise ConfigError('reconnect_max', 'must not be below reconnect_min')
+        return values
+
+    def winch_specs(self) -> list[WinchSpec]:
+        names, ids, files = self.p['winches'], self.p['winch_ids'], self.p['config_files']
+        if len(ids) != len(names):
+            raise ConfigError('winch_ids', f'{len(ids)} ids for {len(names)} winches')
+        if len(files) not in (1, len(names)):
+            raise ConfigError('config_files', f'{len(files)} files for {len(names)} winches '
+                              '(give one for all, or one per winch)')
+        specs = []
+        for index, (name, winch_id) in enumerate(zip(names, ids)):
+            source = files[index if len(files) > 1 else 0]
+            try:
+                config = load_config(source)
+            except ConfigError as exc:
+                raise ConfigError('config_files', f'{source}: {exc}') from None
+            specs.append(WinchSpec(name.strip('/'), winch_id, config.mast.sensors,
+                                   config.drum.counts_per_rev, tuple(self.p['devices'])))
+        return specs
+
+    # the bus ------------------------------------------------------------------------------
+
+    def open_bus(self) -> None:
+        """Open (or reopen) the bus and start its reader; on failure retry after back-off."""
+        try:
+            kwargs: dict[str, Any] = {'interface': self.p['interface'],
+                                      'channel': self.p['channel']}
+            if self.p['bitrate']:
+                kwargs['bitrate'] = self.p['bitrate']
+            bus = can.Bus(**kwargs)
+        except Exception as exc:  # noqa: BLE001 - python-can raises many types here
+            self.open_failures += 1
+            self.bus_down(f'cannot open {self.p["interface"]} {self.p["channel"]}: {exc}')
+            return
+        self.bus = bus
+        self.reader = BusReader(bus, self.frames, self.wake, self.p['queue_limit'])
+        self.reader.start()
+        self.bus_state = 'up'
+        self.bus_detail = ''
+        self.backoff = self.p['reconnect_min']
+        self.core.reset_streams()
+        self.get_logger().info(f'CAN bus {self.p["interface"]} {self.p["channel"]} open')
+
+    def close_bus(self) -> None:
+        reader, bus = self.reader, self.bus
+        self.reader, self.bus = None, None
+        if reader is not None:
+            reader.stopping.set()
+            self.overflow_before += reader.overflow
+            reader.join(timeout=1.0)
+        if bus is not None:
+            try:
+                bus.shutdown()
+            except Exception as exc:  # noqa: BLE001 - closing a broken bus may fail too
+                self.get_logger().debug(f'bus shutdown: {exc}')
+
+    def bus_down(self, reason: str) -> None:
+        """Close the bus, report it, and schedule a reconnection after the back-off delay."""
+        self.close_bus()
+        self.last_error = reason
+        self.bus_state = 'down'
+        self.next_attempt = time.monotonic() + self.backoff
+        self.get_logger().warning(f'{reason}; retrying in {self.backoff:.2f} s')
+        self.backoff = min(self.backoff * 2.0, self.p['reconnect_max'])
+        self.publish_diagnostics()
+
+    def maintain(self) -> None:
+        """10 Hz: backstop drain, reconnection when due, heartbeat checks, diagnostics."""
+        self.drain()
+        now = time.monotonic()
+        if self.bus_state == 'down' and now >= self.next_attempt:
+            self.reconnects += 1
+            self.open_bus()
+        silent = self.core.check_heartbeats()
+        for health in silent:
+            self.get_logger().warning(f'{health.winch or "winch"} {health.device}: no '
+                                      'heartbeat')
+        if silent or now - self.last_diagnostics >= self.p['diagnostics_period']:
+            self.publish_diagnostics()
+
+    # frames -------------------------------------------------------------------------------
+
+    def wake(self) -> None:
+        # Called from the reader thread; trigger() is thread-safe. One trigger per batch.
+        if not self.pending:
+            self.pending = True
+            try:
+                self.guard.trigger()
+            except Exception:  # noqa: BLE001 - the node is being destroyed
+                pass
+
+    def drain(self) -> None:
+        self.pending = False
+        now_ns = self.get_clock().now().nanoseconds
+        wall = time.time()
+        for _ in range(DRAIN_BATCH):
+            try:
+                item = self.frames.get_nowait()
+            except queue.Empty:
+                return
+            if isinstance(item, Exception):
+                self.core.counters['bus_errors'] += 1
+                self.bus_down(f'bus error: {type(item).__name__}: {item}')
+                continue
+            try:
+                self.handle_frame(item, now_ns, wall)
+            except Exception as exc:  # noqa: BLE001 - a bad frame never stops the bridge
+                self.core.counters['handler_errors'] += 1
+                self.get_logger().error(f'frame 0x{item.arbitration_id:x} not handled: {exc}')
+        self.wake()   # more than one batch waiting: come back after other callbacks
+
+    def handle_frame(self, message: can.Message, now_ns: int, wall: float) -> None:
+        # Reception time on the node clock: now, minus how long the frame waited since the
+        # interface timestamped it (when that timestamp is plausible).
+        waited = wall - message.timestamp
+        stamp_ns = now_ns - int(waited * 1e9) if 0.0 <= waited < 1.0 else now_ns
+        out = self.core.handle(message.arbitration_id, bytes(message.data), stamp_ns * 1e-9,
+                               message.is_extended_id, message.is_remote_frame,
+                               message.is_error_frame)
+        if out is None:
+            return
+        if isinstance(out, AngleOut):
+            msg = JointState()
+            msg.header.stamp = stamp_msg(stamp_ns)
+            msg.name = [self.p['drum_joint']]
+            msg.position = [out.angle]
+            msg.velocity = [out.velocity]
+            msg.effort = [0.0]
+            self.joint_pubs[out.winch].publish(msg)
+            self.published['joint_states'] += 1
+        elif isinstance(out, ColoursOut):
+            image = Image()
+            image.header.stamp = stamp_msg(int(round(out.stamp * 1e9)))
+            image.header.frame_id = self.p['frame_id']
+            image.height = int(out.readings.shape[0])
+            image.width = 1
+            image.encoding = out.encoding
+            image.is_bigendian = 0
+            image.step = 3 if out.encoding == 'rgb8' else 1
+            image.data = out.readings.tobytes()
+            self.colour_pubs[out.winch].publish(image)
+            self.published['color_readings'] += 1
+        elif isinstance(out, BusEvent):
+            self.bus_event(out)
+
+    def bus_event(self, event: BusEvent) -> None:
+        self.core.counters[f'bus_event_{event.kind}'] += 1
+        if event.kind == 'bus_off':
+            self.bus_down(f'bus-off: {event.detail}')
+        elif event.kind == 'restarted':
+            self.bus_detail = ''
+        else:
+            self.bus_detail = event.detail
+            self.last_error = event.detail
+
+    # commands -----------------------------------------------------------------------------
+
+    def on_command(self, winch: str, msg: Float64) -> None:
+        arbitration_id, data, extended, problem = self.core.command(winch, float(msg.data))
+        if problem:
+            self.get_logger().warning(f'{winch or "winch"}: {problem}: sending a stop')
+        self.commanded.add(winch)
+        self.send(can.Message(arbitration_id=arbitration_id, data=data,
+                              is_extended_id=extended))
+
+    def send(self, message: can.Message) -> bool:
+        bus = self.bus
+        if bus is None:
+            self.commands_not_sent += 1
+            return False
+        try:
+            bus.send(message, timeout=0.01)
+            return True
+        except Exception as exc:  # noqa: BLE001 - full buffers, closed bus, ...
+            self.send_errors += 1
+            self.last_error = f'send failed: {exc}'
+            return False
+
+    def stop(self) -> None:
+        """Command a stop to every drive this bridge has commanded, then close the bus."""
+        for winch in sorted(self.commanded):
+            arbitration_id, data, extended, _ = self.core.command(winch, 0.0)
+            self.send(can.Message(arbitration_id=arbitration_id, data=data,
+                                  is_extended_id=extended))
+        self.close_bus()
+
+    def destroy_node(self) -> None:
+        self.close_bus()
+        super().destroy_node()
+
+    # diagnostics --------------------------------------------------------------------------
+
+    def overflow(self) -> int:
+        return self.overflow_before + (self.reader.overflow if self.reader else 0)
+
+    def bus_status(self) -> DiagnosticStatus:
+        c = self.core.counters
+        if self.bus_state != 'up':
+            level, message = ERROR, f'bus {self.bus_state}: {self.last_error}'
+        elif self.bus_detail:
+            level, message = WARN, self.bus_detail
+        else:
+            level, message = OK, 'bus up'
+        values = {'interface': self.p['interface'], 'channel': self.p['channel'],
+                  'state': self.bus_state, 'reconnects': self.reconnects,
+                  'open_failures': self.open_failures, 'frames': c['frames'],
+                  'decoded': self.codec.decoded, 'unknown_id': c['unknown_id'],
+                  'wrong_length': c['wrong_length'], 'out_of_range': c['out_of_range'],
+                  'remote_frame': c['remote_frame'], 'undecodable': c['undecodable'],
+                  'unconfigured_winch': c['unconfigured_winch'],
+                  'error_frames': c['error_frames'], 'bus_off': c['bus_off'],
+                  'bus_errors': c['bus_errors'], 'queue_overflow': self.overflow(),
+                  'send_errors': self.send_errors, 'commands_not_sent': self.commands_not_sent,
+                  'published_joint_states': self.published['joint_states'],
+                  'published_color_readings': self.published['color_readings'],
+                  'last_error': self.last_error, 'dbc': self.codec.path}
+        return status(level, f'{self.get_fully_qualified_name()}: bus', message,
+                      f'{self.p["interface"]}:{self.p["channel"]}', values)
+
+    def device_statuses(self) -> list[DiagnosticStatus]:
+        now = time.monotonic()
+        result = []
+        for (winch_id, device), health in sorted(self.core.devices.items()):
+            winch = self.core.winches[winch_id]
+            level, message = health.level_and_message(now, self.core.heartbeat_tolerance)
+            values: dict[str, Any] = {
+                'winch_id': winch_id, 'heartbeats': health.heartbeats,
+                'heartbeat_period': health.period or 0.0, 'state': health.state_name,
+                'error': health.error_name, 'timeouts': health.timeouts}
+            counters = winch.counters
+            if device == 'encoder':
+                values.update(frames=winch.encoder_frames,
+                              frames_lost=counters['encoder_frames_lost'],
+                              counter_wraps=winch.unwrapper.wraps,
+                              angle=winch.angle if winch.angle is not None else float('nan'))
+            elif device == 'colour':
+                values.update(cycles=winch.colour_cycles,
+                              incomplete_cycles=counters['incomplete_cycle'],
+                              duplicate_sensor=counters['duplicate_sensor'],
+                              sensor_out_of_range=counters['sensor_out_of_range'],
+                              mode_mismatch=counters['mode_mismatch'],
+                              sensor_faults=' '.join(str(int(n)) for n in winch.colours.faults))
+                if winch.colours.faults.any() and level == 0:
+                    level, message = 1, 'sensor fault reported'
+            else:
+                values.update(commands=counters['commands'], bad_commands=counters['bad_command'])
+            label = winch.spec.name or self.get_namespace().strip('/') or 'winch'
+            result.append(status(level, f'{self.get_fully_qualified_name()}: {label}/{device}',
+                                 message, f'{self.p["interface"]}:{self.p["channel"]}:'
+                                 f'0x{health.arbitration_id:03x}', values))
+        return result
+
+    def publish_diagnostics(self) -> None:
+        self.last_diagnostics = time.monotonic()
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [self.bus_status()] + self.device_statuses()
+        try:
+            self.diag_pub.publish(msg)
+        except Exception as exc:  # noqa: BLE001 - during shutdown
+            self.get_logger().debug(f'diagnostics not published: {exc}')
+
+
+def stamp_msg(nanoseconds: int):
+    from builtin_interfaces.msg import Time
+    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
+def status(level: int | bytes, name: str, message: str, hardware_id: str,
+           values: dict[str, Any]) -> DiagnosticStatus:
+    if isinstance(level, int):
+        level = bytes([level])   # the message's byte field wants bytes, not an int
+    return DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id,
+                            values=[KeyValue(key=k, value=format_value(v))
+                                    for k, v in values.items()])
+
+
+def format_value(value: Any) -> str:
+    if isinstance(value, float):
+        return f'{value:.6g}'
+    return str(value)
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Console script ``can_bridge``: spin the bridge until interrupted."""
+    from rclpy.executors import ExternalShutdownException
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = CanBridgeNode()
+        rclpy.spin(node)
+    except VernierError as exc:
+        print(f'can_bridge: error: {exc}', file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            if rclpy.ok():
+                node.stop()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
