@@ -81,7 +81,10 @@ def test_report_json_and_figures(capsys, tmp_path):
     assert code == 0, captured.err
     data = json.loads(captured.out)
     assert {'config', 'events', 'farey', 'dm_same_sensors', 'best_per_sensor_count',
-            'dc_for_range', 'colours', 'figures'} <= set(data)
+            'dc_for_range', 'colours', 'figures', 'vernier_ratios'} <= set(data)
+    # Section 5.2: dm/dc = 6/5 (dm 2.4) and 5/4 (dm 2.5) for 6 sensors.
+    ratios = {v['dm_exact']: (v['p'], v['q'], v['sensors']) for v in data['vernier_ratios']}
+    assert ratios['12/5'] == (6, 5, 6) and ratios['5/2'] == (5, 4, 6)
     assert data['events']['distinct'] == 150
     assert data['farey']['ok'] and data['farey']['ratio'] == '6/5'
     assert data['dm_same_sensors']['sensors'] == 6

@@ -11,7 +11,7 @@ import pytest
 from cable_vernier.core.events import EventTable
 from cable_vernier.core.farey import (check_prediction, farey_neighbours, farey_steps,
                                       predict_deltas)
-from cable_vernier.core.optimize import default_dm_range, sweep_dm
+from cable_vernier.core.optimize import default_dm_range, sweep_dm, vernier_ratios
 
 F = Fraction
 H = F(15)
@@ -153,6 +153,20 @@ def test_section_5_2_sensor_interval():
 def test_table_3_reproducible_rows(marks, dc, dm, sensors, delta, count):
     table = EventTable(marks, F(dc), F(dm), sensors)
     assert distribution(table)[0] == (F(delta), count)
+
+
+@pytest.mark.parametrize('dc, rows, listed', [
+    ('3', TABLE_1, ['4.5', '4', '3.75', '2.5', '2.4']),
+    ('1.5', TABLE_2, ['2.25', '1.6875', '1.8', '1.35']),
+])
+def test_vernier_ratios_give_the_tables_rows(dc, rows, listed):
+    # Section 5.2: dm = dc*p/(p - 1) or dc*p/(p + 1), "being given dc we are able to find all
+    # the valid dm"; the tables' rows of that kind are among them, with minimal step dc/q.
+    ratios = {r.dm: r for r in vernier_ratios(F(dc), H)}
+    printed = {F(dm): (sensors, F(steps[0][0])) for dm, _, sensors, steps in rows}
+    for dm in map(F, listed):
+        assert dm in ratios
+        assert (ratios[dm].sensors, ratios[dm].min_delta) == printed[dm]
 
 
 # Farey analysis ---------------------------------------------------------------------------

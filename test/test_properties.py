@@ -12,7 +12,7 @@ from cable_vernier.core.config import WinchConfig
 from cable_vernier.core.errors import ConfigError
 from cable_vernier.core.events import EventTable
 from cable_vernier.core.farey import check_prediction, farey_neighbours, step_bound
-from cable_vernier.core.optimize import sweep_dm
+from cable_vernier.core.optimize import sweep_dm, vernier_ratios
 from cable_vernier.core.sequences import de_bruijn, window_repeats
 
 F = Fraction
@@ -144,6 +144,16 @@ def test_sweep_matches_event_table(marks, dc_cm, low_cm, span, step_mm, sensors)
             assert c.mean == pytest.approx(table.mean_delta, rel=1e-12)
         if table.count >= 3:
             assert c.variance == pytest.approx(table.variance_delta, rel=1e-9, abs=1e-15)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(2, 60), st.integers(50, 500))
+def test_vernier_ratios_minimal_step(marks, dc_cm):
+    dc = F(dc_cm, 100)
+    for r in vernier_ratios(dc, F(15)):
+        assert abs(r.dm - dc) == r.min_delta == dc / r.q
+        table = EventTable(marks, dc, r.dm, r.sensors)
+        assert table.deltas()[0].value == r.min_delta
 
 
 # Configuration validation ----------------------------------------------------------------

@@ -21,7 +21,7 @@ from cable_vernier.core.errors import ConfigError
 from cable_vernier.core.events import EventTable
 from cable_vernier.core.farey import check_prediction, farey_neighbours, farey_steps
 from cable_vernier.core.optimize import (Candidate, default_dm_range, grid, sweep_dc,
-                                         sweep_dm)
+                                         sweep_dm, vernier_ratios)
 from cable_vernier.core.sequences import format_sequence
 
 NAME = 'report'
@@ -131,6 +131,17 @@ def build_report(config: WinchConfig, out_dir: str | None, max_sensors: int,
     wide = sweep_dm(dc, marks, h, wide_low, wide_high, GRID)
     per_count = wide.best_per_sensor_count('travel')
 
+    ratios = []
+    for r in vernier_ratios(dc, h, max_sensors):
+        t = EventTable(marks, dc, r.dm, r.sensors)
+        first = t.deltas()[0] if t.count > 1 else None
+        ratios.append({'dm': float(r.dm), 'dm_exact': str(r.dm), 'p': r.p, 'q': r.q,
+                       'sensors': r.sensors, 'rho_max': float(t.rho_max),
+                       'distinct': t.count, 'min_delta': float(r.min_delta),
+                       'min_count': first.count if first else 0,
+                       'mean': t.mean_delta, 'variance': t.variance_delta,
+                       'coincident': t.summary()['coincident']})
+
     range_target = table.rho_max
     dc_values = [] if marks < 2 else grid(
         max(GRID, math.ceil((range_target - h) / (marks - 1) / GRID) * GRID),
@@ -149,6 +160,7 @@ def build_report(config: WinchConfig, out_dir: str | None, max_sensors: int,
             'configured_rank': rank, 'best': [cand(c) for c in same_top],
         },
         'best_per_sensor_count': [cand(c) for c in per_count],
+        'vernier_ratios': ratios,
         'dc_for_range': {'rho_target': float(range_target), 'sensors': sensors,
                          'best': [cand(c) for c in dc_top]},
         'colours': colour_options(marks),
@@ -237,6 +249,16 @@ def print_report(r: dict) -> None:
     for c in r['best_per_sensor_count']:
         mark = ' <- configured count' if c['sensors'] == w['sensors'] else ''
         print('    ' + row(c) + mark)
+    print()
+    print('-- dm with the most minimal steps: dm/dc = p/(p-1) or p/(p+1) (section 5.2) --')
+    print(f'    {"dm":>10} {"p/q":>6} {"sensors":>7} {"rho_max":>8} {"events":>6} '
+          f'{"min Δρ":>13} {"mean":>8} {"variance":>8} coincident')
+    for v in r['vernier_ratios']:
+        exact = '' if len(fmt(v['dm'])) <= 6 else ' ≈'
+        print(f'    {fmt(v["dm"], 5) + exact:>10} {v["p"]:>3}/{v["q"]:<2} {v["sensors"]:>7} '
+              f'{fmt(v["rho_max"], 5):>8} {v["distinct"]:>6} {fmt(v["min_delta"], 4):>7} '
+              f'×{v["min_count"]:<4} {v["mean"]:>8.4f} {v["variance"]:>8.5f} '
+              f'{v["coincident"]:>5}')
     print()
     d = r['dc_for_range']
     print(f'-- Mark spacing for the same range (rho_max >= {fmt(d["rho_target"])} m, '

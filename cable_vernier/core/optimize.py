@@ -316,3 +316,43 @@ def grid(low: Fraction, high: Fraction, step: Fraction) -> list[Fraction]:
     """Exact decimal grid low, low + step, ... <= high."""
     low, high, step = Fraction(low), Fraction(high), Fraction(step)
     return [low + i * step for i in range(grid_count(low, high, step))]
+
+
+@dataclass(frozen=True)
+class VernierRatio:
+    """A dm with dm/dc = p/q, q = p -+ 1: the closest fraction is 1/1 (section 5.2)."""
+
+    dc: Fraction
+    dm: Fraction
+    p: int
+    q: int
+    sensors: int
+
+    @property
+    def min_delta(self) -> Fraction:
+        """dc/q = |dm - dc|: the step from (k1, k) to (k1 + 1, k + 1)."""
+        return self.dc / self.q
+
+
+def vernier_ratios(dc: Fraction, height: Fraction, max_sensors: int = 15) -> list[VernierRatio]:
+    """The dm of section 5.2 with the most minimal steps: dm = dc*p/(p - 1) or dc*p/(p + 1).
+
+    With dm/dc = p/q and q = p -+ 1 (p, q >= 2) the fraction closest to dm/dc is 1/1, so
+    the events of (k1, k) and (k1 + 1, k + 1) are dc/q apart for every pair in range: the
+    largest possible number of minimal steps. Kept when q <= kmax = floor(h/dm) (the paper's
+    "p - 1 lower or equal to the number of sensors") and 2 <= kmax <= max_sensors; when
+    q < kmax some events also coincide (the paper's 23 for dm 2.4). Ascending by dm.
+    """
+    dc, height = Fraction(dc), Fraction(height)
+    out = []
+    for p in range(2, 4 * max_sensors + 2):
+        for q in (p - 1, p + 1):
+            if q < 2:
+                continue
+            dm = dc * p / q
+            if dm > height:
+                continue
+            kmax = int(height // dm)
+            if 2 <= kmax <= max_sensors and q <= kmax:
+                out.append(VernierRatio(dc, dm, p, q, kmax))
+    return sorted(out, key=lambda r: r.dm)
