@@ -16,10 +16,9 @@ Within a stream, a stamp older than the previous one is rejected as going backwa
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 import heapq
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 ENCODER = 0
 COLOURS = 1
@@ -27,15 +26,15 @@ STREAMS = (ENCODER, COLOURS)
 STREAM_NAMES = {ENCODER: 'joint_states', COLOURS: 'color_readings'}
 
 
-@dataclass(frozen=True, order=True)
-class Input:
-    """One input of the estimator: ``value`` is the angle (encoder) or the readings."""
+class Input(NamedTuple):
+    """One input of the estimator: ``value`` is the angle (encoder) or the readings. Sorted as
+    a tuple: (stamp, stream, seq) is unique, so ``value`` is never compared."""
 
     stamp: float
     stream: int
     seq: int
-    value: Any = field(compare=False)
-    extra: Any = field(compare=False, default=None)   # passed through (e.g. the frame_id)
+    value: Any
+    extra: Any = None   # passed through (e.g. the message's frame_id)
 
 
 class StampOrder:
@@ -49,7 +48,7 @@ class StampOrder:
 
     def reset(self) -> None:
         self.heap: list[Input] = []
-        self.last = {s: -math.inf for s in STREAMS}
+        self.last = [-math.inf, -math.inf]       # newest stamp per stream
         self.released: tuple[float, int] = (-math.inf, -1)
         self.seq = 0
         self.counters = {'backwards': 0, 'late': 0}
@@ -58,33 +57,35 @@ class StampOrder:
              ) -> tuple[list[Input], str | None]:
         """Add one input; returns the inputs now released (in order) and, when this input is
         rejected, the reason ('backwards' within its stream, or 'late')."""
-        if stream not in self.last:
+        if stream != ENCODER and stream != COLOURS:
             raise ValueError(f'unknown stream {stream}')
-        if stamp < self.last[stream]:
+        last = self.last
+        if stamp < last[stream]:
             self.counters['backwards'] += 1
             return [], 'backwards'
         if (stamp, stream) < self.released:
             self.counters['late'] += 1
             return [], 'late'
-        self.last[stream] = stamp
-        heapq.heappush(self.heap, Input(stamp, stream, self.seq, value, extra))
+        last[stream] = stamp
+        heap = self.heap
+        heapq.heappush(heap, Input(stamp, stream, self.seq, value, extra))
         self.seq += 1
-        return self._release(), None
-
-    def _releasable(self, item: Input) -> bool:
-        key = (item.stamp, item.stream)
-        newest = max(self.last.values())
-        if item.stamp <= newest - self.max_skew:
-            return True
-        return all(key < (self.last[s], s) for s in STREAMS if s != item.stream)
-
-    def _release(self) -> list[Input]:
+        # Release what no input still to come can precede (see the module docstring).
         out = []
-        while self.heap and self._releasable(self.heap[0]):
-            item = heapq.heappop(self.heap)
-            self.released = max(self.released, (item.stamp, item.stream))
+        horizon = max(last) - self.max_skew
+        while heap:
+            item = heap[0]
+            other = 1 - item.stream
+            if not (item.stamp <= horizon or (item.stamp, item.stream) < (last[other], other)):
+                break
+            heapq.heappop(heap)
             out.append(item)
-        return out
+        if out:
+            last_out = out[-1]
+            key = (last_out.stamp, last_out.stream)
+            if key > self.released:
+                self.released = key
+        return out, None
 
     def flush(self) -> list[Input]:
         """Release everything held (end of a bag, or a stream that went silent)."""
