@@ -2,7 +2,8 @@
 
 - ``plot_delta_vs_rho``: Δρ between successive events against the cable length ρ, one panel
   per geometry (the paper's Fig. 2).
-- ``plot_mean_variance``: mean and sample variance of Δρ against dm for one dc (Fig. 3).
+- ``plot_mean_variance``: mean and sample variance of Δρ against dm for one dc (Fig. 3),
+  with the mean travel since the last event (the optimizer's default ranking figure).
 """
 from __future__ import annotations
 
@@ -63,8 +64,10 @@ def plot_mean_variance(sweep: Sweep, path: str | os.PathLike,
     dm = sweep.dm_metres()
     fig, ax = plt.subplots(figsize=(8.0, 4.5))
     ax.plot(dm, sweep.mean, '-', color='tab:blue', linewidth=1.2, label='mean Δρ')
+    ax.plot(dm, sweep.travel, '--', color='tab:green', linewidth=1.0,
+            label='mean travel since the last event')
     ax.set_xlabel('sensor spacing dm (m)')
-    ax.set_ylabel('mean Δρ (m)', color='tab:blue')
+    ax.set_ylabel('mean Δρ, mean travel (m)', color='tab:blue')
     ax.tick_params(axis='y', colors='tab:blue')
     ax.grid(True, alpha=0.3)
     ax2 = ax.twinx()
@@ -87,7 +90,7 @@ def plot_mean_variance(sweep: Sweep, path: str | os.PathLike,
                 ax.axvline(edge, color='black', linewidth=0.5, alpha=0.3)
     ax.set_title(title or f'Δρ against dm: dc {_fmt(sweep.dc)}, {sweep.marks} marks, '
                  f'h {_fmt(sweep.height)}', fontsize=10)
-    lines = ax.get_lines()[:1] + ax2.get_lines()[:1]
+    lines = ax.get_lines()[:2] + ax2.get_lines()[:1]
     ax.legend(lines, [str(line.get_label()) for line in lines], loc='upper left', fontsize=9)
     fig.tight_layout()
     return _save(fig, path)

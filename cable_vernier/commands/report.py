@@ -152,6 +152,7 @@ def build_report(config: WinchConfig, out_dir: str | None, max_sensors: int,
 
     report = {
         'config': winch_dict(config),
+        'sweep_offset': float(config.rho_offset),
         'events': events,
         'farey': farey,
         'dm_same_sensors': {
@@ -237,6 +238,10 @@ def print_report(r: dict) -> None:
     print(f'-- Sensor spacing with {s["sensors"]} sensors (section 5.2): dm '
           f'{fmt(s["dm_min"])}..{fmt(s["dm_max"])} by {fmt(s["dm_step"])} m, '
           f'{s["values"]} values --')
+    if r['sweep_offset']:
+        print(f'note: the sweeps use the paper\'s dead length b = h - dm; this winch\'s b '
+              f'shifts every length by {fmt(r["sweep_offset"])} m, so its own figures above '
+              'differ slightly from its row below')
     print(f'ranked by mean travel since the last event (lower = less encoder-only '
           f'interpolation); the configured dm {fmt(w["dm"])} ranks '
           f'{s["configured_rank"]} of {s["values"]}')
