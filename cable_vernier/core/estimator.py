@@ -86,7 +86,7 @@ class EstimatorParams:
     gate_sigmas: float = 4.0
     gate_min: float = 0.01            # m
     gate_max_fraction: float = 0.3    # of dc: gate never wider than this
-    length_noise: float = 2e-7        # m^2 per m travelled (random walk of the length)
+    length_noise: float = 5e-8        # m^2 per m travelled (random walk of the length)
     radius_noise: float = 1e-10       # m^2 per m travelled (random walk of the radius)
     radius_sigma_rel: float = 0.01    # prior of an unseen layer's radius
     strain_sigma: float = 0.01        # prior of the strain
@@ -100,6 +100,8 @@ class EstimatorParams:
     encoder_buffer: int = 4000        # encoder samples kept for time alignment
     colour_buffer: int = 4000         # colour readings waiting for the encoder
     prior_track_sigma: float = 0.05   # a prior at least this good starts tracking directly
+    score_memory: float = 0.98        # forgetting of the model log-likelihoods, per event
+    strain_switch: float = 6.0        # nats by which the strain model must win to be used
 
 
 @dataclass
@@ -173,6 +175,96 @@ class _SimpleInitFilter:
 
     def initial_length(self) -> float | None:
         return self._hyp[0] if self.identified else None
+
+
+class _Track:
+    """One Kalman filter on x = [rho_a, r, e] at the anchor angle (see the module doc).
+
+    ``strain`` False fixes e = 0 (its variance stays 0, so updates never move it).
+    """
+
+    __slots__ = ('rho_a', 'theta_a', 't_a', 'r', 'e', 'P', 'travel_a', 'layer', 'score',
+                 'rejects', 'reject_sensors', 'strain', 'crossing', 'name')
+
+    def __init__(self, name: str, strain: bool) -> None:
+        self.name = name
+        self.strain = strain
+        self.start(math.nan, 1.0, 0.0, 0.0, 0.1, 1e-6, 0.0, 0.0, 0)
+
+    def start(self, length: float, var: float, theta: float, stamp: float, r: float,
+              var_r: float, var_e: float, travel: float, layer: int) -> None:
+        self.rho_a = length
+        self.theta_a = theta
+        self.t_a = stamp
+        self.r = r
+        self.e = 0.0
+        self.P = [var, 0.0, 0.0, var_r, 0.0, var_e if self.strain else 0.0]
+        self.travel_a = travel        # total travel at the anchor
+        self.layer = layer
+        self.score = 0.0
+        self.rejects = 0
+        self.reject_sensors: set[int] = set()
+        self.crossing: tuple[int, int] | None = None
+
+    def predict(self, theta: float) -> float:
+        return self.rho_a + self.r * (theta - self.theta_a)
+
+    def variance(self, theta: float, travel: float, length_noise: float) -> float:
+        p00, p01, _, p11, _, _ = self.P
+        d = theta - self.theta_a
+        return p00 + 2.0 * d * p01 + d * d * p11 + length_noise * (travel - self.travel_a)
+
+    def move_anchor(self, theta: float, stamp: float, travel: float,
+                    params: 'EstimatorParams') -> None:
+        """Predict the state to drum angle ``theta`` (process noise for the travel so far)."""
+        d = theta - self.theta_a
+        p00, p01, p02, p11, p12, p22 = self.P
+        moved = max(0.0, travel - self.travel_a)
+        # x' = F x with F = [[1, d, 0], [0, 1, 0], [0, 0, 1]], plus travel/time noise.
+        self.P = [p00 + 2.0 * d * p01 + d * d * p11 + params.length_noise * moved,
+                  p01 + d * p11, p02 + d * p12, p11 + params.radius_noise * moved, p12,
+                  p22 + (params.strain_noise * max(0.0, stamp - self.t_a) if self.strain
+                         else 0.0)]
+        self.rho_a += self.r * d
+        self.theta_a = theta
+        self.t_a = stamp
+        self.travel_a = travel
+
+    def innovation(self, theta: float, rho_nominal: float, L: float, travel: float,
+                   params: 'EstimatorParams') -> tuple[float, float]:
+        """(residual, its variance) of an event: rho_nominal = rho(theta) - e L."""
+        d = theta - self.theta_a
+        p00, p01, p02, p11, p12, p22 = self.P
+        ph0 = p00 + d * p01 - L * p02
+        ph1 = p01 + d * p11 - L * p12
+        ph2 = p02 + d * p12 - L * p22
+        s = (ph0 + d * ph1 - L * ph2 + params.length_noise * max(0.0, travel - self.travel_a)
+             + params.event_sigma ** 2)
+        residual = rho_nominal + self.e * L - self.predict(theta)
+        return residual, s
+
+    def update(self, theta: float, stamp: float, rho_nominal: float, L: float, travel: float,
+               params: 'EstimatorParams') -> None:
+        self.move_anchor(theta, stamp, travel, params)
+        p00, p01, p02, p11, p12, p22 = self.P
+        a0 = p00 - L * p02
+        a1 = p01 - L * p12
+        a2 = p02 - L * p22
+        s = a0 - L * a2 + params.event_sigma ** 2
+        innovation = rho_nominal - (self.rho_a - self.e * L)
+        self.rho_a += a0 / s * innovation
+        self.r += a1 / s * innovation
+        self.e += a2 / s * innovation
+        self.P = [p00 - a0 * a0 / s, p01 - a0 * a1 / s, p02 - a0 * a2 / s,
+                  p11 - a1 * a1 / s, p12 - a1 * a2 / s, max(0.0, p22 - a2 * a2 / s)]
+
+    def reject_run(self, sensor: int) -> None:
+        self.rejects += 1
+        self.reject_sensors.add(sensor)
+
+    def accept_run(self) -> None:
+        self.rejects = 0
+        self.reject_sensors.clear()
 
 
 class LengthEstimator:
@@ -266,7 +358,7 @@ class LengthEstimator:
             'encoder_samples', 'colour_readings', 'events_used', 'events_rejected',
             'events_during_init', 'pulses_discarded', 'bad_input', 'colour_too_old',
             'colour_dropped', 'encoder_jumps', 'lost', 'init_restarts', 'layer_changes',
-            'sensor_failures')}
+            'sensor_failures', 'model_switches')}
         self._times: deque[float] = deque(maxlen=p.encoder_buffer)
         self._angles: deque[float] = deque(maxlen=p.encoder_buffer)
         self._pending: deque[tuple[float, Any]] = deque()
@@ -289,26 +381,25 @@ class LengthEstimator:
         self._last_reason = ''
 
     def _clear_tracking(self) -> None:
-        self._rho_a = math.nan
-        self._theta_a = 0.0
-        self._t_a = 0.0
-        self._r = self.nominal_radius
-        self._e = 0.0
-        self._P = [0.0] * 6           # p00 p01 p02 p11 p12 p22 (rho, r, e) at the anchor
-        self._travel_a = 0.0          # m of cable travelled since the anchor
-        self._travel = 0.0            # m of cable travelled in total (health bookkeeping)
-        self._layer = 0
-        self._rejects = 0
-        self._reject_sensors: set[int] = set()
+        self._tracks = [_Track('no strain', False), _Track('strain', True)]
+        self._active = self._tracks[0]
+        self._travel = 0.0            # m of cable travelled in total while tracking
         self._accepted: deque[tuple[float, float, int]] = deque(maxlen=24)
-        self._crossing: tuple[int, int, float, int] | None = None
         self._health_index = 0
+
+    @property
+    def _r(self) -> float:
+        return self._active.r
+
+    @property
+    def _layer(self) -> int:
+        return self._active.layer
 
     @property
     def length(self) -> float | None:
         if self.state != EstimatorState.TRACKING or not self._times:
             return None
-        return self._rho_a + self._r * (self._angles[-1] - self._theta_a)
+        return self._active.predict(self._angles[-1])
 
     @property
     def sigma(self) -> float | None:
@@ -318,21 +409,28 @@ class LengthEstimator:
 
     @property
     def radius(self) -> float | None:
+        """Drum radius of the current layer (strain removed), m."""
         if self.state != EstimatorState.TRACKING:
             return None
-        return self._r / (1.0 + self._e)
+        return self._active.r / (1.0 + self._active.e)
 
     @property
     def strain(self) -> float | None:
+        """Estimated cable strain (from the strain model, whether or not it is in use)."""
         if self.state != EstimatorState.TRACKING:
             return None
-        return self._e
+        return self._tracks[1].e
 
     @property
     def strain_sigma(self) -> float | None:
         if self.state != EstimatorState.TRACKING:
             return None
-        return math.sqrt(max(self._P[5], 0.0))
+        return math.sqrt(max(self._tracks[1].P[5], 0.0))
+
+    @property
+    def strain_compensated(self) -> bool:
+        """Whether the strain model is the one giving the length (strain significant)."""
+        return self.state == EstimatorState.TRACKING and self._active.strain
 
     @property
     def hypotheses_alive(self) -> int:
@@ -354,8 +452,9 @@ class LengthEstimator:
         return out
 
     def layer_model(self) -> dict[str, list[float]]:
-        """Learned layer changes (m of cable length) and radii (m), for inspection."""
+        """Layer changes (m of cable length, learned where seen) and learned radii (m)."""
         return {'bounds': list(self._bounds),
+                'bound_sigma': [math.sqrt(v) for v in self._bound_var],
                 'radii': [self._learned_radius.get(i, (math.nan, 0.0))[0]
                           for i in range(len(self._bounds) + 1)]}
 
@@ -370,6 +469,7 @@ class LengthEstimator:
         out['radius'] = radius if radius is not None else math.nan
         strain = self.strain
         out['strain'] = strain if strain is not None else math.nan
+        out['strain_compensated'] = int(self.strain_compensated)
         out['layer'] = self._layer
         out['hypotheses_alive'] = self.hypotheses_alive
         for i, h in enumerate(self._health):
@@ -379,17 +479,18 @@ class LengthEstimator:
 
     def set_length(self, length: float, sigma: float = 0.001) -> None:
         """Manual initialization: the length now (at the latest encoder sample)."""
-        if not (math.isfinite(length) and math.isfinite(sigma) and sigma > 0):
+        if not (isinstance(length, (int, float)) and isinstance(sigma, (int, float))
+                and math.isfinite(length) and math.isfinite(sigma) and sigma > 0):
             self.counters['bad_input'] += 1
             return
         theta = self._angles[-1] if self._angles else 0.0
         t = self._times[-1] if self._times else 0.0
-        self._start_tracking(length, sigma, theta, t, 'set_length')
+        self._start_tracking(float(length), float(sigma), theta, t, 'set_length')
 
     def set_prior(self, length: float, sigma: float, angle: float) -> None:
         """Warm start: the length was ``length`` +- ``sigma`` at drum angle ``angle``."""
-        if not (math.isfinite(length) and math.isfinite(sigma) and sigma > 0
-                and math.isfinite(angle)):
+        if not all(isinstance(v, (int, float)) and math.isfinite(v)
+                   for v in (length, sigma, angle)) or not sigma > 0:
             self.counters['bad_input'] += 1
             return
         if sigma <= self.params.prior_track_sigma:
@@ -451,14 +552,11 @@ class LengthEstimator:
                         reason: str) -> None:
         p = self.params
         self._clear_tracking()
-        self._layer = self._layer_of(length)
-        r, var_r = self._layer_prior(self._layer)
-        self._rho_a = length
-        self._theta_a = theta
-        self._t_a = stamp
-        self._r = r
-        self._e = 0.0
-        self._P = [sigma * sigma, 0.0, 0.0, var_r, 0.0, p.strain_sigma ** 2]
+        layer = self._layer_of(length)
+        r, var_r = self._layer_prior(layer)
+        for track in self._tracks:
+            track.start(length, sigma * sigma, theta, stamp, r, var_r, p.strain_sigma ** 2,
+                        0.0, layer)
         self._filter = None
         self._prior = None
         self._health_index = self._index_above(length)
@@ -489,21 +587,10 @@ class LengthEstimator:
             if stamp <= last_t:
                 self.counters['bad_input'] += 1
                 return None
-            last_theta = self._angles[-1]
             dt = stamp - last_t
-            dtheta = angle - last_theta
+            dtheta = angle - self._angles[-1]
             if abs(dtheta) > self.params.max_velocity * dt + self.params.jump_tolerance:
-                self.counters['encoder_jumps'] += 1
-                times.append(stamp)
-                self._angles.append(angle)
-                self._pending.clear()
-                self._pulses = [_Pulse() for _ in range(self.sensors)]
-                if self.state == EstimatorState.TRACKING:
-                    self._lose(f'encoder jump of {dtheta:.3f} rad in {dt:.4f} s', stamp)
-                elif self.state != EstimatorState.UNINITIALIZED:
-                    self._filter = self._make_filter()
-                    self._filter_origin = angle
-                    self._filter_fed = 0.0
+                self._encoder_jump(stamp, angle, dtheta, dt)
                 return None
             self._velocity = 0.8 * self._velocity + 0.2 * dtheta / dt
         else:
@@ -516,16 +603,19 @@ class LengthEstimator:
             self._start_filter(stamp, 'first encoder sample')
             state = self.state
         if state == EstimatorState.TRACKING:
-            self._advance(angle, dtheta)
+            self._travel += abs(dtheta) * self._active.r
+            if self._bounds:
+                for track in self._tracks:
+                    self._check_crossing(track, angle)
         pending = self._pending
         while pending and pending[0][0] <= stamp:
             t, ids = pending.popleft()
             self._colour_at(t, ids)
-        state = self.state
-        if state == EstimatorState.TRACKING:
-            rho = self._rho_a + self._r * (angle - self._theta_a)
+        if self.state == EstimatorState.TRACKING:
+            track = self._active
+            rho = track.rho_a + track.r * (angle - track.theta_a)
             self._check_health(rho)
-            return LengthSample(stamp, rho, self._r * self._velocity, self._sigma_at(angle))
+            return LengthSample(stamp, rho, track.r * self._velocity, self._sigma_at(angle))
         if self._filter is not None:
             travel = (angle - self._filter_origin) * self._odometry_radius()
             if abs(travel - self._filter_fed) > 0.002:
@@ -538,68 +628,57 @@ class LengthEstimator:
                     self._filter_origin = angle
         return None
 
-    def _advance(self, angle: float, dtheta: float) -> None:
-        """Follow the drum between events; switch layer when the length crosses a change."""
-        self._travel_a += abs(dtheta) * self._r
-        self._travel += abs(dtheta) * self._r
-        if not self._bounds:
-            return
-        rho = self._rho_a + self._r * (angle - self._theta_a)
-        layer = self._layer
-        if layer < len(self._bounds) and rho < self._bounds[layer]:
-            self._cross(layer, layer + 1, self._bounds[layer], angle)
-        elif layer > 0 and rho > self._bounds[layer - 1]:
-            self._cross(layer, layer - 1, self._bounds[layer - 1], angle)
+    def _encoder_jump(self, stamp: float, angle: float, dtheta: float, dt: float) -> None:
+        self.counters['encoder_jumps'] += 1
+        self._times.append(stamp)
+        self._angles.append(angle)
+        self._pending.clear()
+        self._pulses = [_Pulse() for _ in range(self.sensors)]
+        if self.state == EstimatorState.TRACKING:
+            self._lose(f'encoder jump of {dtheta:.3f} rad in {dt:.4f} s', stamp)
+        elif self.state != EstimatorState.UNINITIALIZED:
+            # Odometry since the filter started is meaningless now: start it again.
+            self.counters['init_restarts'] += 1
+            self._filter = self._make_filter()
+            self._filter_origin = angle
+            self._filter_fed = 0.0
+            self._transition(self.state, 'encoder jump: identification restarted', stamp)
 
-    def _cross(self, old: int, new: int, bound: float, angle: float) -> None:
-        """Move the anchor to the predicted layer change and take the new layer's radius."""
-        r_old = self._r
-        theta_b = self._theta_a + (bound - self._rho_a) / r_old
-        self._move_anchor(theta_b, self._times[-1])
-        self._learned_radius[old] = (self._r, self._P[3])
+    def _check_crossing(self, track: _Track, angle: float) -> None:
+        """Switch layer when the length crosses a (predicted or learned) layer change."""
+        rho = track.rho_a + track.r * (angle - track.theta_a)
+        layer = track.layer
+        bounds = self._bounds
+        if layer < len(bounds) and rho < bounds[layer]:
+            self._cross(track, layer + 1, bounds[layer], angle)
+        elif layer > 0 and rho > bounds[layer - 1]:
+            self._cross(track, layer - 1, bounds[layer - 1], angle)
+
+    def _cross(self, track: _Track, new: int, bound: float, angle: float) -> None:
+        """Move the anchor to the layer change and take the new layer's radius."""
+        old = track.layer
+        r_old = track.r
+        theta_b = track.theta_a + (bound - track.rho_a) / r_old
+        track.move_anchor(theta_b, self._times[-1], self._travel, self.params)
+        if track is self._active:
+            self._learned_radius[old] = (track.r, track.P[3])
+            self.counters['layer_changes'] += 1
+            LOG.debug('layer %d -> %d at rho %.3f', old, new, bound)
         r_new, var_new = self._layer_prior(new)
-        p00, p01, p02, p11, p12, p22 = self._P
-        # Where the change really is stays uncertain until learned: an angle error there
-        # turns into a length error of (r_new - r_old) * angle.
+        p00, _, p02, _, _, p22 = track.P
+        # Until learned, where the change is stays uncertain: an angle error there turns
+        # into a length error of (r_new - r_old) * angle.
         index = min(old, new)
         angle_var = self._bound_var[index] / (r_old * r_old)
-        p00 += (r_new - r_old) ** 2 * angle_var
-        self._P = [p00, 0.0, p02, var_new, 0.0, p22]
-        self._r = r_new
-        self._layer = new
-        self._crossing = (index, old, theta_b, 0)
-        self.counters['layer_changes'] += 1
-        LOG.debug('layer %d -> %d at rho %.3f (radius %.5f -> %.5f)', old, new, bound,
-                  r_old, r_new)
+        track.P = [p00 + (r_new - r_old) ** 2 * angle_var, 0.0, p02, var_new, 0.0, p22]
+        track.r = r_new
+        track.layer = new
+        track.crossing = (index, old)
         # A fast move may cross two changes in one sample.
-        rho = self._rho_a + self._r * (angle - self._theta_a)
-        if new < len(self._bounds) and rho < self._bounds[new] and new > old:
-            self._cross(new, new + 1, self._bounds[new], angle)
-        elif new > 0 and rho > self._bounds[new - 1] and new < old:
-            self._cross(new, new - 1, self._bounds[new - 1], angle)
-
-    def _move_anchor(self, theta: float, stamp: float) -> None:
-        """Predict the state to drum angle ``theta`` (process noise for the travel so far)."""
-        p = self.params
-        d = theta - self._theta_a
-        p00, p01, p02, p11, p12, p22 = self._P
-        travel = self._travel_a
-        # x' = F x, F = [[1, d, 0], [0, 1, 0], [0, 0, 1]]
-        n00 = p00 + 2.0 * d * p01 + d * d * p11 + p.length_noise * travel
-        n01 = p01 + d * p11
-        n02 = p02 + d * p12
-        n11 = p11 + p.radius_noise * travel
-        n22 = p22 + p.strain_noise * max(0.0, stamp - self._t_a)
-        self._P = [n00, n01, n02, n11, p12, n22]
-        self._rho_a += self._r * d
-        self._theta_a = theta
-        self._t_a = stamp
-        self._travel_a = 0.0
+        self._check_crossing(track, angle)
 
     def _sigma_at(self, theta: float) -> float:
-        p00, p01, _, p11, _, _ = self._P
-        d = theta - self._theta_a
-        var = p00 + 2.0 * d * p01 + d * d * p11 + self.params.length_noise * self._travel_a
+        var = self._active.variance(theta, self._travel, self.params.length_noise)
         return math.sqrt(var) if var > 0.0 else 0.0
 
     # Sensor health -----------------------------------------------------------------------
@@ -629,7 +708,7 @@ class LengthEstimator:
 
     def _event_length(self, i: int) -> float:
         mark = self._all_mark[i]
-        return self._all_rho[i] + self._e * ((self.marks - mark) * self.dc + self.b)
+        return self._all_rho[i] + self._active.e * ((self.marks - mark) * self.dc + self.b)
 
     def _expected(self, i: int) -> None:
         k = self._all_sensor[i] - 1
@@ -772,6 +851,7 @@ class LengthEstimator:
         self._on_event(t_c, k + 1, colour, theta_c)
 
     # Events ------------------------------------------------------------------------------
+    # Events ------------------------------------------------------------------------------
     def _on_event(self, t: float, sensor: int, colour: int, theta: float) -> None:
         state = self.state
         if state == EstimatorState.TRACKING:
@@ -813,95 +893,118 @@ class LengthEstimator:
             self._transition(EstimatorState.INITIALIZING,
                              'identification failed (no consistent hypothesis): restarted', t)
 
+    def _match(self, track: _Track, theta: float, rhos: list[float], marks: list[int]
+               ) -> tuple[int, float, float, float, float]:
+        """Nearest candidate for a track: (index, L, residual, variance, gate)."""
+        p = self.params
+        rho_pred = track.predict(theta)
+        e = track.e
+        best = 0
+        best_res = math.inf
+        for i, r in enumerate(rhos):
+            res = r + e * ((self.marks - marks[i]) * self.dc + self.b) - rho_pred
+            if abs(res) < abs(best_res):
+                best, best_res = i, res
+        L = (self.marks - marks[best]) * self.dc + self.b
+        res, s = track.innovation(theta, rhos[best], L, self._travel, p)
+        gate = min(self._gate_max, max(p.gate_min, p.gate_sigmas * math.sqrt(max(s, 1e-12))))
+        return best, L, res, s, gate
+
     def _track_event(self, t: float, sensor: int, colour: int, theta: float) -> None:
         p = self.params
         k = sensor - 1
         self._pulse_travel[k] = self._travel
         self._missed[k] = 0
-        rho_pred = self._rho_a + self._r * (theta - self._theta_a)
         candidates = self._by_key.get((sensor, colour))
         if not candidates:
             self._reject(t, sensor, 0, colour, math.nan, math.nan, 'no such event')
             return
         rhos, marks = candidates
-        e = self._e
-        best = -1
-        best_res = math.inf
-        for i, r in enumerate(rhos):
-            length = (self.marks - marks[i]) * self.dc + self.b
-            res = r + e * length - rho_pred
-            if abs(res) < abs(best_res):
-                best, best_res = i, res
+        healthy = self._health[k] == 'ok'
+        results = {}
+        for track in self._tracks:
+            best, L, res, s, gate = self._match(track, theta, rhos, marks)
+            ok = abs(res) <= gate
+            if healthy:
+                # Log-likelihood, forgotten over ~50 events: chooses the strain model.
+                if ok:
+                    ll = -0.5 * (res * res / s + math.log(s))
+                else:
+                    ll = -0.5 * (gate * gate / s + math.log(s)) - 2.0
+                track.score = p.score_memory * track.score + ll
+            if ok:
+                track.update(theta, t, rhos[best], L, self._travel, p)
+                track.accept_run()
+            elif healthy:
+                track.reject_run(sensor)
+            results[track.name] = (best, L, res, gate, ok)
+        self._select_track(t)
+        best, L, res, gate, ok = results[self._active.name]
         mark = marks[best]
-        L = (self.marks - mark) * self.dc + self.b
-        rho_event = rhos[best] + e * L
-        # Innovation variance with H = [1, d, -L] on (rho_a, r, e), travel noise included.
-        d = theta - self._theta_a
-        p00, p01, p02, p11, p12, p22 = self._P
-        ph0 = p00 + d * p01 - L * p02
-        ph1 = p01 + d * p11 - L * p12
-        ph2 = p02 + d * p12 - L * p22
-        s = ph0 + d * ph1 - L * ph2 + p.length_noise * self._travel_a + p.event_sigma ** 2
-        gate = min(self._gate_max, max(p.gate_min, p.gate_sigmas * math.sqrt(max(s, 0.0))))
-        health = self._health[k]
-        if abs(best_res) > gate:
-            self._reject(t, sensor, mark, colour, rho_event, best_res,
-                         f'outside the gate ({best_res:+.4f} m, gate {gate:.4f} m)')
+        rho_event = rhos[best] + self._active.e * L
+        if not ok:
+            self._reject(t, sensor, mark, colour, rho_event, res,
+                         f'outside the gate ({res:+.4f} m, gate {gate:.4f} m)')
             return
-        if health != 'ok':
+        if not healthy:
             self._set_health(k, 'ok', 'consistent event')
-        # Update at the event: move the anchor to the event's drum angle, then H = [1, 0, -L].
-        self._move_anchor(theta, t)
-        p00, p01, p02, p11, p12, p22 = self._P
-        a0 = p00 - L * p02
-        a1 = p01 - L * p12
-        a2 = p02 - L * p22
-        s = a0 - L * a2 + p.event_sigma ** 2
-        innovation = rhos[best] - (self._rho_a - self._e * L)
-        self._rho_a += a0 / s * innovation
-        self._r += a1 / s * innovation
-        self._e += a2 / s * innovation
-        self._P = [p00 - a0 * a0 / s, p01 - a0 * a1 / s, p02 - a0 * a2 / s,
-                   p11 - a1 * a1 / s, p12 - a1 * a2 / s, p22 - a2 * a2 / s]
-        self._rejects = 0
-        self._reject_sensors.clear()
         self.counters['events_used'] += 1
-        self._events_out.append(VernierEvent(t, sensor, mark, colour, rho_event, best_res, True,
+        self._events_out.append(VernierEvent(t, sensor, mark, colour, rho_event, res, True,
                                              'used'))
-        corrected = self._rho_a
-        self._accepted.append((theta, corrected, self._layer))
-        self._learned_radius[self._layer] = (self._r, self._P[3])
+        active = self._active
+        self._accepted.append((theta, active.rho_a, active.layer))
+        self._learned_radius[active.layer] = (active.r, active.P[3])
         self._learn_boundary()
+
+    def _select_track(self, t: float) -> None:
+        """Use the strain model only when the events show the strain is significant."""
+        plain, strained = self._tracks
+        margin = self.params.strain_switch
+        active = self._active
+        if active is plain and strained.score > plain.score + margin:
+            self._switch(strained, t, 'strain significant (%.2e)' % strained.e)
+        elif active is strained and plain.score >= strained.score - 1.0:
+            self._switch(plain, t, 'strain no longer significant')
+        # A run of rejections the other model does not share: that model is right.
+        active = self._active
+        other = plain if active is strained else strained
+        if active.rejects >= 2 and other.rejects == 0 and other.score > active.score:
+            self._switch(other, t, 'events consistent only with this model')
+
+    def _switch(self, track: _Track, t: float, reason: str) -> None:
+        LOG.info('tracking with the %s model at t=%.3f: %s', track.name, t, reason)
+        self.counters['model_switches'] += 1
+        self._active = track
 
     def _reject(self, t: float, sensor: int, mark: int, colour: int, rho: float,
                 residual: float, reason: str) -> None:
         self.counters['events_rejected'] += 1
         self._events_out.append(VernierEvent(t, sensor, mark, colour, rho, residual, False,
                                              reason))
-        if self._health[sensor - 1] != 'ok':
+        active = self._active
+        if self._health[sensor - 1] != 'ok' or not active.reject_sensors:
             return
-        self._rejects += 1
-        self._reject_sensors.add(sensor)
-        if self._rejects >= self.params.lost_after and len(self._reject_sensors) >= 2:
-            self._lose(f'{self._rejects} inconsistent events in a row from sensors '
-                       f'{sorted(self._reject_sensors)}', t)
+        if active.rejects >= self.params.lost_after and len(active.reject_sensors) >= 2:
+            self._lose(f'{active.rejects} inconsistent events in a row from sensors '
+                       f'{sorted(active.reject_sensors)}', t)
 
     def _learn_boundary(self) -> None:
         """After a layer change, refit where it was from the events on both sides."""
-        crossing = self._crossing
+        active = self._active
+        crossing = active.crossing
         if crossing is None:
             return
-        index, old, theta_b, _ = crossing
-        new = self._layer
+        index, old = crossing
+        new = active.layer
         side_new = [(th, rho) for th, rho, layer in self._accepted if layer == new]
         side_old = [(th, rho) for th, rho, layer in self._accepted if layer == old]
         if len(side_new) < 6:
             return
-        self._crossing = None
+        active.crossing = None
         if len(side_old) < 4:
             return
-        r_old = self._learned_radius.get(old, (self._r, 0.0))[0]
-        r_new = self._r
+        r_old = self._learned_radius.get(old, (active.r, 0.0))[0]
+        r_new = active.r
         if abs(r_new - r_old) < 0.2 * self.cable_diameter:
             return
         c_old = sum(rho - r_old * th for th, rho in side_old) / len(side_old)
