@@ -41,6 +41,7 @@ log = logging.getLogger(__name__)
 RULES = ('travel', 'variance', 'min', 'count', 'mean')
 SENTINEL = np.iinfo(np.int64).max
 CHUNK_ELEMENTS = 1 << 21   # lattice points per numpy chunk (16 MB of int64)
+MAX_TABLE = 1 << 24        # marks x sensors of one dm (a 128 MB row): beyond, refuse
 
 
 @dataclass(frozen=True)
@@ -229,6 +230,9 @@ def sweep_dm(dc: Fraction, marks: int, height: Fraction, dm_min: Fraction, dm_ma
     dm_t, kmax = dm_t[keep], kmax[keep]
     if dm_t.size == 0:
         raise ValueError('no dm of the sweep fits in the mast')
+    if marks * int(kmax.max()) > MAX_TABLE:
+        raise ValueError(f'{marks} marks x {int(kmax.max())} sensors is too large an event '
+                         'table; raise dm_min')
     top = (marks - 1) * int(dc * scale) + int((kmax - 1).max()) * int(dm_t.max())
     if top >= 2 ** 62:
         raise ValueError(f'lengths too fine for int64 ticks (scale {scale} per metre)')
