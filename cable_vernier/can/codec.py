@@ -167,6 +167,12 @@ class CanCodec:
         self.cycle_modulus = 1 << self.messages['ColourReading'].get_signal_by_name(
             'Cycle').length
         self.max_sensor_index = int(self.signal_max('ColourReading', 'Sensor'))
+        # (signal, minimum, maximum) of each message, precomputed for the per-frame check
+        self.limits: dict[str, list[tuple[str, float, float]]] = {
+            name: [(s.name, -math.inf if s.minimum is None else s.minimum,
+                    math.inf if s.maximum is None else s.maximum)
+                   for s in message.signals if s.minimum is not None or s.maximum is not None]
+            for name, message in self.messages.items()}
         self.counters: Counter[str] = Counter()
         self.decoded = 0
 
@@ -215,15 +221,11 @@ class CanCodec:
             values = message.decode(bytes(data), decode_choices=False, scaling=True)
         except Exception as exc:  # cantools DecodeError, or anything a broken DBC causes
             return self.drop('undecodable', arbitration_id, f'{name}: {exc}')
-        for signal in message.signals:
-            value = values.get(signal.name)
-            if value is None:
-                continue
-            if ((signal.minimum is not None and value < signal.minimum)
-                    or (signal.maximum is not None and value > signal.maximum)):
+        for signal, low, high in self.limits[name]:
+            value = values[signal]
+            if value < low or value > high:
                 return self.drop('out_of_range', arbitration_id,
-                                 f'{name}.{signal.name} = {value} outside '
-                                 f'[{signal.minimum}, {signal.maximum}]')
+                                 f'{name}.{signal} = {value} outside [{low}, {high}]')
         self.decoded += 1
         return self.typed(name, winch, values)
 
