@@ -42,6 +42,8 @@ class ColourClassifier:
     def classify_rgb(self, rows: Sequence[Sequence[int]]) -> list[int]:
         """One reading per sensor, rows of (r, g, b) ints -> colour ids (0 = no mark)."""
         state = self.state
+        br, bg, bb = self.background
+        quiet = self.enter2
         for i, (r, g, b) in enumerate(rows):
             current = state[i]
             if current:
@@ -50,6 +52,8 @@ class ColourClassifier:
                     continue
                 state[i] = 0
                 self._state_rgb[i] = None
+            elif (r - br) ** 2 + (g - bg) ** 2 + (b - bb) ** 2 <= quiet:
+                continue                  # the common case: plain cable, no mark
             best = 0
             best_d = self.enter2
             for cid, (pr, pg, pb) in zip(self.ids, self.rgb):

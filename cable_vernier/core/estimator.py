@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from enum import Enum
 import logging
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -46,8 +46,9 @@ class EstimatorState(str, Enum):
     LOST = 'lost'
 
 
-@dataclass(frozen=True)
-class LengthSample:
+class LengthSample(NamedTuple):
+    """The length at one encoder sample (a named tuple: cheap on the 1 kHz path)."""
+
     stamp: float
     length: float                     # m
     velocity: float                   # m/s (positive when paying out)
@@ -192,13 +193,22 @@ class _Track:
         self.start(math.nan, 1.0, 0.0, 0.0, 0.1, 1e-6, 0.0, 0.0, 0)
 
     def start(self, length: float, var: float, theta: float, stamp: float, r: float,
-              var_r: float, var_e: float, travel: float, layer: int) -> None:
+              var_r: float, var_e: float, travel: float, layer: int,
+              lever: float = 0.0) -> None:
+        """Start at ``length``; ``lever`` is the L of the event that gave it, if any.
+
+        A length identified from an event is its nominal rho = rho - e L: with the strain
+        model the true length is uncertain by L * sigma_e too, correlated with e.
+        """
         self.rho_a = length
         self.theta_a = theta
         self.t_a = stamp
         self.r = r
         self.e = 0.0
-        self.P = [var, 0.0, 0.0, var_r, 0.0, var_e if self.strain else 0.0]
+        if self.strain:
+            self.P = [var + lever * lever * var_e, 0.0, lever * var_e, var_r, 0.0, var_e]
+        else:
+            self.P = [var, 0.0, 0.0, var_r, 0.0, 0.0]
         self.travel_a = travel        # total travel at the anchor
         self.layer = layer
         self.score = 0.0
@@ -364,6 +374,7 @@ class LengthEstimator:
         self._pending: deque[tuple[float, Any]] = deque()
         self._last_colour_stamp = -math.inf
         self._pulses = [_Pulse() for _ in range(self.sensors)]
+        self._pulses_on = 0
         self._events_out: list[VernierEvent] = []
         self.classifier.reset()
         self._filter: Any = None
@@ -386,6 +397,8 @@ class LengthEstimator:
         self._travel = 0.0            # m of cable travelled in total while tracking
         self._accepted: deque[tuple[float, float, int]] = deque(maxlen=24)
         self._health_index = 0
+        self._health_lo = math.inf
+        self._health_hi = -math.inf
 
     @property
     def _r(self) -> float:
@@ -549,17 +562,18 @@ class LengthEstimator:
         return _SimpleInitFilter(self.config, self._by_key, p.odometry_sigma_rel)
 
     def _start_tracking(self, length: float, sigma: float, theta: float, stamp: float,
-                        reason: str) -> None:
+                        reason: str, lever: float = 0.0) -> None:
         p = self.params
         self._clear_tracking()
         layer = self._layer_of(length)
         r, var_r = self._layer_prior(layer)
         for track in self._tracks:
             track.start(length, sigma * sigma, theta, stamp, r, var_r, p.strain_sigma ** 2,
-                        0.0, layer)
+                        0.0, layer, lever)
         self._filter = None
         self._prior = None
         self._health_index = self._index_above(length)
+        self._health_limits()
         self._transition(EstimatorState.TRACKING, reason, stamp)
 
     def _lose(self, reason: str, stamp: float) -> None:
@@ -599,23 +613,37 @@ class LengthEstimator:
         self._angles.append(angle)
         self.counters['encoder_samples'] += 1
         state = self.state
-        if state == EstimatorState.UNINITIALIZED:
+        if state is EstimatorState.UNINITIALIZED:
             self._start_filter(stamp, 'first encoder sample')
             state = self.state
-        if state == EstimatorState.TRACKING:
+        tracking = state is EstimatorState.TRACKING
+        if tracking:
             self._travel += abs(dtheta) * self._active.r
-            if self._bounds:
+            bounds = self._bounds
+            if bounds:
                 for track in self._tracks:
-                    self._check_crossing(track, angle)
+                    layer = track.layer
+                    rho = track.rho_a + track.r * (angle - track.theta_a)
+                    if ((layer < len(bounds) and rho < bounds[layer])
+                            or (layer > 0 and rho > bounds[layer - 1])):
+                        self._check_crossing(track, angle)
         pending = self._pending
-        while pending and pending[0][0] <= stamp:
-            t, ids = pending.popleft()
-            self._colour_at(t, ids)
-        if self.state == EstimatorState.TRACKING:
+        if pending:
+            while pending and pending[0][0] <= stamp:
+                t, ids = pending.popleft()
+                self._colour_at(t, ids)
+            tracking = self.state is EstimatorState.TRACKING
+        if tracking:
             track = self._active
-            rho = track.rho_a + track.r * (angle - track.theta_a)
-            self._check_health(rho)
-            return LengthSample(stamp, rho, track.r * self._velocity, self._sigma_at(angle))
+            d = angle - track.theta_a
+            rho = track.rho_a + track.r * d
+            if not self._health_lo <= rho <= self._health_hi:
+                self._check_health(rho)
+            p00, p01, _, p11, _, _ = track.P
+            var = (p00 + 2.0 * d * p01 + d * d * p11
+                   + self.params.length_noise * (self._travel - track.travel_a))
+            return LengthSample(stamp, rho, track.r * self._velocity,
+                                math.sqrt(var) if var > 0.0 else 0.0)
         if self._filter is not None:
             travel = (angle - self._filter_origin) * self._odometry_radius()
             if abs(travel - self._filter_fed) > 0.002:
@@ -634,6 +662,7 @@ class LengthEstimator:
         self._angles.append(angle)
         self._pending.clear()
         self._pulses = [_Pulse() for _ in range(self.sensors)]
+        self._pulses_on = 0
         if self.state == EstimatorState.TRACKING:
             self._lose(f'encoder jump of {dtheta:.3f} rad in {dt:.4f} s', stamp)
         elif self.state != EstimatorState.UNINITIALIZED:
@@ -695,16 +724,27 @@ class LengthEstimator:
 
     def _check_health(self, rho: float) -> None:
         """Count expected events each sensor missed once the length is past them."""
+        if self._health_lo <= rho <= self._health_hi:
+            return
         i = self._health_index
-        all_rho = self._all_rho
+        n = len(self._all_rho)
         margin = self.params.health_margin
-        while i < len(all_rho) and rho > self._event_length(i) + margin:
+        while i < n and rho > self._event_length(i) + margin:
             self._expected(i)
             i += 1
         while i > 0 and rho < self._event_length(i - 1) - margin:
             i -= 1
             self._expected(i)
         self._health_index = i
+        self._health_limits()
+
+    def _health_limits(self) -> None:
+        """Lengths between which no expected event is passed (cached for the 1 kHz path)."""
+        i = self._health_index
+        margin = self.params.health_margin
+        self._health_hi = (self._event_length(i) + margin if i < len(self._all_rho)
+                           else math.inf)
+        self._health_lo = self._event_length(i - 1) - margin if i > 0 else -math.inf
 
     def _event_length(self, i: int) -> float:
         mark = self._all_mark[i]
@@ -763,7 +803,7 @@ class LengthEstimator:
         if readings.dtype.kind not in 'ui':
             return None
         if len(shape) == 2 and shape == (self.sensors, 3):
-            if readings.min() < 0 or readings.max() > 255:
+            if readings.dtype != np.uint8 and (readings.min() < 0 or readings.max() > 255):
                 return None
             return self.classifier.classify_rgb(readings.tolist())
         if len(shape) == 1 and shape[0] == self.sensors:
@@ -800,6 +840,8 @@ class LengthEstimator:
         return abs(theta - before) > 2.5 * TWO_PI / cpr
 
     def _colour_at(self, t: float, ids: list[int]) -> None:
+        if not self._pulses_on and not any(ids):
+            return                    # the common case: no mark anywhere, nothing open
         theta = self._angle_at(t)
         if theta is None:
             self.counters['colour_too_old'] += 1
@@ -824,6 +866,7 @@ class LengthEstimator:
                     continue
                 self._end_pulse(k, pulse)
             if colour:
+                self._pulses_on += 1
                 pulse.on = True
                 pulse.colour = colour
                 pulse.votes = {colour: 1}
@@ -833,6 +876,7 @@ class LengthEstimator:
 
     def _end_pulse(self, k: int, pulse: _Pulse) -> None:
         pulse.on = False
+        self._pulses_on -= 1
         if pulse.void:
             self.counters['pulses_discarded'] += 1
             if pulse.void == 'no motion':
@@ -882,9 +926,11 @@ class LengthEstimator:
             # The filter's length is at its latest travel (this event); bring it to now.
             length += now_travel - travel
             sigma = max(sigma or 0.0, self.params.event_sigma)
+            # Distance from B of the mark that gave the length (eq. 3), for the strain.
+            lever = length + self.h - sensor * self.dm
             self._start_tracking(length, sigma, theta_now, self._times[-1],
                                  f'identified after {self.counters["events_during_init"]} '
-                                 'events')
+                                 'events', lever)
         elif failed:
             self.counters['init_restarts'] += 1
             self._filter = self._make_filter()
@@ -955,6 +1001,7 @@ class LengthEstimator:
         self._accepted.append((theta, active.rho_a, active.layer))
         self._learned_radius[active.layer] = (active.r, active.P[3])
         self._learn_boundary()
+        self._health_limits()
 
     def _select_track(self, t: float) -> None:
         """Use the strain model only when the events show the strain is significant."""
