@@ -32,9 +32,12 @@ def stop_nodes(nodes) -> None:
                 print(f'{node.get_name()}: stop failed: {exc}', file=sys.stderr)
 
 
-def run_nodes(program: str, factories: Sequence[Callable[[], object]],
-              args: Sequence[str] | None = None, duration: float | None = None) -> int:
-    """Create the nodes, spin them in one executor until interrupted (or ``duration`` s)."""
+def run_nodes(program: str, build: Callable[[], list], args: Sequence[str] | None = None,
+              duration: float | None = None) -> int:
+    """``build()`` the nodes, spin them in one executor until interrupted (or ``duration`` s).
+
+    A VernierError (ConfigError...) raised while building is one line on stderr, exit 2.
+    """
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # noqa: BLE001 - rcl's errors on bad --ros-args have no base class
@@ -45,8 +48,7 @@ def run_nodes(program: str, factories: Sequence[Callable[[], object]],
     nodes = []
     try:
         try:
-            for factory in factories:
-                nodes.append(factory())
+            nodes.extend(build())
         except VernierError as exc:
             print(f'{program}: error: {exc}', file=sys.stderr)
             return 2

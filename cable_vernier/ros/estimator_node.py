@@ -1,0 +1,492 @@
+"""``winch_estimator``: the cable length of one winch, in the winch's namespace.
+
+Subscribes ``joint_states`` (the drum joint ``drum_joint``) and ``color_readings`` (one Image
+column, a row per mast sensor), feeds the core LengthEstimator and publishes ``cable_length``
+(JointState: name [cable_name], position [m], velocity [m/s], stamped with the joint_states
+sample it comes from), ``vernier_events`` (Float64MultiArray, see EVENT_FIELDS) and
+``/diagnostics``. Services ``~/auto_init`` and ``~/reset`` (std_srvs/Trigger); parameter
+``initial_length`` sets the length by hand. All timing uses the node clock (use_sim_time).
+
+``~/auto_init`` is a coroutine: the single-threaded executor keeps running the subscriptions
+while it waits, and every exit path (identified, travel/time limit, stall, reset, node stop)
+goes through ``finish_auto_init`` which commands the drum to stop.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+import json
+import math
+import os
+from pathlib import Path
+import sys
+from typing import Any
+
+import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
+from cable_vernier.core.estimator import EstimatorParams
+from cable_vernier.ros.params import (declare_all, load_winch_config, ParamSpec,
+                                      validate_change)
+from cable_vernier.ros.pipeline import Output, WinchPipeline
+from cable_vernier.ros.runner import run_nodes
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+from std_srvs.srv import Trigger
+
+# One row of vernier_events per matched event; accepted is 1.0 or 0.0.
+EVENT_FIELDS = ('stamp', 'sensor', 'mark', 'colour', 'rho', 'residual', 'accepted')
+
+NODE_SPECS = [
+    ParamSpec('drum_joint', 'drum', '', 'name of the drum joint in joint_states'),
+    ParamSpec('cable_name', 'cable', '', 'joint name published in cable_length and the '
+              'diagnostics hardware_id'),
+    ParamSpec('initial_length', 0.0, 'm', 'set the cable length by hand (at start-up or at '
+              'any time); 0 = not given', 0.0, 10000.0),
+    ParamSpec('initial_length_sigma', 0.001, 'm', 'standard deviation of a length set by hand',
+              1e-6, 10.0),
+    ParamSpec('auto_init.velocity', 2.0, 'rad/s', 'drum speed while auto-initializing',
+              0.001, 1000.0),
+    ParamSpec('auto_init.direction', 'coil', '', 'direction of auto-initialization: coil '
+              '(length decreasing) or uncoil (paying out)', choices=('coil', 'uncoil')),
+    ParamSpec('auto_init.max_travel', 20.0, 'm', 'cable travel after which auto-init gives up',
+              0.01, 10000.0),
+    ParamSpec('auto_init.timeout', 60.0, 's', 'time after which auto-init gives up',
+              0.1, 86400.0),
+    ParamSpec('auto_init.stall_timeout', 1.0, 's', 'auto-init fails as stalled when the drum '
+              'moved less than a fifth of the commanded angle over this time', 0.05, 60.0),
+    ParamSpec('auto_init.command_period', 0.05, 's', 'period of drum_velocity_command while '
+              'auto-initializing (the winch stops when commands stop)', 0.001, 0.4),
+    ParamSpec('state_file', '', '', 'file keeping the last length, radius and encoder angle '
+              'for a warm start after a restart; empty = none'),
+    ParamSpec('state_save_period', 1.0, 's', 'how often the state file is rewritten while '
+              'the length is known', 0.01, 3600.0),
+    ParamSpec('warm_start_sigma', 0.05, 'm', 'standard deviation of the warm-start prior '
+              'from the state file', 1e-6, 100.0),
+    ParamSpec('diagnostics_period', 1.0, 's', 'period of /diagnostics', 0.01, 3600.0),
+    ParamSpec('input_timeout', 1.0, 's', 'diagnostics warn when no joint_states came for this '
+              'long', 0.01, 3600.0),
+    ParamSpec('queue_depth', 100, '', 'depth of the input subscriptions (reliable, keep '
+              'last)', 1, 100000),
+    ParamSpec('best_effort_inputs', False, '', 'subscribe the inputs best effort (sensor-data '
+              'publishers) instead of reliable'),
+]
+
+ESTIMATOR_SPECS = [
+    ParamSpec('max_skew', 0.1, 's', 'inputs are processed in stamp order; a stream lagging '
+              'the other by more than this no longer holds it back', 0.001, 10.0, True),
+    ParamSpec('estimator.init_method', 'robust', '', 'identification filter',
+              read_only=True, choices=('window', 'elimination', 'robust')),
+    ParamSpec('estimator.misread', 0.02, '', 'expected probability of a misread colour',
+              0.0, 0.5, True),
+    ParamSpec('estimator.miss', 0.02, '', 'expected probability of a missed mark', 0.0, 0.5,
+              True),
+    ParamSpec('estimator.spurious', 0.01, '', 'expected probability of a spurious pulse',
+              0.0, 0.5, True),
+    ParamSpec('estimator.odometry_sigma_rel', 0.05, '', 'relative error of encoder times '
+              'nominal radius during identification', 0.0001, 0.5, True),
+    ParamSpec('estimator.coiled_at_zero', 0.0, 'm', 'cable on the drum at length 0, to predict '
+              'the layer changes; 0 = unknown (layers learned)', 0.0, 100000.0, True),
+    ParamSpec('estimator.path_length', 0.0, 'm', 'cable from the drum to the mast exit; '
+              '0 = the mast height', 0.0, 100000.0, True),
+    ParamSpec('estimator.event_sigma', 0.002, 'm', 'standard deviation of a detected mark '
+              'centre', 1e-6, 1.0, True),
+    ParamSpec('estimator.colour_latency', 0.0, 's', 'latency of the colour readings, '
+              'subtracted from their stamps', 0.0, 1.0, True),
+    ParamSpec('estimator.lost_after', 4, '', 'consecutive rejected events (from 2 sensors or '
+              'more) that make the length lost', 1, 1000, True),
+]
+
+NODE_SPECS += ESTIMATOR_SPECS
+
+
+def estimator_params(p: dict[str, Any]) -> EstimatorParams:
+    """EstimatorParams from the estimator.* parameters (0 = None for the optional ones)."""
+    values = {name.split('.', 1)[1]: value for name, value in p.items()
+              if name.startswith('estimator.')}
+    for key in ('coiled_at_zero', 'path_length'):
+        values[key] = values[key] or None
+    return EstimatorParams(**values)
+
+
+LEVEL_NAMES = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
+
+
+@dataclass
+class AutoInit:
+    """One running ~/auto_init request."""
+
+    velocity: float                 # signed drum command, rad/s
+    start_time: float               # node clock, s
+    start_angle: float | None
+    future: Future
+    restarts: int = 0               # estimator's init_restarts when auto-init started
+    angles: deque = field(default_factory=deque)   # (time, angle) over the stall window
+
+
+class EstimatorNode(Node):
+    """One winch: joint_states + color_readings -> cable_length, diagnostics, events."""
+
+    def __init__(self, node_name: str = 'winch_estimator', **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self.config = load_winch_config(self)
+        self.specs = {s.name: s for s in NODE_SPECS}
+        self.p = declare_all(self, NODE_SPECS)
+        self.add_on_set_parameters_callback(validate_change(self.specs))
+        self.add_post_set_parameters_callback(self.on_parameters_set)
+        self.pipeline = WinchPipeline(self.config, self.p['drum_joint'],
+                                      estimator_params(self.p), self.p['max_skew'])
+        self.estimator = self.pipeline.estimator
+        self.counters = self.pipeline.counters
+        self.counters.update({'lengths_published': 0, 'state_file_errors': 0})
+        self.reported_reason = ''
+        self.seen_stamp: float | None = None
+        self.last_input_time = -math.inf                # node clock, s
+        self.last_encoder_time: float | None = None    # node clock, s
+        self.auto: AutoInit | None = None
+        self.last_saved: tuple | None = None
+        self.stopped = False
+
+        depth = self.p['queue_depth']
+        qos = QoSProfile(depth=depth)
+        if self.p['best_effort_inputs']:
+            qos.reliability = ReliabilityPolicy.BEST_EFFORT
+        self.length_pub = self.create_publisher(JointState, 'cable_length', 100)
+        self.events_pub = self.create_publisher(Float64MultiArray, 'vernier_events', 100)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.command_pub = self.create_publisher(Float64, 'drum_velocity_command', 10)
+        self.create_subscription(JointState, 'joint_states', self.on_joint_state, qos)
+        self.create_subscription(Image, 'color_readings', self.on_color_readings, qos)
+        # Its own group: while the coroutine waits, the default (mutually exclusive) group
+        # stays free for the subscriptions and timers that drive it to completion.
+        self.create_service(Trigger, '~/auto_init', self.on_auto_init,
+                            callback_group=ReentrantCallbackGroup())
+        self.create_service(Trigger, '~/reset', self.on_reset)
+        self.create_timer(self.p['diagnostics_period'], self.publish_diagnostics)
+        self.create_timer(self.p['max_skew'], self.flush_tick)
+        self.command_timer = self.create_timer(self.p['auto_init.command_period'],
+                                               self.auto_init_tick)
+        self.state_path = Path(self.p['state_file']) if self.p['state_file'] else None
+        if self.state_path is not None:
+            self.create_timer(self.p['state_save_period'], self.save_state)
+        if self.p['initial_length'] > 0.0:
+            self.estimator.set_length(self.p['initial_length'], self.p['initial_length_sigma'])
+            self.get_logger().info(f'length set by hand: {self.p["initial_length"]} m')
+        else:
+            self.warm_start()
+
+    # --- inputs -------------------------------------------------------------------------
+
+    def now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def on_joint_state(self, msg: JointState) -> None:
+        self.last_input_time = self.now()
+        self.process_output(self.pipeline.on_joint_state(msg))
+
+    def on_color_readings(self, msg: Image) -> None:
+        self.last_input_time = self.now()
+        self.process_output(self.pipeline.on_color_readings(msg))
+
+    def flush_tick(self) -> None:
+        """Timer: release inputs held for the other stream once both went silent."""
+        if self.pipeline.order.pending and self.now() - self.last_input_time > \
+                2 * self.p['max_skew']:
+            self.process_output(self.pipeline.flush())
+
+    def process_output(self, out: Output) -> None:
+        pipeline = self.pipeline
+        counters = pipeline.counters
+        if pipeline.last_reason != self.reported_reason:
+            self.reported_reason = pipeline.last_reason
+            self.get_logger().warn(f'bad input: {pipeline.last_reason}',
+                                   throttle_duration_sec=5.0)
+        if pipeline.last_stamp is not None and pipeline.last_stamp != self.seen_stamp:
+            self.seen_stamp = pipeline.last_stamp
+            self.last_encoder_time = self.now()
+            if self.auto is not None:
+                self.auto.angles.append((self.last_encoder_time, pipeline.last_angle))
+        for sample, header in out.lengths:
+            msg = JointState()
+            msg.header.stamp = header.stamp
+            msg.header.frame_id = header.frame_id
+            msg.name = [self.p['cable_name']]
+            msg.position = [float(sample.length)]
+            msg.velocity = [float(sample.velocity)]
+            self.length_pub.publish(msg)
+            counters['lengths_published'] = counters.get('lengths_published', 0) + 1
+        if out.events:
+            self.publish_events(out.events)
+        if self.auto is not None:
+            self.check_auto_init()
+
+    def publish_events(self, events) -> None:
+        msg = Float64MultiArray()
+        width = len(EVENT_FIELDS)
+        msg.layout.dim = [
+            MultiArrayDimension(label='event', size=len(events), stride=len(events) * width),
+            MultiArrayDimension(label=','.join(EVENT_FIELDS), size=width, stride=width)]
+        data = []
+        for e in events:
+            data += [float(e.stamp), float(e.sensor), float(e.mark), float(e.colour),
+                     float(e.rho), float(e.residual), 1.0 if e.accepted else 0.0]
+        msg.data = data
+        self.events_pub.publish(msg)
+
+    # --- parameters ---------------------------------------------------------------------
+
+    def on_parameters_set(self, parameters) -> None:
+        for parameter in parameters:
+            if parameter.name in self.p:
+                self.p[parameter.name] = parameter.value
+            if parameter.name == 'initial_length' and parameter.value > 0.0:
+                self.estimator.set_length(float(parameter.value),
+                                          self.p['initial_length_sigma'])
+                self.get_logger().info(f'length set by hand: {parameter.value} m')
+
+    # --- services -----------------------------------------------------------------------
+
+    def known_length(self) -> float | None:
+        state = str(getattr(self.estimator.state, 'value', self.estimator.state))
+        return self.estimator.length if state == 'tracking' else None
+
+    async def on_auto_init(self, request: Trigger.Request,
+                           response: Trigger.Response) -> Trigger.Response:
+        if self.auto is not None:
+            response.success = False
+            response.message = 'already running'
+            return response
+        known = self.known_length()
+        if known is not None:
+            response.success = True
+            response.message = (f'already initialized: length {known:.4f} m (call ~/reset '
+                                'first to identify it again)')
+            return response
+        sign = -1.0 if self.p['auto_init.direction'] == 'coil' else 1.0
+        self.auto = AutoInit(velocity=sign * self.p['auto_init.velocity'],
+                             start_time=self.now(), start_angle=self.pipeline.last_angle,
+                             future=Future(),
+                             restarts=self.estimator.counters.get('init_restarts', 0))
+        self.get_logger().info(f'auto-init: driving the drum at {self.auto.velocity} rad/s')
+        self.command(self.auto.velocity)
+        success, message = await self.auto.future
+        response.success = success
+        response.message = message
+        return response
+
+    def command(self, velocity: float) -> None:
+        self.command_pub.publish(Float64(data=float(velocity)))
+
+    def travel(self) -> float:
+        auto = self.auto
+        if auto is None or auto.start_angle is None or self.pipeline.last_angle is None:
+            return 0.0
+        return abs(self.pipeline.last_angle - auto.start_angle) * self.config.drum.radius
+
+    def auto_init_tick(self) -> None:
+        """Timer: keep commanding while running, and check limits when no sample comes."""
+        if self.auto is None:
+            return
+        self.check_auto_init()
+        if self.auto is not None:
+            self.command(self.auto.velocity)
+
+    def check_auto_init(self) -> None:
+        auto = self.auto
+        if auto is None:
+            return
+        if auto.start_angle is None:
+            auto.start_angle = self.pipeline.last_angle
+        known = self.known_length()
+        travel = self.travel()
+        elapsed = self.now() - auto.start_time
+        if known is not None:
+            sigma = self.estimator.sigma or 0.0
+            self.finish_auto_init(True, f'identified: length {known:.4f} m (sigma '
+                                  f'{sigma * 1000:.1f} mm) after {travel:.3f} m of travel in '
+                                  f'{elapsed:.1f} s')
+            return
+        restarts = self.estimator.counters.get('init_restarts', 0) - auto.restarts
+        why = (f'; identification restarted {restarts} times (no length fitted the colours '
+               'seen: check the sensors and the configuration)' if restarts else '')
+        if travel > self.p['auto_init.max_travel']:
+            self.finish_auto_init(False, f'travel limit: {travel:.3f} m moved (auto_init.'
+                                  f'max_travel {self.p["auto_init.max_travel"]} m) without '
+                                  'identifying the length' + why)
+            return
+        if elapsed > self.p['auto_init.timeout']:
+            self.finish_auto_init(False, f'time limit: {elapsed:.1f} s (auto_init.timeout '
+                                  f'{self.p["auto_init.timeout"]} s) without identifying the '
+                                  f'length, {travel:.3f} m moved' + why)
+            return
+        window = self.p['auto_init.stall_timeout']
+        now = self.now()
+        while len(auto.angles) > 1 and auto.angles[1][0] <= now - window:
+            auto.angles.popleft()
+        if elapsed > window:
+            if self.last_encoder_time is None or now - self.last_encoder_time > window:
+                self.finish_auto_init(False, f'stall: no joint_states for {window} s while '
+                                      'commanding the drum')
+                return
+            if auto.angles and auto.angles[0][0] <= now - window:
+                moved = abs(auto.angles[-1][1] - auto.angles[0][1])
+                expected = abs(auto.velocity) * (auto.angles[-1][0] - auto.angles[0][0])
+                if moved < 0.2 * expected:
+                    self.finish_auto_init(False, f'stall: drum moved {moved:.3f} rad in '
+                                          f'{window} s while commanded {auto.velocity} rad/s')
+
+    def finish_auto_init(self, success: bool, message: str) -> None:
+        """The one exit of auto-init: stop the drum, then answer."""
+        auto, self.auto = self.auto, None
+        self.command(0.0)
+        if auto is None:
+            return
+        log = self.get_logger().info if success else self.get_logger().error
+        log(f'auto-init: {message}')
+        if not auto.future.done():
+            auto.future.set_result((success, message))
+
+    def on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        if self.auto is not None:
+            self.finish_auto_init(False, 'aborted by ~/reset')
+        self.pipeline.reset()
+        self.save_state(force=True)
+        response.success = True
+        response.message = 'length forgotten'
+        return response
+
+    # --- state file ---------------------------------------------------------------------
+
+    def warm_start(self) -> None:
+        if self.state_path is None or not self.state_path.exists():
+            return
+        try:
+            state = json.loads(self.state_path.read_text(encoding='utf-8'))
+            length, radius, angle = state['length'], state['radius'], state['angle']
+            if length is None:
+                return
+            for name, value in (('length', length), ('radius', radius), ('angle', angle)):
+                if not isinstance(value, (int, float)) or not math.isfinite(value):
+                    raise ValueError(f'{name} is {value!r}')
+            if length <= 0 or radius <= 0:
+                raise ValueError('length and radius must be positive')
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            self.counters['state_file_errors'] += 1
+            self.get_logger().warn(f'state file {self.state_path} ignored: {exc}')
+            return
+        self.estimator.set_prior(float(length), self.p['warm_start_sigma'], float(angle))
+        self.get_logger().info(f'warm start from {self.state_path}: length {length} m at '
+                               f'angle {angle} rad')
+
+    def save_state(self, force: bool = False) -> None:
+        if self.state_path is None:
+            return
+        length = self.known_length()
+        if length is None and not force:
+            return
+        radius = self.estimator.radius if length is not None else None
+        state = (length, radius, self.pipeline.last_angle if length is not None else None)
+        if state == self.last_saved:
+            return
+        text = json.dumps({'cable_name': self.p['cable_name'], 'length': state[0],
+                           'radius': state[1], 'angle': state[2], 'stamp': self.now()})
+        temporary = self.state_path.with_name(self.state_path.name + '.tmp')
+        try:
+            temporary.write_text(text + '\n', encoding='utf-8')
+            os.replace(temporary, self.state_path)
+            self.last_saved = state
+        except OSError as exc:
+            self.counters['state_file_errors'] += 1
+            self.get_logger().warn(f'cannot write state file: {exc}', throttle_duration_sec=60)
+
+    # --- diagnostics --------------------------------------------------------------------
+
+    def diagnostic_status(self) -> DiagnosticStatus:
+        est = self.estimator
+        state = str(getattr(est.state, 'value', est.state))
+        health = list(est.sensor_health())
+        failed = [i + 1 for i, h in enumerate(health) if h != 'ok']
+        length = est.length
+        sigma = est.sigma
+        if state == 'lost':
+            level, message = DiagnosticStatus.ERROR, 'lost: length no longer trusted'
+        elif state == 'tracking':
+            level = DiagnosticStatus.OK
+            message = f'tracking: {length:.4f} m' + (f' ± {sigma * 1000:.1f} mm'
+                                                     if sigma is not None else '')
+        elif state == 'initializing':
+            level = DiagnosticStatus.WARN
+            message = f'initializing: {est.hypotheses_alive} hypotheses alive'
+        else:
+            level, message = DiagnosticStatus.WARN, 'uninitialized: length unknown'
+        if self.auto is not None:
+            message += '; auto-init running'
+        if failed and level == DiagnosticStatus.OK:
+            level = DiagnosticStatus.WARN
+        if failed:
+            message += '; failed sensor ' + ', '.join(f'{k} ({health[k - 1]})' for k in failed)
+        now = self.now()
+        if self.last_encoder_time is None or now - self.last_encoder_time > \
+                self.p['input_timeout']:
+            if level == DiagnosticStatus.OK:
+                level = DiagnosticStatus.WARN
+            message += '; no joint_states'
+        values: dict[str, Any] = {
+            'state': state, 'length': length, 'sigma': sigma, 'radius': est.radius,
+            'hypotheses_alive': est.hypotheses_alive, 'strain': est.strain,
+            'auto_init_running': self.auto is not None,
+        }
+        for k, h in enumerate(health, start=1):
+            values[f'sensor_{k}'] = h
+        values.update(self.counters)
+        values['last_bad_input'] = self.pipeline.last_reason
+        for key, value in est.counters.items():
+            values[f'estimator.{key}'] = value
+        for key, value in est.status().items():
+            values.setdefault(f'estimator.{key}', value)
+        status = DiagnosticStatus(level=level, name=f'{self.get_fully_qualified_name()}'
+                                  f': cable length', message=message,
+                                  hardware_id=self.p['cable_name'])
+        status.values = [KeyValue(key=k, value=format_value(v)) for k, v in values.items()]
+        return status
+
+    def publish_diagnostics(self) -> None:
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [self.diagnostic_status()]
+        self.diag_pub.publish(msg)
+
+    # --- shutdown -----------------------------------------------------------------------
+
+    def stop(self) -> None:
+        """Before the context goes down: stop the drum and keep the state."""
+        if self.stopped:
+            return
+        self.stopped = True
+        if self.auto is not None:
+            self.finish_auto_init(False, 'node shutting down')
+        self.save_state()
+
+    def destroy_node(self) -> None:
+        if self.context.ok():
+            self.stop()
+        super().destroy_node()
+
+
+def format_value(value: Any) -> str:
+    if value is None:
+        return ''
+    if isinstance(value, float):
+        return f'{value:.9g}'
+    return str(value)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_nodes('winch_estimator', lambda: [EstimatorNode()], args=args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

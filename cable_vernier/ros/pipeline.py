@@ -1,0 +1,98 @@
+"""One winch's message pipeline without rclpy: messages -> StampOrder -> LengthEstimator.
+
+The live estimator node and offline bag replay both use this class, so a replayed bag feeds
+the estimator the same inputs in the same order (``core.input_order.StampOrder``) and gives
+the lengths the node published. Messages may be rclpy's or rosbags' (same field names).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from cable_vernier.core.config import WinchConfig
+from cable_vernier.core.estimator import (EstimatorParams, LengthEstimator, LengthSample,
+                                          VernierEvent)
+from cable_vernier.core.input_order import COLOURS, ENCODER, StampOrder
+from cable_vernier.ros.conversions import image_to_readings, joint_state_to_angle
+
+
+@dataclass
+class Output:
+    """What one input released: lengths (each with the header of its joint_states message)
+    and the matched sensor events."""
+
+    lengths: list[tuple[LengthSample, Any]] = field(default_factory=list)
+    events: list[VernierEvent] = field(default_factory=list)
+
+    def extend(self, other: 'Output') -> None:
+        self.lengths += other.lengths
+        self.events += other.events
+
+
+class WinchPipeline:
+    """joint_states + color_readings messages of one winch -> lengths and events."""
+
+    def __init__(self, config: WinchConfig, drum_joint: str = 'drum',
+                 params: EstimatorParams | None = None, max_skew: float = 0.1) -> None:
+        self.config = config
+        self.drum_joint = drum_joint
+        self.estimator = LengthEstimator(config, params)
+        self.order = StampOrder(max_skew)
+        self.counters = {'joint_states': 0, 'color_readings': 0, 'bad_joint_states': 0,
+                         'bad_color_readings': 0, 'stamp_backwards': 0, 'stamp_late': 0}
+        self.last_reason = ''
+        self.last_angle: float | None = None      # latest angle given to the estimator
+        self.last_stamp: float | None = None
+
+    def bad(self, counter: str, reason: str) -> Output:
+        self.counters[counter] += 1
+        self.last_reason = reason
+        return Output()
+
+    def on_joint_state(self, msg: Any) -> Output:
+        self.counters['joint_states'] += 1
+        result = joint_state_to_angle(msg, self.drum_joint)
+        if isinstance(result, str):
+            return self.bad('bad_joint_states', result)
+        stamp, angle = result
+        return self.push(ENCODER, stamp, angle, msg.header, 'joint_states')
+
+    def on_color_readings(self, msg: Any) -> Output:
+        self.counters['color_readings'] += 1
+        result = image_to_readings(msg, self.config.mast.sensors)
+        if isinstance(result, str):
+            return self.bad('bad_color_readings', result)
+        stamp, readings = result
+        return self.push(COLOURS, stamp, readings, None, 'color_readings')
+
+    def push(self, stream: int, stamp: float, value: Any, extra: Any, topic: str) -> Output:
+        released, rejected = self.order.push(stream, stamp, value, extra)
+        if rejected == 'backwards':
+            return self.bad('stamp_backwards', f'{topic} stamp {stamp:.6f} s goes backwards')
+        if rejected == 'late':
+            return self.bad('stamp_late', f'{topic} stamp {stamp:.6f} s arrived after newer '
+                            'inputs of the other stream were processed')
+        return self.run(released)
+
+    def flush(self) -> Output:
+        """Process everything held back (a stream went silent, or the end of a bag)."""
+        return self.run(self.order.flush())
+
+    def run(self, items) -> Output:
+        out = Output()
+        est = self.estimator
+        for item in items:
+            if item.stream == ENCODER:
+                sample = est.on_encoder(item.stamp, item.value)
+                self.last_angle = item.value
+                self.last_stamp = item.stamp
+                if sample is not None:
+                    out.lengths.append((sample, item.extra))
+            else:
+                est.on_colours(item.stamp, item.value)
+            out.events += est.pop_events()
+        return out
+
+    def reset(self) -> None:
+        self.estimator.reset()
+        self.order.reset()
