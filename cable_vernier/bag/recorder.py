@@ -69,9 +69,11 @@ class Recorder:
 
     def subscribe(self, topic: str, msgtype: str) -> None:
         publishers = self.node.get_publishers_info_by_topic(topic)
-        reliable = bool(publishers) and all(
+        if not publishers:
+            return  # only subscribers so far: wait for a publisher to match its QoS
+        reliable = all(
             p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers)
-        latched = bool(publishers) and all(
+        latched = all(
             p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publishers)
         try:
             cls = rclpy_message_class(topic, msgtype, self.writer.name)
