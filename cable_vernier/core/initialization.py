@@ -354,6 +354,7 @@ class EliminationFilter(InitFilter):
         self.side = np.zeros(0, dtype=np.int64)
         self.matched = np.zeros(0, dtype=np.int64)
         self.group_travel = 0.0
+        self.group_open = False
         self.group_codes: set[int] = set()
         self.events = 0
         self._declared: int | None = None
@@ -364,6 +365,9 @@ class EliminationFilter(InitFilter):
         if d != 0:
             self.direction = d
         self.travel = travel
+        if abs(travel - self.group_travel) > self.coincidence_tolerance:
+            # Moved away: a later event at the same travel (after a reversal) is new.
+            self.group_open = False
 
     def on_odometry(self, travel: float) -> None:
         self.motion(check_travel(travel))
@@ -376,8 +380,8 @@ class EliminationFilter(InitFilter):
         t = self.tables
         code = t.observed_code(sensor, int(colour))
         self.events += 1
-        same_group = self.started and abs(travel - self.group_travel) <= \
-            self.coincidence_tolerance
+        same_group = self.started and self.group_open and \
+            abs(travel - self.group_travel) <= self.coincidence_tolerance
         if same_group:
             self.motion(travel)
             if code is not None and code in self.group_codes:
@@ -398,6 +402,7 @@ class EliminationFilter(InitFilter):
         t = self.tables
         self.started = True
         self.group_travel = travel
+        self.group_open = True
         self.group_codes = set()
         if code is None:
             self.index = np.zeros(0, dtype=np.int64)
@@ -429,6 +434,7 @@ class EliminationFilter(InitFilter):
         self.side = np.full(self.index.size, d, dtype=np.int64)
         self.matched = np.zeros(self.index.size, dtype=np.int64)
         self.group_travel = travel
+        self.group_open = True
         self.group_codes = set()
         self.add_to_group(code)
 
@@ -495,8 +501,9 @@ class RobustParams:
     off), so the prior is a Gaussian mixed with a uniform and is only ever confirmed by
     events, never declared on its own (``prior_min_matches`` matched events at least).
     grid_step: spacing of the initial-length grid, m. prune: hypotheses more than this
-    many nats below the best are dropped. fail_p: the data are declared impossible
-    (``failed``) when the best hypothesis needs more errors than its model allows at
+    many nats below the best are dropped. length_min / length_max: what is known of the
+    initial length (default the physical range 0..rho_max). fail_p: the data are declared
+    impossible (``failed``) when the best hypothesis needs more errors than its model allows at
     this tail probability.
     """
 
@@ -507,12 +514,14 @@ class RobustParams:
     alpha: float = 1e-6
     prior_length: float | None = None
     prior_sigma: float | None = None
-    prior_outlier: float = 1e-4
+    prior_outlier: float = 0.01
     prior_min_matches: int = 2
     event_sigma: float = 0.005
     grid_step: float = 0.01
     prune: float = 50.0
     fail_p: float = 1e-9
+    length_min: float | None = None
+    length_max: float | None = None
 
     def __post_init__(self) -> None:
         for name in ('misread', 'miss', 'spurious'):
@@ -535,6 +544,9 @@ class RobustParams:
             raise ValueError('prior_length must be finite')
         if not 0.0 < self.prior_outlier < 1.0:
             raise ValueError('prior_outlier must be in (0, 1)')
+        if (self.length_min is not None and self.length_max is not None
+                and not self.length_min < self.length_max):
+            raise ValueError('length_min must be below length_max')
 
     @classmethod
     def clean(cls, **kwargs: float) -> 'RobustParams':
@@ -601,8 +613,11 @@ class RobustFilter(InitFilter):
         self.colour_ok = math.log(1.0 - self.r)
         self.colour_bad = math.log(self.r / max(t.colours - 1, 1))
         step = p.grid_step
-        self.L0 = np.arange(step / 2, t.rho_max + step / 2, step)
-        self.score = self.log_prior(self.L0)
+        low = 0.0 if p.length_min is None else max(0.0, p.length_min)
+        high = t.rho_max if p.length_max is None else min(t.rho_max, p.length_max)
+        self.L0 = np.arange(low + step / 2, high + step / 2, step)
+        self.prior = self.log_prior(self.L0)
+        self.score = self.prior.copy()
         n = self.L0.size
         self.charged = np.zeros(n, dtype=np.int64)      # crossings charged, current segment
         self.crossed = np.zeros(n, dtype=np.int64)      # crossings charged, all segments
@@ -622,7 +637,7 @@ class RobustFilter(InitFilter):
         p = self.params
         if p.prior_length is None or p.prior_sigma is None:
             return np.zeros(L0.size)
-        span = self.tables.rho_max
+        span = max(float(L0[-1] - L0[0]), self.params.grid_step) if L0.size else 1.0
         z = (L0 - p.prior_length) / p.prior_sigma
         gauss = np.exp(-0.5 * z * z) / (p.prior_sigma * math.sqrt(2 * math.pi))
         return np.log((1 - p.prior_outlier) * gauss + p.prior_outlier / span)
@@ -728,6 +743,7 @@ class RobustFilter(InitFilter):
             return
         self.L0 = self.L0[mask]
         self.score = self.score[mask]
+        self.prior = self.prior[mask]
         self.charged = self.charged[mask]
         self.crossed = self.crossed[mask]
         self.assoc = self.assoc[mask]
@@ -774,9 +790,14 @@ class RobustFilter(InitFilter):
             return
         if tail < 1e-3:
             return      # the best explanation is itself doubtful: wait for more data
-        if self.params.prior_length is not None and \
-                int(self.assoc[b]) - int(self.misread[b]) < self.params.prior_min_matches:
-            return
+        if self.params.prior_length is not None:
+            # A prior only confirms: enough matched events, and the evidence alone must
+            # not prefer another hypothesis.
+            if int(self.assoc[b]) - int(self.misread[b]) < self.params.prior_min_matches:
+                return
+            evidence = self.score - self.prior
+            if abs(float(self.L0[int(np.argmax(evidence))]) - float(self.L0[b])) > radius:
+                return
         anchor = self.anchor(float(self.L0[b]))
         if anchor is not None:
             self._declared = (anchor[0], anchor[1], float(self.L0[b]))
@@ -837,8 +858,9 @@ class RobustFilter(InitFilter):
             near = (np.abs(self.L0 - self.L0[i]) <= radius) & ~taken
             taken |= near
             x = float(self.L0[i]) + self.travel
+            # An event within the gate behind x is the one just seen, not the next.
             out.append(Hypothesis(x, float(weights[near].sum()) / total,
-                                  self.tables.next_pair(x, d)))
+                                  self.tables.next_pair(x + d * radius, d)))
             if len(out) >= limit:
                 break
         return out
@@ -951,7 +973,9 @@ def simulate_events(config: WinchConfig, initial_length: float,
         if a == b:
             continue
         lo, hi = sorted((initial_length + a, initial_length + b))
-        inside = np.nonzero((t.rho > lo) & (t.rho < hi))[0]
+        # A mark exactly at a turning point (or at the start) is not passed: 1 nm margin
+        # so that float rounding of the grid does not decide it.
+        inside = np.nonzero((t.rho > lo + 1e-9) & (t.rho < hi - 1e-9))[0]
         for i in inside:
             if noise.miss and rng.random() < noise.miss:
                 continue
@@ -1067,31 +1091,43 @@ def wrong_tolerance(config: WinchConfig) -> float:
     return max(min(t.min_step, t.dc) / 2, 1e-3)
 
 
+def trial_rng(seed: int, index: int) -> np.random.Generator:
+    """The random stream of trial ``index`` of seed ``seed``: independent of chunking."""
+    return np.random.default_rng([int(seed), int(index)])
+
+
 def evaluate(config: WinchConfig, method: str, lengths: Sequence[float],
              direction: str = 'coil', noise: StreamNoise = StreamNoise(),
              seeds: Sequence[int] = (0,), max_travel: float = 10.0,
              params: dict | None = None, prior_offset: float | None = None,
              prior_sigma: float | None = None,
-             progress: Callable[[int, int], None] | None = None) -> list[TrialResult]:
-    """Every initial length x every seed through a fresh stream; one filter reused."""
+             progress: Callable[[int, int], None] | None = None,
+             indices: Sequence[int] | None = None) -> list[TrialResult]:
+    """Every initial length x every seed through a fresh stream; one filter reused.
+
+    ``indices`` (positions in ``lengths``) evaluates only part of the grid, with the same
+    random streams as the whole (for parallel runs).
+    """
     params = dict(params or {})
     if prior_offset is not None and method != 'robust':
         raise ValueError('a prior is only used by the robust filter')
     filt = make_filter(method, config, **params)
     tolerance = wrong_tolerance(config)
-    total = len(lengths) * len(seeds)
+    chosen = range(len(lengths)) if indices is None else indices
+    total = len(chosen) * len(seeds)
     results = []
     done = 0
     for seed in seeds:
-        rng = np.random.default_rng(seed)
-        for length in lengths:
-            stream = simulate_events(config, float(length), direction=direction,
-                                     max_travel=max_travel, noise=noise, rng=rng)
+        for i in chosen:
+            length = float(lengths[i])
+            stream = simulate_events(config, length, direction=direction,
+                                     max_travel=max_travel, noise=noise,
+                                     rng=trial_rng(seed, i))
             if prior_offset is not None:
                 assert isinstance(filt, RobustFilter)
-                filt.params = replace(filt.params, prior_length=float(length) + prior_offset,
+                filt.params = replace(filt.params, prior_length=length + prior_offset,
                                       prior_sigma=prior_sigma)
-            results.append(run_trial(filt, stream, float(length), tolerance))
+            results.append(run_trial(filt, stream, length, tolerance))
             done += 1
             if progress is not None:
                 progress(done, total)
