@@ -270,3 +270,23 @@ def test_bad_parameters_stop_the_node_naming_the_parameter(channel, params, key)
         with pytest.raises(ConfigError) as info:
             make_bridge(ros, channel, **params)
         assert info.value.key == key
+
+
+def test_console_script_one_line_error_and_clean_stop():
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+    script = Path(sys.executable).parent / 'can_bridge'
+    bad = subprocess.run([str(script), '--ros-args', '-p', 'winch_ids:=[0, 1]'],
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2
+    assert bad.stderr.strip() == 'can_bridge: error: winch_ids: 2 ids for 1 winches'
+    good = subprocess.Popen([str(script), '--ros-args', '-p', 'interface:=virtual'],
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        assert 'CAN bus virtual can0 open' in good.stderr.readline()
+        good.send_signal(signal.SIGTERM)
+        assert good.wait(timeout=20) == 0
+    finally:
+        good.kill()

@@ -479,13 +479,27 @@ def format_value(value: Any) -> str:
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """Console script ``can_bridge``: spin the bridge until interrupted."""
+    """Console script ``can_bridge``: spin the bridge until Ctrl-C or SIGTERM.
+
+    rclpy's own signal handlers are not installed, so the context is still valid when the
+    bridge sends its stop commands on the way out."""
+    import signal
     from rclpy.executors import ExternalShutdownException
-    rclpy.init(args=args)
+    from rclpy.signals import SignalHandlerOptions
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # noqa: BLE001 - rcl's errors on bad --ros-args
+        print(f'can_bridge: error: {exc}', file=sys.stderr)
+        return 2
+    previous = signal.signal(signal.SIGTERM, interrupt)
     node = None
     try:
         node = CanBridgeNode()
-        rclpy.spin(node)
+        while rclpy.ok():
+            rclpy.spin_once(node, timeout_sec=0.1)
     except VernierError as exc:
         print(f'can_bridge: error: {exc}', file=sys.stderr)
         return 2
@@ -496,6 +510,7 @@ def main(args: Sequence[str] | None = None) -> int:
             if rclpy.ok():
                 node.stop()
             node.destroy_node()
+        signal.signal(signal.SIGTERM, previous)
         rclpy.try_shutdown()
     return 0
 
