@@ -1,14 +1,18 @@
 """Load a winch configuration from a YAML file (adapter: the core reads no files)."""
 from __future__ import annotations
 
+from dataclasses import replace
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, TYPE_CHECKING
 
 import yaml
 
 from cable_vernier.core.config import WinchConfig
 from cable_vernier.core.errors import ConfigError
+
+if TYPE_CHECKING:
+    from cable_vernier.core.simulator import SimScenario
 
 
 def package_config_dir() -> Path:
@@ -54,3 +58,34 @@ def load_config(path: str | os.PathLike) -> WinchConfig:
         return WinchConfig.from_mapping(data, name=Path(path).stem)
     except ConfigError as exc:
         raise ConfigError(f'{Path(path).name}: {exc.key}', exc.message) from None
+
+
+def load_scenario(path: str | os.PathLike) -> 'SimScenario':
+    """A simulator scenario (config/scenarios/*.yaml, or a path), validated against its winch.
+
+    Names resolve as ``paper29_60m`` -> config/scenarios/paper29_60m.yaml. The winch
+    configuration named by the scenario's ``config`` key is loaded too (``load_config``), so
+    the drum values not given default to it; its resolved path is kept in ``config``.
+    """
+    from cable_vernier.core.simulator import SimScenario
+
+    name = Path(path)
+    try:
+        resolved = resolve_config_path(path)
+    except ConfigError:
+        resolved = resolve_config_path(Path('scenarios') / name)
+    data = read_yaml(resolved)
+    if not isinstance(data, dict):
+        raise ConfigError(str(resolved), 'a scenario must be a mapping')
+    config_name = data.get('config', 'paper29')
+    if not isinstance(config_name, str) or not config_name:
+        raise ConfigError(f'{resolved.name}: config', 'must be a configuration name or path')
+    config_path = resolve_config_path(config_name)
+    config = load_config(config_path)
+    try:
+        scenario = SimScenario.from_mapping({**data, 'config': str(config_path)}, config)
+    except ConfigError as exc:
+        raise ConfigError(f'{resolved.name}: {exc.key}', exc.message) from None
+    if not data.get('name'):
+        scenario = replace(scenario, name=resolved.stem)
+    return scenario

@@ -27,12 +27,13 @@ from dataclasses import dataclass, field
 from enum import Enum
 import logging
 import math
-from typing import Any, NamedTuple
+from typing import Any, Mapping, NamedTuple
 
 import numpy as np
 
 from cable_vernier.core.colors import ColourClassifier
 from cable_vernier.core.config import WinchConfig
+from cable_vernier.core.errors import ConfigError
 from cable_vernier.core.events import EventTable
 
 LOG = logging.getLogger(__name__)
@@ -103,6 +104,44 @@ class EstimatorParams:
     prior_track_sigma: float = 0.05   # a prior at least this good starts tracking directly
     score_memory: float = 0.98        # forgetting of the model log-likelihoods, per event
     strain_switch: float = 6.0        # nats by which the strain model must win to be used
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any] | None, prefix: str = 'estimator'
+                     ) -> 'EstimatorParams':
+        """Validated parameters from a mapping (a scenario's ``estimator:`` section)."""
+        if data is None:
+            return cls()
+        if not isinstance(data, Mapping):
+            raise ConfigError(prefix, 'must be a mapping')
+        defaults = cls()
+        values: dict[str, Any] = {}
+        for key, value in data.items():
+            name = f'{prefix}.{key}'
+            if key not in cls.__dataclass_fields__:
+                raise ConfigError(name, f'unknown key (expected one of '
+                                  f'{sorted(cls.__dataclass_fields__)})')
+            default = getattr(defaults, key)
+            if key == 'init_method':
+                if value not in ('window', 'elimination', 'robust'):
+                    raise ConfigError(name, "must be 'window', 'elimination' or 'robust'")
+            elif key == 'background':
+                if (not isinstance(value, (list, tuple)) or len(value) != 3 or not all(
+                        isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 255
+                        for v in value)):
+                    raise ConfigError(name, 'must be three integers 0..255')
+                value = tuple(value)
+            elif value is None and key in ('coiled_at_zero', 'path_length'):
+                pass
+            elif isinstance(default, int) and not isinstance(default, bool):
+                if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                    raise ConfigError(name, f'must be a positive integer (got {value!r})')
+            else:
+                if (isinstance(value, bool) or not isinstance(value, (int, float))
+                        or not math.isfinite(value) or value < 0):
+                    raise ConfigError(name, f'must be a non-negative number (got {value!r})')
+                value = float(value)
+            values[key] = value
+        return cls(**values)
 
 
 @dataclass
@@ -644,7 +683,13 @@ class LengthEstimator:
                    + self.params.length_noise * (self._travel - track.travel_a))
             return LengthSample(stamp, rho, track.r * self._velocity,
                                 math.sqrt(var) if var > 0.0 else 0.0)
-        if self._filter is not None:
+        if self._filter is not None and not self._pulses_on:
+            # Odometry only up to the colour stream's time and never inside a pulse, so an
+            # event (a pulse centre, in the past) never goes back on the filter's travel.
+            if self._last_colour_stamp < stamp:
+                angle = self._angle_at(self._last_colour_stamp)
+                if angle is None:
+                    return None
             travel = (angle - self._filter_origin) * self._odometry_radius()
             if abs(travel - self._filter_fed) > 0.002:
                 self._filter_fed = travel
@@ -921,11 +966,16 @@ class LengthEstimator:
             sigma = self._filter.sigma()
             if length is None or not math.isfinite(length):
                 return
-            theta_now = self._angles[-1]
-            now_travel = (theta_now - self._filter_origin) * self._odometry_radius()
-            # The filter's length is at its latest travel (this event); bring it to now.
-            length += now_travel - travel
+            # The filter's length is at its latest travel, this event's: snap it to the
+            # event's exact length (the filter's may carry odometry error from an older
+            # anchor), then bring it to now.
             sigma = max(sigma or 0.0, self.params.event_sigma)
+            rhos = self._by_key.get((sensor, colour), ([], []))[0]
+            nearest = min(rhos, key=lambda r: abs(r - length), default=None)
+            if nearest is not None and abs(nearest - length) <= 3.0 * sigma + 0.01:
+                length, sigma = nearest, self.params.event_sigma
+            theta_now = self._angles[-1]
+            length += (theta_now - theta) * self._layer_prior(self._layer_of(length))[0]
             # Distance from B of the mark that gave the length (eq. 3), for the strain.
             lever = length + self.h - sensor * self.dm
             self._start_tracking(length, sigma, theta_now, self._times[-1],

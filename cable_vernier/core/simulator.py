@@ -167,6 +167,9 @@ class SimScenario:
     trajectory: tuple[Segment, ...] = ()
     init_travel: float = 0.0          # m coiled before this the benchmark starts counting
     description: str = ''
+    # What the integrator tells the estimator (EstimatorParams keys), kept as given and
+    # validated by EstimatorParams.from_mapping where it is used.
+    estimator: Mapping[str, Any] = field(default_factory=dict)
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any],
@@ -179,7 +182,7 @@ class SimScenario:
             raise ConfigError('<root>', 'a scenario must be a mapping')
         known = {'name', 'config', 'seed', 'rate', 'initial_length', 'max_acceleration',
                  'max_velocity', 'encoder_bits', 'drum', 'sensors', 'strain', 'failures',
-                 'trajectory', 'description', 'init_travel'}
+                 'trajectory', 'description', 'init_travel', 'estimator'}
         for key in data:
             if key not in known:
                 raise ConfigError(str(key), f'unknown key (expected one of {sorted(known)})')
@@ -193,6 +196,9 @@ class SimScenario:
         if not isinstance(description, str):
             raise ConfigError('description', 'must be a string')
 
+        estimator = data.get('estimator') or {}
+        if not isinstance(estimator, Mapping):
+            raise ConfigError('estimator', 'must be a mapping of estimator parameters')
         nominal = config.drum if config is not None else None
         d = _mapping(data, 'drum', {'base_radius', 'layer_pitch', 'turns_per_layer',
                                     'crossover', 'helical', 'helix_pitch', 'coiled_at_zero',
@@ -302,7 +308,7 @@ class SimScenario:
                    drum=drum, sensors=sensors, strain=strain, failures=tuple(failures),
                    trajectory=tuple(trajectory),
                    init_travel=_number(data, 'init_travel', '', 0.0, low=0.0),
-                   description=description)
+                   description=description, estimator=dict(estimator))
 
 
 @dataclass
