@@ -1,0 +1,100 @@
+"""``CanSimNode``: winch_sim whose encoder, colour sensors and drive sit on a CAN bus.
+
+The same parameters and simulator as ``cable_vernier.ros.sim_node.SimNode`` (geometry,
+scenario, ``sim.*``, rate, command_timeout), but the simulated hardware talks CAN like a real
+winch: every step it sends the encoder, colour and heartbeat frames of
+``cable_vernier.can.devices`` onto the bus, and the drum obeys DriveVelocityCommand frames
+(not the drum_velocity_command topic). Only the ground truth ``true_cable_length`` is still
+published as a topic (no real winch knows it). A ``can_bridge`` on the same bus turns the
+frames back into joint_states / color_readings.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
+import can
+from rcl_interfaces.msg import ParameterDescriptor
+from sensor_msgs.msg import JointState
+
+from cable_vernier.can.codec import CanCodec, WINCH_ID_SPAN
+from cable_vernier.can.devices import SimulatedCanDevices, SimulatedWinch
+from cable_vernier.core.errors import ConfigError
+from cable_vernier.ros.sim_node import SimNode
+
+CAN_PARAMETERS: dict[str, tuple[Any, str]] = {
+    'can.interface': ('virtual', 'python-can interface of the simulated devices'),
+    'can.channel': ('cable_vernier', 'python-can channel of the simulated devices'),
+    'can.winch_id': (0, 'winch id of this winch on the bus (0..15)'),
+    'can.dbc': ('', 'DBC file (empty: the shipped config/cable_vernier.dbc)'),
+    'can.heartbeat_period': (0.2, 'heartbeat period of every device (s)'),
+    'can.colour_every': (1, 'a colour cycle every N simulation steps'),
+    'can.counter_offset': (0, 'encoder counter value at drum angle 0 (counts)'),
+}
+
+
+class CanSimNode(SimNode):
+    """A simulated winch whose sensors and drive are CAN devices."""
+
+    def __init__(self, node_name: str = 'can_winch_sim', **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        # The hardware of this winch is on the bus: no sensor topics, no command topic.
+        self.destroy_publisher(self.joint_pub)
+        self.destroy_publisher(self.colour_pub)
+        for subscription in list(self.subscriptions):
+            if subscription.topic_name.endswith('drum_velocity_command'):
+                self.destroy_subscription(subscription)
+        self.can_p = {}
+        overrides = getattr(self, '_parameter_overrides', {})
+        for name, (default, text) in CAN_PARAMETERS.items():
+            value = overrides[name].value if name in overrides else default
+            if type(value) is not type(default):
+                raise ConfigError(name, f'must be a {type(default).__name__} (got {value!r})')
+            self.declare_parameter(name, value, ParameterDescriptor(
+                description=text, read_only=True), ignore_override=True)
+            self.can_p[name] = value
+        winch_id = self.can_p['can.winch_id']
+        if not 0 <= winch_id < WINCH_ID_SPAN:
+            raise ConfigError('can.winch_id', f'must be in 0..{WINCH_ID_SPAN - 1}')
+        if self.can_p['can.heartbeat_period'] <= 0 or self.can_p['can.colour_every'] < 1:
+            raise ConfigError('can.heartbeat_period', 'must be positive (and colour_every >= 1)')
+        codec = CanCodec(self.can_p['can.dbc'] or None)
+        try:
+            self.bus = can.Bus(interface=self.can_p['can.interface'],
+                               channel=self.can_p['can.channel'])
+        except Exception as exc:  # noqa: BLE001 - python-can raises many types here
+            raise ConfigError('can.interface', f'cannot open {self.can_p["can.interface"]} '
+                              f'{self.can_p["can.channel"]}: {exc}') from None
+        self.devices = SimulatedCanDevices(self.bus, codec)
+        self.winch = self.devices.add(SimulatedWinch(
+            winch_id, self.sim, self.config.drum.counts_per_rev, self.config.mast.sensors,
+            colour_every=self.can_p['can.colour_every'],
+            heartbeat_period=self.can_p['can.heartbeat_period'],
+            command_timeout=self.p['command_timeout'],
+            counter_offset=self.can_p['can.counter_offset']))
+
+    def tick(self) -> None:
+        previous = self.sample
+        sample = self.devices.step(self.dt)[self.winch.winch_id]
+        self.sample = sample
+        truth = JointState()
+        truth.header.stamp = self.get_clock().now().to_msg()
+        truth.name = [self.p['cable_name']]
+        truth.position = [float(sample.true_length)]
+        speed = 0.0
+        if previous is not None:
+            speed = (sample.true_length - previous.true_length) / self.dt
+        truth.velocity = [float(speed)]
+        truth.effort = [0.0]
+        self.truth_pub.publish(truth)
+
+    def stop(self) -> None:
+        self.winch.command = 0.0
+        self.winch.command_time = None
+
+    def destroy_node(self) -> None:
+        try:
+            self.bus.shutdown()
+        except Exception:  # noqa: BLE001 - already closed
+            pass
+        super().destroy_node()

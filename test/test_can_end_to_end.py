@@ -1,0 +1,117 @@
+"""End to end over CAN: simulated winch devices → python-can virtual bus → can_bridge →
+winch_estimator, on a real rclpy graph. Auto-init through the estimator's service drives the
+drum with command frames until the length is identified, then the length tracks the truth
+while an operator moves the cable; the bridge's topics look exactly like winch_sim's."""
+import bisect
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+import pytest
+from rclpy.parameter import Parameter
+from ros_helpers import RosContext, spin_until
+from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from cable_vernier.can.demo_path import build_can_path
+from cable_vernier.core.errors import ConfigError
+
+SIM = {'rate': 200.0, 'sim.seed': 3, 'sim.initial_length': 22.0}
+ESTIMATOR = {'auto_init.velocity': 8.0, 'auto_init.timeout': 20.0, 'diagnostics_period': 0.2}
+
+
+def stamp(msg):
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+class Truth:
+    """true_cable_length samples; the truth at any time by linear interpolation."""
+
+    def __init__(self):
+        self.times, self.lengths = [], []
+
+    def add(self, msg):
+        self.times.append(stamp(msg))
+        self.lengths.append(msg.position[0])
+
+    def at(self, t):
+        i = bisect.bisect_left(self.times, t)
+        if i == 0 or i >= len(self.times):
+            return None
+        t0, t1 = self.times[i - 1], self.times[i]
+        l0, l1 = self.lengths[i - 1], self.lengths[i]
+        return l0 + (l1 - l0) * (t - t0) / (t1 - t0)
+
+
+def test_auto_init_and_tracking_through_the_can_bridge():
+    from cable_vernier.ros.estimator_node import EstimatorNode
+    with RosContext() as ros:
+        nodes = build_can_path([('/winch1', SIM)], context=ros.context)
+        sim, bridge = nodes
+        estimator = EstimatorNode(namespace='/winch1', context=ros.context,
+                                  parameter_overrides=[Parameter(k, value=v)
+                                                       for k, v in ESTIMATOR.items()])
+        for node in nodes + [estimator]:
+            ros.executor.add_node(node)
+        probe = ros.node('probe', namespace='/winch1')
+        truth, lengths, joints, images, diagnostics = Truth(), [], [], [], []
+        probe.create_subscription(JointState, 'true_cable_length', truth.add, 1000)
+        probe.create_subscription(JointState, 'cable_length', lengths.append, 1000)
+        probe.create_subscription(JointState, 'joint_states', joints.append, 1000)
+        probe.create_subscription(Image, 'color_readings', images.append, 1000)
+        probe.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 100)
+        operator = probe.create_publisher(Float64, 'drum_velocity_command', 10)
+
+        client = probe.create_client(Trigger, 'winch_estimator/auto_init')
+        assert client.wait_for_service(timeout_sec=10.0)
+        future = client.call_async(Trigger.Request())
+        assert spin_until(ros.executor, future.done, 30.0), 'auto_init did not answer'
+        answer = future.result()
+        assert answer.success, answer.message
+        found = float(answer.message.split('length ')[1].split(' m')[0])
+        assert abs(found - sim.sample.true_length) < 0.05
+        assert sim.sample.true_length < 22.0 - 0.5            # coiled, through CAN frames
+        assert sim.winch.commands_received > 10
+        assert bridge.core.by_name['winch1'].counters['commands'] > 10
+
+        # the operator pays out for a while: the length follows the truth
+        count = len(lengths)
+        deadline = sim.sim.t + 2.0
+
+        def pay_out():
+            operator.publish(Float64(data=4.0))
+            return sim.sim.t > deadline
+        assert spin_until(ros.executor, pay_out, 10.0)
+        errors = [abs(m.position[0] - truth.at(stamp(m))) for m in lengths[count:]
+                  if truth.at(stamp(m)) is not None]
+        assert len(errors) > 200 and max(errors) < 0.03, max(errors)
+
+        # the topics are exactly what winch_sim publishes
+        joint, image = joints[-1], images[-1]
+        assert list(joint.name) == ['drum'] and len(joint.position) == len(joint.velocity) == 1
+        assert len(joint.effort) == 1
+        assert (image.height, image.width, image.encoding, image.step,
+                image.header.frame_id) == (6, 1, 'rgb8', 3, 'mast')
+        assert len(image.data) == 18
+
+        # every device reported healthy by the bridge
+        def healthy():
+            if not diagnostics:
+                return False
+            levels = {s.name.split(': ')[1]: s.level for s in diagnostics[-1].status
+                      if s.name.startswith('/can_bridge')}
+            return len(levels) == 4 and set(levels.values()) == {DiagnosticStatus.OK}
+        assert spin_until(ros.executor, healthy, 5.0)
+
+
+def test_build_can_path_errors_name_the_parameter():
+    with RosContext() as ros:
+        with pytest.raises(ConfigError) as info:
+            build_can_path([('a', {'drum_joint': 'drum'}), ('b', {'drum_joint': 'spool'})],
+                           context=ros.context)
+        assert info.value.key == 'drum_joint'
+        with pytest.raises(ConfigError) as info:
+            build_can_path([('a', {}), ('b', {'rate': -5.0})], context=ros.context)
+        assert info.value.key == 'rate'
+        with pytest.raises(ConfigError) as info:
+            build_can_path([('a', {'can.heartbeat_period': -1.0})], context=ros.context)
+        assert info.value.key == 'can.heartbeat_period'
