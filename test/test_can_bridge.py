@@ -3,6 +3,7 @@ joint_states / color_readings out, drive commands out, and every fault reported 
 /diagnostics without a crash (silent device, bus error, bus-off, an interface that does not
 open, bad parameters)."""
 import math
+import time
 import uuid
 
 import can
@@ -290,3 +291,30 @@ def test_console_script_one_line_error_and_clean_stop():
         assert good.wait(timeout=20) == 0
     finally:
         good.kill()
+
+
+def test_winches_with_different_masts_and_a_full_queue(channel):
+    with RosContext() as ros:
+        bridge = make_bridge(ros, channel, config_files=['paper29', 'paper40'],
+                             queue_limit=10)
+        images = Collector(ros.node('listener'), Image, 'w1/color_readings')
+        device = can.Bus(interface='virtual', channel=channel)
+        try:
+            assert spin_until(ros.executor,
+                              lambda: bridge.count_subscribers('w1/color_readings') > 0)
+            for sensor in range(1, 9):              # paper40: 8 sensors, winch id 3
+                send(device, CODEC.encode_colour(3, sensor, 0, class_id=2))
+            assert spin_until(ros.executor, lambda: len(images.items) == 1)
+            assert images.items[0].height == 8 and list(images.items[0].data) == [2] * 8
+            # nobody drains for a while: beyond queue_limit frames are dropped and counted
+            for i in range(100):
+                send(device, CODEC.encode_encoder(0, i, i))
+            reader = bridge.reader
+            deadline = time.monotonic() + 5.0     # the executor does not spin meanwhile
+            while reader.overflow + bridge.frames.qsize() < 100 and time.monotonic() < deadline:
+                time.sleep(0.01)
+            assert reader.overflow == 90
+            assert spin_until(ros.executor, lambda: bridge.published['joint_states'] == 10)
+            assert value(bridge.bus_status(), 'queue_overflow') == '90'
+        finally:
+            device.shutdown()
