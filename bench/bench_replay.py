@@ -1,0 +1,166 @@
+"""Benchmark: offline replay speed as a multiple of real time, one winch at 1 kHz encoder and
+1 kHz colour readings, side by side with a bare read-and-deserialize loop over the same bag.
+
+The bag (MCAP, and the same in sqlite3) is built with rosbags directly from the core
+simulator: the drum coils at 12 rad/s for DURATION s, so the estimator initializes and then
+tracks. Timed on the same bag in the same run (best of REPEATS):
+
+- read_deserialize: every message read and deserialized with rosbags, nothing else (the
+  baseline: what any replay has to pay);
+- replay: ``cable_vernier.bag.replay`` without an output bag (conversions, StampOrder,
+  estimator, error statistics);
+- replay_out: the same, writing cable_length, vernier_events and /diagnostics into a bag;
+- estimator_only: the core estimator fed the already converted inputs (the floor that the
+  core sets, no bag at all).
+
+Prints one JSON object; speeds are bag seconds per wall second (target: replay >= 100).
+"""
+import json
+import os
+import platform
+import shutil
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
+
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer  # noqa: E402
+from rosbags.typesys import get_typestore, Stores  # noqa: E402
+
+from cable_vernier.bag.replay import replay_bag  # noqa: E402
+from cable_vernier.config_file import load_config  # noqa: E402
+from cable_vernier.core.estimator import LengthEstimator  # noqa: E402
+from cable_vernier.core.simulator import SimScenario, WinchSimulator  # noqa: E402
+from cable_vernier.ros.conversions import image_to_readings, joint_state_to_angle  # noqa: E402
+
+RATE = 1000.0
+DURATION = 20.0
+VELOCITY = -12.0      # rad/s, coiling
+REPEATS = 3
+STORE = get_typestore(Stores.ROS2_JAZZY)
+T = STORE.types
+JS = 'sensor_msgs/msg/JointState'
+IMAGE = 'sensor_msgs/msg/Image'
+
+
+def stamp(t):
+    ns = int(round(t * 1e9))
+    return T['builtin_interfaces/msg/Time'](sec=ns // 10**9, nanosec=ns % 10**9)
+
+
+def build_bag(path, storage, config):
+    sim = WinchSimulator(config, SimScenario(), seed=1)
+    with Writer(path, version=9, storage_plugin=storage) as writer:
+        js = writer.add_connection('/winch1/joint_states', JS, typestore=STORE)
+        im = writer.add_connection('/winch1/color_readings', IMAGE, typestore=STORE)
+        for _ in range(int(DURATION * RATE)):
+            s = sim.step(1.0 / RATE, VELOCITY)
+            t = 1000.0 + s.stamp
+            received = int(round(t * 1e9)) + 200_000
+            header = T['std_msgs/msg/Header'](stamp=stamp(t), frame_id='')
+            writer.write(js, received, STORE.serialize_cdr(T[JS](
+                header=header, name=['drum'], position=np.array([s.angle]),
+                velocity=np.array([0.0]), effort=np.array([0.0])), JS))
+            writer.write(im, received + 50_000, STORE.serialize_cdr(T[IMAGE](
+                header=T['std_msgs/msg/Header'](stamp=stamp(t), frame_id='mast'),
+                height=s.rgb.shape[0], width=1, encoding='rgb8', is_bigendian=0, step=3,
+                data=s.rgb.reshape(-1).copy()), IMAGE))
+
+
+def best(fn):
+    times = []
+    result = None
+    for _ in range(REPEATS):
+        start = time.perf_counter()
+        result = fn()
+        times.append(time.perf_counter() - start)
+    return min(times), result
+
+
+def read_deserialize(path):
+    count = 0
+    with Reader(path) as reader:
+        for connection, _, data in reader.messages():
+            STORE.deserialize_cdr(data, connection.msgtype)
+            count += 1
+    return count
+
+
+def estimator_only(config, inputs):
+    est = LengthEstimator(config)
+    lengths = 0
+    for kind, stamp_s, value in inputs:
+        if kind == 0:
+            lengths += est.on_encoder(stamp_s, value) is not None
+        else:
+            est.on_colours(stamp_s, value)
+        est.pop_events()
+    return lengths
+
+
+def converted_inputs(path, sensors):
+    inputs = []
+    with Reader(path) as reader:
+        for connection, _, data in reader.messages():
+            msg = STORE.deserialize_cdr(data, connection.msgtype)
+            if connection.msgtype == JS:
+                t, angle = joint_state_to_angle(msg, 'drum')
+                inputs.append((0, t, angle))
+            else:
+                t, readings = image_to_readings(msg, sensors)
+                inputs.append((1, t, readings))
+    inputs.sort(key=lambda i: (i[1], i[0]))
+    return inputs
+
+
+def main():
+    progress = sys.stderr
+    config = load_config('paper29')
+    work = tempfile.mkdtemp(prefix='bench_replay_')
+    try:
+        result = {'benchmark': 'replay', 'python': platform.python_version(),
+                  'machine': platform.machine(), 'cpus': os.cpu_count(),
+                  'encoder_rate': RATE, 'colour_rate': RATE, 'bag_seconds': DURATION,
+                  'messages': int(2 * DURATION * RATE), 'repeats': REPEATS, 'storages': {}}
+        for name, plugin in (('mcap', StoragePlugin.MCAP), ('sqlite3', StoragePlugin.SQLITE3)):
+            path = os.path.join(work, f'bag_{name}')
+            build_bag(path, plugin, config)
+            bare, count = best(lambda: read_deserialize(path))
+            full, (report, _) = best(lambda: replay_bag(path, config=config))
+            out = os.path.join(work, f'out_{name}')
+
+            def with_output():
+                shutil.rmtree(out, ignore_errors=True)
+                return replay_bag(path, config=config, out=out)
+            full_out, _ = best(with_output)
+            winch = report['winches'][0]
+            entry = {
+                'read_deserialize_s': round(bare, 4),
+                'read_deserialize_x_realtime': round(DURATION / bare, 1),
+                'replay_s': round(full, 4), 'replay_x_realtime': round(DURATION / full, 1),
+                'replay_out_s': round(full_out, 4),
+                'replay_out_x_realtime': round(DURATION / full_out, 1),
+                'replay_vs_bare_time': round(full / bare, 2),
+                'messages_read': count, 'lengths': winch['samples'],
+                'initialized_at': winch['initialized_at'],
+            }
+            result['storages'][name] = entry
+            print(f'bench_replay {name}: bare {DURATION / bare:.1f}x, replay '
+                  f'{DURATION / full:.1f}x, with output {DURATION / full_out:.1f}x real time',
+                  file=progress)
+        inputs = converted_inputs(os.path.join(work, 'bag_mcap'), config.mast.sensors)
+        core, lengths = best(lambda: estimator_only(config, inputs))
+        result['estimator_only_s'] = round(core, 4)
+        result['estimator_only_x_realtime'] = round(DURATION / core, 1)
+        result['target_x_realtime'] = 100
+        result['target_met'] = result['storages']['mcap']['replay_x_realtime'] >= 100
+        print(json.dumps(result, indent=2))
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+if __name__ == '__main__':
+    main()

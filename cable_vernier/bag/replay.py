@@ -1,0 +1,476 @@
+"""Offline replay: the core LengthEstimator over a bag's joint_states and color_readings, at
+full speed, without rclpy (rosbags deserialization only).
+
+Same inputs, same order as the live node (``cable_vernier.ros.estimator_node``): both drive
+one ``cable_vernier.ros.pipeline.WinchPipeline`` per winch, i.e.
+
+- the same message -> core conversions (``cable_vernier.ros.conversions``; stamps from
+  ``header.stamp``, never receive times);
+- the same ``cable_vernier.core.input_order.StampOrder``, which fixes the interleaving of the
+  two streams by stamp (encoder first at equal stamps) whatever the order of the bag's
+  storage or of the node's arrivals;
+- the same estimator, config and default parameters, initialized the same way (passively
+  from the data, or ``initial_length`` set before the first input). Like the node's flush
+  timer, a pause of more than 2 max_skew in the bag releases what the order held back.
+
+Outputs per winch: ``cable_length`` (JointState, stamped with its joint_states sample),
+``vernier_events`` (Float64MultiArray, rows of EVENT_FIELDS), ``/diagnostics`` every
+``diagnostics_period`` seconds of stamp time; and, when the bag holds
+``true_cable_length``, the RMS, p99 and max error against it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import logging
+import math
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+from cable_vernier.bag.errors import MissingTopicError
+from cable_vernier.bag.io import BagReader, BagWriter, message_class
+from cable_vernier.core.config import WinchConfig
+from cable_vernier.core.errors import ConfigError
+from cable_vernier.core.estimator import EstimatorParams
+from cable_vernier.core.sequences import format_sequence
+from cable_vernier.ros.conversions import joint_state_to_angle
+from cable_vernier.ros.pipeline import Output, WinchPipeline
+
+log = logging.getLogger(__name__)
+
+JOINT_STATE = 'sensor_msgs/msg/JointState'
+IMAGE = 'sensor_msgs/msg/Image'
+FLOAT64_ARRAY = 'std_msgs/msg/Float64MultiArray'
+DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
+# Same layout as the node's vernier_events: one row per event, accepted 1.0 / 0.0.
+EVENT_FIELDS = ('stamp', 'sensor', 'mark', 'colour', 'rho', 'residual', 'accepted')
+DEFAULT_MAX_SKEW = 0.1   # s, StampOrder: a stream lagging more no longer holds the other
+
+
+def topic_in(namespace: str, name: str) -> str:
+    return f'{namespace}/{name}' if namespace != '/' else f'/{name}'
+
+
+def namespace_of(topic: str, name: str) -> str | None:
+    suffix = '/' + name
+    if not topic.endswith(suffix):
+        return None
+    return topic[:-len(suffix)] or '/'
+
+
+def find_winches(bag: BagReader) -> list[str]:
+    """Namespaces of the bag that hold a ``color_readings`` topic, sorted."""
+    found = sorted(ns for topic in bag.topics
+                   if (ns := namespace_of(topic, 'color_readings')) is not None)
+    if not found:
+        have = ', '.join(sorted(bag.topics)) or 'none'
+        raise MissingTopicError(bag.name, 'color_readings',
+                                f'no .../color_readings topic: no winch to replay (topics: '
+                                f'{have})')
+    return found
+
+
+@dataclass
+class WinchSetup:
+    """What replay needs to know about one winch (what the node has as parameters)."""
+
+    namespace: str
+    config: WinchConfig
+    drum_joint: str = 'drum'
+    cable_name: str = 'cable'
+    initial_length: float = 0.0          # > 0: set by hand before the first input
+    initial_length_sigma: float = 0.001
+    params: EstimatorParams | None = None
+    max_skew: float = DEFAULT_MAX_SKEW
+
+
+@dataclass
+class WinchRun:
+    """State and results of one winch during a replay."""
+
+    setup: WinchSetup
+    joint_topic: str
+    colour_topic: str
+    truth_topic: str | None
+    pipeline: WinchPipeline = field(init=False)
+    stamps: list[float] = field(default_factory=list)      # of the lengths, s
+    lengths: list[float] = field(default_factory=list)
+    truth_stamps: list[float] = field(default_factory=list)
+    truth: list[float] = field(default_factory=list)
+    events: int = 0
+    undecodable: int = 0
+    first_stamp: float | None = None
+    next_diagnostics: float | None = None
+
+    def __post_init__(self) -> None:
+        s = self.setup
+        self.pipeline = WinchPipeline(s.config, s.drum_joint, s.params, s.max_skew)
+        if s.initial_length > 0.0:
+            self.pipeline.estimator.set_length(s.initial_length, s.initial_length_sigma)
+
+    @property
+    def namespace(self) -> str:
+        return self.setup.namespace
+
+    @property
+    def estimator(self) -> Any:
+        return self.pipeline.estimator
+
+    @property
+    def counters(self) -> dict[str, int]:
+        return {**self.pipeline.counters, 'undecodable': self.undecodable,
+                'lengths_published': len(self.lengths), 'events': self.events}
+
+
+REPLAY_KEYS = ('config_file', 'drum_joint', 'cable_name', 'initial_length',
+               'initial_length_sigma', 'max_skew')
+GEOMETRY_SECTIONS = ('mast', 'cable', 'drum')
+
+
+def flatten(mapping: dict, prefix: str = '') -> dict[str, Any]:
+    """{'estimator': {'miss': 0.1}} -> {'estimator.miss': 0.1} (ROS parameter names)."""
+    flat: dict[str, Any] = {}
+    for key, value in mapping.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, dict):
+            flat.update(flatten(value, name + '.'))
+        else:
+            flat[name] = value
+    return flat
+
+
+def node_parameters(document: Any, namespace: str, source: str = 'params') -> dict[str, Any]:
+    """The estimator node's parameters for ``namespace`` from a ROS 2 parameters file
+    (``/**``, ``winch_estimator`` and ``NS/winch_estimator`` entries, the most specific last)."""
+    if not isinstance(document, dict):
+        raise ConfigError(source, 'not a ROS 2 parameters file (a mapping of node names)')
+    ns = '' if namespace == '/' else namespace
+    chosen: dict[str, Any] = {}
+    for key in ('/**', 'winch_estimator', '/winch_estimator', f'{ns}/**',
+                f'{ns}/winch_estimator', f'{ns.lstrip("/")}/winch_estimator'):
+        entry = document.get(key)
+        if isinstance(entry, dict):
+            values = entry.get('ros__parameters')
+            if not isinstance(values, dict):
+                raise ConfigError(f'{source}: {key}', 'needs a ros__parameters mapping')
+            chosen.update(flatten(values))
+    return chosen
+
+
+def estimator_params_from(values: dict[str, Any], source: str = 'params') -> EstimatorParams:
+    """EstimatorParams from ``estimator.*`` values, as the node builds them (0 = None for
+    coiled_at_zero and path_length), validated by the core."""
+    mapping = {name.split('.', 1)[1]: value for name, value in values.items()
+               if name.startswith('estimator.')}
+    for key in ('coiled_at_zero', 'path_length'):
+        if key in mapping:
+            mapping[key] = mapping[key] or None
+    try:
+        return EstimatorParams.from_mapping(mapping)
+    except ConfigError as exc:
+        raise ConfigError(f'{source}: {exc.key}', exc.message) from None
+
+
+def setup_from_parameters(namespace: str, values: dict[str, Any], base: WinchConfig,
+                          load: Any, source: str = 'params') -> WinchSetup:
+    """A WinchSetup from the node's parameters (config_file + geometry overrides, drum_joint,
+    cable_name, initial_length, max_skew, estimator.*); unknown or node-only keys are
+    ignored, like the node ignores parameters it does not declare."""
+    config = base
+    if 'config_file' in values:
+        config = load(str(values['config_file']))
+    overrides = {k: v for k, v in values.items() if k.split('.')[0] in GEOMETRY_SECTIONS}
+    if overrides:
+        mapping: dict[str, Any] = {'name': config.name, 'mast': {}, 'cable': {}, 'drum': {},
+                                   'palette': [{'id': p.id, 'name': p.name, 'rgb': list(p.rgb)}
+                                               for p in config.palette]}
+        m, c, d = config.mast, config.cable, config.drum
+        defaults = {'mast.height': float(m.height), 'mast.sensor_spacing':
+                    float(m.sensor_spacing), 'mast.sensors': m.sensors,
+                    'cable.mark_spacing': float(c.mark_spacing),
+                    'cable.sequence': format_sequence(c.sequence), 'cable.window': c.window,
+                    'cable.dead_length': float(c.dead_length),
+                    'cable.mark_width': float(c.mark_width), 'drum.radius': float(d.radius),
+                    'drum.counts_per_rev': d.counts_per_rev,
+                    'drum.cable_diameter': float(d.cable_diameter),
+                    'drum.width': float(d.width)}
+        for name in overrides:
+            if name not in defaults:
+                raise ConfigError(f'{source}: {name}', 'unknown geometry parameter')
+        for name, value in {**defaults, **overrides}.items():
+            section, key = name.split('.')
+            mapping[section][key] = str(value) if key == 'sequence' else value
+        try:
+            config = WinchConfig.from_mapping(mapping, name=config.name)
+        except ConfigError as exc:
+            raise ConfigError(f'{source}: {exc.key}', exc.message) from None
+    setup = WinchSetup(namespace, config, params=estimator_params_from(values, source))
+    for key in REPLAY_KEYS[1:]:
+        if key in values:
+            setattr(setup, key, type(getattr(setup, key))(values[key]))
+    if not setup.max_skew > 0:
+        raise ConfigError(f'{source}: max_skew', 'must be positive')
+    return setup
+
+
+def error_stats(stamps: list[float], lengths: list[float], truth_stamps: list[float],
+                truth: list[float]) -> dict[str, float | int | None]:
+    """RMS, p99 and max of |length - truth|, truth interpolated at the length stamps (only
+    inside the truth's time span)."""
+    if not truth_stamps or not stamps:
+        return {'compared': 0, 'rms': None, 'p99': None, 'max': None}
+    ts = np.asarray(truth_stamps)
+    order = np.argsort(ts, kind='stable')
+    ts = ts[order]
+    tv = np.asarray(truth)[order]
+    t = np.asarray(stamps)
+    inside = (t >= ts[0]) & (t <= ts[-1])
+    if not inside.any():
+        return {'compared': 0, 'rms': None, 'p99': None, 'max': None}
+    errors = np.abs(np.asarray(lengths)[inside] - np.interp(t[inside], ts, tv))
+    return {'compared': int(errors.size), 'rms': float(np.sqrt(np.mean(errors ** 2))),
+            'p99': float(np.percentile(errors, 99)), 'max': float(errors.max())}
+
+
+def format_value(value: Any) -> str:
+    """As the node formats diagnostic values."""
+    if value is None:
+        return ''
+    if isinstance(value, float):
+        return f'{value:.9g}'
+    return str(value)
+
+
+class Replay:
+    """One pass over a bag; ``run()`` returns the report; ``writer`` (optional) gets the
+    outputs."""
+
+    def __init__(self, bag: BagReader, setups: Iterable[WinchSetup],
+                 writer: BagWriter | None = None, diagnostics_period: float = 1.0) -> None:
+        self.bag = bag
+        self.writer = writer
+        self.diagnostics_period = diagnostics_period
+        topics = bag.topics
+        self.winches: list[WinchRun] = []
+        for setup in setups:
+            ns = setup.namespace
+            colour = topic_in(ns, 'color_readings')
+            joint = topic_in(ns, 'joint_states')
+            if joint not in topics and '/joint_states' in topics:
+                joint = '/joint_states'  # remapped to the robot's joint_states
+            bag.require(colour, IMAGE)
+            if joint not in topics:
+                raise MissingTopicError(bag.name, topic_in(ns, 'joint_states'),
+                                        f'winch {ns}: no topic '
+                                        f'{topic_in(ns, "joint_states")!r} (nor '
+                                        "'/joint_states') in the bag")
+            bag.require(joint, JOINT_STATE)
+            truth = topic_in(ns, 'true_cable_length')
+            if truth in topics:
+                bag.require(truth, JOINT_STATE)
+            else:
+                truth = None
+            self.winches.append(WinchRun(setup, joint, colour, truth))
+        # topic -> [(winch, what)]
+        self.routes: dict[str, list[tuple[WinchRun, str]]] = {}
+        for w in self.winches:
+            self.routes.setdefault(w.joint_topic, []).append((w, 'joint'))
+            self.routes.setdefault(w.colour_topic, []).append((w, 'colour'))
+            if w.truth_topic:
+                self.routes.setdefault(w.truth_topic, []).append((w, 'truth'))
+        if writer is not None:
+            for w in self.winches:
+                writer.add_topic(topic_in(w.namespace, 'cable_length'), JOINT_STATE)
+                writer.add_topic(topic_in(w.namespace, 'vernier_events'), FLOAT64_ARRAY)
+            writer.add_topic('/diagnostics', DIAGNOSTIC_ARRAY)
+            self._classes()
+
+    def _classes(self) -> None:
+        self.JointState = message_class(JOINT_STATE)
+        self.Header = message_class('std_msgs/msg/Header')
+        self.Time = message_class('builtin_interfaces/msg/Time')
+        self.Float64MultiArray = message_class(FLOAT64_ARRAY)
+        self.MultiArrayLayout = message_class('std_msgs/msg/MultiArrayLayout')
+        self.MultiArrayDimension = message_class('std_msgs/msg/MultiArrayDimension')
+        self.DiagnosticArray = message_class(DIAGNOSTIC_ARRAY)
+        self.DiagnosticStatus = message_class('diagnostic_msgs/msg/DiagnosticStatus')
+        self.KeyValue = message_class('diagnostic_msgs/msg/KeyValue')
+
+    # --- the pass ---------------------------------------------------------------------
+
+    def run(self) -> dict:
+        bag = self.bag
+        decode = {}
+        routes = self.routes
+        pause = 2 * max(w.setup.max_skew for w in self.winches) * 1e9 if self.winches else 0
+        last_time = None
+        for topic, _, timestamp, data in bag.raw_messages(list(routes)):
+            if last_time is not None and timestamp - last_time > pause:
+                for w in self.winches:  # the node's flush timer would have fired
+                    self.output(w, w.pipeline.flush(), last_time)
+            last_time = timestamp
+            decoder = decode.get(topic)
+            if decoder is None:
+                decoder = decode[topic] = bag.decoder(topic, bag.topics[topic].msgtype)
+            try:
+                msg = decoder(data)
+            except Exception as exc:  # a damaged message: counted, like a bad input
+                for w, _ in routes[topic]:
+                    w.undecodable += 1
+                    w.pipeline.last_reason = f'{topic} at {timestamp} ns does not decode: ' \
+                        f'{type(exc).__name__}'
+                continue
+            for w, what in routes[topic]:
+                if what == 'joint':
+                    self.output(w, w.pipeline.on_joint_state(msg), timestamp)
+                elif what == 'colour':
+                    self.output(w, w.pipeline.on_color_readings(msg), timestamp)
+                else:
+                    self.on_truth(w, msg)
+        for w in self.winches:
+            self.output(w, w.pipeline.flush(), last_time or 0)
+        return self.report()
+
+    def on_truth(self, w: WinchRun, msg: Any) -> None:
+        result = joint_state_to_angle(msg, w.setup.cable_name)
+        if isinstance(result, str) and len(msg.name) == 1:
+            result = joint_state_to_angle(msg, msg.name[0])  # another cable_name in the sim
+        if not isinstance(result, str):
+            w.truth_stamps.append(result[0])
+            w.truth.append(result[1])
+
+    def output(self, w: WinchRun, out: Output, timestamp: int) -> None:
+        """What the node publishes for one input, written at that input's receive time."""
+        pipeline = w.pipeline
+        stamp = pipeline.last_stamp
+        if w.first_stamp is None and stamp is not None:
+            w.first_stamp = stamp
+            w.next_diagnostics = stamp + self.diagnostics_period
+        writer = self.writer
+        for sample, header in out.lengths:
+            w.stamps.append(sample.stamp)
+            w.lengths.append(sample.length)
+            if writer is not None:
+                self.write_length(w, timestamp, header, sample)
+        if out.events:
+            w.events += len(out.events)
+            if writer is not None:
+                self.write_events(w, timestamp, out.events)
+        if w.next_diagnostics is not None and stamp is not None and \
+                stamp >= w.next_diagnostics:
+            w.next_diagnostics += self.diagnostics_period * (math.floor(
+                (stamp - w.next_diagnostics) / self.diagnostics_period) + 1)
+            if writer is not None:
+                self.write_diagnostics(w, timestamp, stamp)
+
+    # --- outputs ----------------------------------------------------------------------
+
+    def stamp_msg(self, sec: int, nanosec: int) -> Any:
+        return self.Time(sec=int(sec), nanosec=int(nanosec))
+
+    def write_length(self, w: WinchRun, timestamp: int, header: Any, sample: Any) -> None:
+        msg = self.JointState(
+            header=self.Header(stamp=self.stamp_msg(header.stamp.sec, header.stamp.nanosec),
+                               frame_id=header.frame_id),
+            name=[w.setup.cable_name], position=np.array([float(sample.length)]),
+            velocity=np.array([float(sample.velocity)]), effort=np.zeros(0))
+        self.writer.write(topic_in(w.namespace, 'cable_length'), timestamp, msg)
+
+    def write_events(self, w: WinchRun, timestamp: int, events: list) -> None:
+        width = len(EVENT_FIELDS)
+        data = np.array([[float(e.stamp), float(e.sensor), float(e.mark), float(e.colour),
+                          float(e.rho), float(e.residual), 1.0 if e.accepted else 0.0]
+                         for e in events], dtype=np.float64).reshape(-1)
+        layout = self.MultiArrayLayout(dim=[
+            self.MultiArrayDimension(label='event', size=len(events),
+                                     stride=len(events) * width),
+            self.MultiArrayDimension(label=','.join(EVENT_FIELDS), size=width, stride=width)],
+            data_offset=0)
+        self.writer.write(topic_in(w.namespace, 'vernier_events'), timestamp,
+                          self.Float64MultiArray(layout=layout, data=data))
+
+    def diagnostic_values(self, w: WinchRun) -> tuple[int, str, dict[str, Any]]:
+        """Level, message and values as the node reports them."""
+        est = w.estimator
+        state = str(getattr(est.state, 'value', est.state))
+        health = list(est.sensor_health())
+        failed = [i + 1 for i, h in enumerate(health) if h != 'ok']
+        length, sigma = est.length, est.sigma
+        if state == 'lost':
+            level, message = 2, 'lost: length no longer trusted'
+        elif state == 'tracking':
+            level = 0
+            message = f'tracking: {length:.4f} m' + (f' ± {sigma * 1000:.1f} mm'
+                                                     if sigma is not None else '')
+        elif state == 'initializing':
+            level, message = 1, f'initializing: {est.hypotheses_alive} hypotheses alive'
+        else:
+            level, message = 1, 'uninitialized: length unknown'
+        if failed:
+            level = max(level, 1)
+            message += '; failed sensor ' + ', '.join(f'{k} ({health[k - 1]})' for k in failed)
+        values: dict[str, Any] = {'state': state, 'length': length, 'sigma': sigma,
+                                  'radius': est.radius, 'hypotheses_alive': est.hypotheses_alive,
+                                  'strain': est.strain}
+        for k, h in enumerate(health, start=1):
+            values[f'sensor_{k}'] = h
+        values.update(w.counters)
+        values['last_bad_input'] = w.pipeline.last_reason
+        for key, value in est.counters.items():
+            values[f'estimator.{key}'] = value
+        for key, value in est.status().items():
+            values.setdefault(f'estimator.{key}', value)
+        return level, message, values
+
+    def write_diagnostics(self, w: WinchRun, timestamp: int, stamp: float) -> None:
+        level, message, values = self.diagnostic_values(w)
+        name = topic_in(w.namespace, 'winch_estimator').lstrip('/')
+        status = self.DiagnosticStatus(
+            level=level, name=f'/{name}: cable length (replay)', message=message,
+            hardware_id=w.setup.cable_name,
+            values=[self.KeyValue(key=k, value=format_value(v)) for k, v in values.items()])
+        ns = int(round(stamp * 1e9))
+        header = self.Header(stamp=self.stamp_msg(ns // 1_000_000_000, ns % 1_000_000_000),
+                             frame_id='')
+        self.writer.write('/diagnostics', timestamp,
+                          self.DiagnosticArray(header=header, status=[status]))
+
+    # --- report -----------------------------------------------------------------------
+
+    def report(self) -> dict:
+        winches = []
+        for w in self.winches:
+            stats = error_stats(w.stamps, w.lengths, w.truth_stamps, w.truth)
+            initialized = None
+            if w.stamps and w.first_stamp is not None:
+                initialized = w.stamps[0] - w.first_stamp
+            state = w.estimator.state
+            winches.append({
+                'namespace': w.namespace, 'samples': len(w.lengths), 'compared':
+                stats['compared'], 'rms': stats['rms'], 'p99': stats['p99'],
+                'max': stats['max'], 'initialized_at': initialized,
+                'final_state': str(getattr(state, 'value', state)),
+                'final_length': w.estimator.length, 'truth': w.truth_topic is not None,
+                'counters': w.counters, 'last_bad_input': w.pipeline.last_reason})
+        return {'bag': self.bag.name, 'winches': winches}
+
+
+def replay_bag(path: str | Path, setups: Iterable[WinchSetup] | None = None,
+               config: WinchConfig | None = None, out: str | Path | None = None,
+               out_storage: str = 'mcap') -> tuple[dict, list[WinchRun]]:
+    """Replay a bag: every winch found (or the given setups); outputs into ``out`` if given.
+    Returns the report and the per-winch runs (lengths in ``run.lengths``)."""
+    with BagReader(path) as bag:
+        if setups is None:
+            if config is None:
+                raise ValueError('give setups or a config')
+            setups = [WinchSetup(ns, config) for ns in find_winches(bag)]
+        writer = BagWriter(out, out_storage).open() if out is not None else None
+        try:
+            replay = Replay(bag, setups, writer)
+            report = replay.run()
+        finally:
+            if writer is not None:
+                writer.close()
+    return report, replay.winches

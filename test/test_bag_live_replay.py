@@ -1,0 +1,91 @@
+"""Record the simulated winch and the live estimator node (in-process nodes, real DDS) with the
+bag recorder, replay the bag offline without rclpy, and get exactly the lengths the node
+published: same stamps, same floats."""
+from cable_vernier.bag.io import BagReader, BagWriter
+from cable_vernier.bag.recorder import Recorder
+from cable_vernier.bag.replay import estimator_params_from, replay_bag, WinchSetup
+from cable_vernier.config_file import load_config
+from cable_vernier.core.estimator import EstimatorParams
+from cable_vernier.ros.estimator_node import estimator_params, EstimatorNode, NODE_SPECS
+from cable_vernier.ros.sim_node import SimNode
+import pytest
+from rclpy.parameter import Parameter
+from ros_helpers import RosContext, spin_until
+from std_srvs.srv import Trigger
+
+NS = '/live1'
+TOPICS = [f'{NS}/{name}' for name in ('joint_states', 'color_readings', 'true_cable_length',
+                                      'cable_length')]
+
+
+def params(values):
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
+def test_node_defaults_are_the_replay_defaults():
+    """Replay builds its estimator with EstimatorParams() and max_skew 0.1 unless a --params
+    file says otherwise: the node's parameter defaults, and its reading of estimator.*
+    values, must give the same."""
+    defaults = {s.name: s.default for s in NODE_SPECS}
+    assert estimator_params(defaults) == EstimatorParams() == estimator_params_from(defaults)
+    assert defaults['max_skew'] == WinchSetup('/', None).max_skew
+    assert (defaults['drum_joint'], defaults['cable_name']) == ('drum', 'cable')
+    changed = {**defaults, 'estimator.miss': 0.1, 'estimator.coiled_at_zero': 12.5,
+               'estimator.lost_after': 7, 'estimator.init_method': 'window'}
+    assert estimator_params(changed) == estimator_params_from(changed) != EstimatorParams()
+
+
+@pytest.mark.parametrize('storage', ['mcap'])
+def test_replay_gives_exactly_what_the_live_node_published(tmp_path, storage):
+    bag = tmp_path / 'live'
+    with RosContext() as ros:
+        writer = BagWriter(bag, storage).open()
+        recorder = Recorder(ros.node('live_recorder'), writer, TOPICS)
+        estimator = EstimatorNode(context=ros.context, namespace=NS, parameter_overrides=params(
+            {'auto_init.velocity': 10.0, 'diagnostics_period': 0.5}))
+        ros.executor.add_node(estimator)
+        # Every subscriber is in place before the simulator publishes its first sample.
+        assert spin_until(ros.executor, lambda: recorder.poll() or list(recorder.subscriptions)
+                          == [f'{NS}/cable_length'])  # the estimator's publisher
+        sim = SimNode(context=ros.context, namespace=NS, parameter_overrides=params(
+            {'rate': 250.0, 'sim.max_acceleration': 100.0}))
+        ros.executor.add_node(sim)
+
+        def all_subscribed():
+            recorder.poll()
+            return len(recorder.subscriptions) == 4
+        assert spin_until(ros.executor, all_subscribed)
+        client = ros.node('live_client').create_client(Trigger, f'{NS}/winch_estimator/auto_init')
+        assert client.wait_for_service(timeout_sec=10.0)
+        future = client.call_async(Trigger.Request())
+        assert spin_until(ros.executor, future.done, 30.0)
+        assert future.result().success, future.result().message
+        tracked = estimator.counters['lengths_published']
+        assert spin_until(ros.executor,
+                          lambda: estimator.counters['lengths_published'] > tracked + 100)
+        ros.executor.remove_node(sim)
+        sim.destroy_node()
+        # Inputs still held by the node's StampOrder come out with its flush timer; wait
+        # until the recorder has every input the node had and every length it published.
+        counts = recorder.counts
+        assert spin_until(ros.executor, lambda: not estimator.pipeline.order.pending and
+                          counts[f'{NS}/cable_length'] == estimator.counters['lengths_published']
+                          and counts[f'{NS}/joint_states'] ==
+                          estimator.pipeline.counters['joint_states'] and
+                          counts[f'{NS}/color_readings'] ==
+                          estimator.pipeline.counters['color_readings'], 10.0), \
+            (counts, estimator.pipeline.counters)
+        writer.close()
+    assert recorder.error is None
+    with BagReader(bag) as reader:
+        live = [(m.header.stamp.sec, m.header.stamp.nanosec, m.position[0], m.velocity[0])
+                for _, _, m in reader.messages([f'{NS}/cable_length'])]
+    report, runs = replay_bag(bag, config=load_config('paper29'), out=tmp_path / 'out')
+    with BagReader(tmp_path / 'out') as reader:
+        replayed = [(m.header.stamp.sec, m.header.stamp.nanosec, m.position[0], m.velocity[0])
+                    for _, _, m in reader.messages([f'{NS}/cable_length'])]
+    assert len(live) > 100
+    assert replayed == live       # identical stamps, lengths and velocities, in order
+    [winch] = report['winches']
+    assert winch['namespace'] == NS and winch['samples'] == len(live)
+    assert winch['compared'] == len(live) and winch['max'] < 0.05

@@ -1,0 +1,288 @@
+"""Offline replay over bags written by another writer (rosbags directly, from the core
+simulator): every winch found, same lengths whatever the storage order, error statistics
+against true_cable_length, outputs in a bag, and clear errors for bad bags."""
+import functools
+import json
+import math
+
+import numpy as np
+import pytest
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import get_types_from_msg, get_typestore, Stores
+
+from cable_vernier.bag.errors import (BagCorruptError, MissingTopicError,
+                                      WrongMessageTypeError)
+from cable_vernier.bag.io import BagReader
+from cable_vernier.bag.replay import replay_bag, WinchSetup
+from cable_vernier.cli import main
+from cable_vernier.config_file import load_config
+from cable_vernier.core.simulator import SimScenario, WinchSimulator
+from cable_vernier.ros.pipeline import WinchPipeline
+
+STORE = get_typestore(Stores.ROS2_JAZZY)
+T = STORE.types
+JS = 'sensor_msgs/msg/JointState'
+IMAGE = 'sensor_msgs/msg/Image'
+PLUGINS = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+CONFIG = load_config('paper29')
+RATE = 500.0
+SECONDS = 5.0
+
+
+def stamp(t):
+    ns = int(round(t * 1e9))
+    return T['builtin_interfaces/msg/Time'](sec=ns // 10**9, nanosec=ns % 10**9)
+
+
+def joint_state(t, name, position):
+    return T[JS](header=T['std_msgs/msg/Header'](stamp=stamp(t), frame_id=''), name=[name],
+                 position=np.array([position], dtype=np.float64),
+                 velocity=np.array([0.0]), effort=np.array([0.0]))
+
+
+def image(t, rgb, encoding='rgb8'):
+    return T[IMAGE](header=T['std_msgs/msg/Header'](stamp=stamp(t), frame_id='mast'),
+                    height=rgb.shape[0], width=1, encoding=encoding, is_bigendian=0,
+                    step=rgb.shape[1] if rgb.ndim > 1 else 1,
+                    data=np.ascontiguousarray(rgb, dtype=np.uint8).reshape(-1))
+
+
+@functools.lru_cache(maxsize=None)
+def sim_messages(seed=1, seconds=SECONDS, velocity=-12.0, start=50.0):
+    """(stamp, joint_state, image, truth) per tick of the core simulator."""
+    sim = WinchSimulator(CONFIG, SimScenario(), seed=seed)
+    out = []
+    for _ in range(int(seconds * RATE)):
+        s = sim.step(1.0 / RATE, velocity)
+        t = start + s.stamp
+        out.append((t, joint_state(t, 'drum', s.angle), image(t, s.rgb),
+                    joint_state(t, 'cable', s.true_length)))
+    return out
+
+
+def write_bag(path, storage='mcap', winches=('/w1',), colour_first=False, truth=True,
+              extra=None, skip=()):
+    """A bag as a recorder would write it; ``colour_first`` stores each colour reading before
+    the joint_states of the same stamp (another arrival order)."""
+    with Writer(path, version=9, storage_plugin=PLUGINS[storage]) as writer:
+        conns = {}
+        for k, ns in enumerate(winches):
+            for name, msgtype in (('joint_states', JS), ('color_readings', IMAGE),
+                                  ('true_cable_length', JS)):
+                if (name != 'true_cable_length' or truth) and f'{ns}/{name}' not in skip:
+                    conns[f'{ns}/{name}'] = writer.add_connection(f'{ns}/{name}', msgtype,
+                                                                  typestore=STORE)
+        if extra:
+            extra(writer)
+        for k, ns in enumerate(winches):
+            for t, js, im, tr in sim_messages(seed=1 + k):
+                receive = int(round(t * 1e9)) + 300_000
+                order = [('color_readings', im, IMAGE), ('joint_states', js, JS)] \
+                    if colour_first else [('joint_states', js, JS), ('color_readings', im, IMAGE)]
+                order.append(('true_cable_length', tr, JS))
+                for i, (name, msg, msgtype) in enumerate(order):
+                    topic = f'{ns}/{name}'
+                    if topic in conns:
+                        writer.write(conns[topic], receive + 1000 * i,
+                                     STORE.serialize_cdr(msg, msgtype))
+    return path
+
+
+def direct_lengths(seed=1):
+    """The node's pipeline fed the simulator's messages in publishing order."""
+    pipeline = WinchPipeline(CONFIG)
+    lengths = []
+    for _, js, im, _ in sim_messages(seed=seed):
+        for out in (pipeline.on_joint_state(js), pipeline.on_color_readings(im)):
+            lengths += [(s.stamp, s.length) for s, _ in out.lengths]
+    lengths += [(s.stamp, s.length) for s, _ in pipeline.flush().lengths]
+    return lengths
+
+
+@pytest.fixture(scope='module')
+def mcap_bag(tmp_path_factory):
+    return write_bag(tmp_path_factory.mktemp('bags') / 'sim_mcap')
+
+
+def test_replay_gives_the_pipeline_lengths_and_true_errors(mcap_bag, tmp_path):
+    report, runs = replay_bag(mcap_bag, config=CONFIG, out=tmp_path / 'out')
+    [winch] = report['winches']
+    assert winch['namespace'] == '/w1'
+    assert list(zip(runs[0].stamps, runs[0].lengths)) == direct_lengths()
+    assert winch['samples'] == len(runs[0].lengths) > 0.3 * SECONDS * RATE
+    # Error figures recomputed here from the output bag and the input truth (same stamps).
+    with BagReader(mcap_bag) as bag:
+        truth = {(m.header.stamp.sec, m.header.stamp.nanosec): m.position[0]
+                 for _, _, m in bag.messages(['/w1/true_cable_length'])}
+    with BagReader(tmp_path / 'out') as out:
+        assert set(out.topics) == {'/w1/cable_length', '/w1/vernier_events', '/diagnostics'}
+        lengths = [m for _, _, m in out.messages(['/w1/cable_length'])]
+        events = [m for _, _, m in out.messages(['/w1/vernier_events'])]
+        diagnostics = [m for _, _, m in out.messages(['/diagnostics'])]
+    errors = np.array([abs(m.position[0] - truth[(m.header.stamp.sec, m.header.stamp.nanosec)])
+                       for m in lengths])
+    assert winch['compared'] == len(errors) == winch['samples']
+    assert winch['rms'] == pytest.approx(math.sqrt(np.mean(errors ** 2)), rel=1e-9)
+    assert winch['max'] == pytest.approx(errors.max(), rel=1e-9)
+    assert winch['p99'] == pytest.approx(np.percentile(errors, 99), rel=1e-9)
+    assert [m.name for m in lengths[:1]] == [['cable']]
+    first = runs[0].stamps[0]
+    assert winch['initialized_at'] == pytest.approx(first - 50.0 - 1 / RATE, abs=1e-6)
+    rows = np.concatenate([m.data for m in events]).reshape(-1, 7)
+    assert len(rows) == winch['counters']['events'] > 0
+    assert set(rows[:, 6]) <= {0.0, 1.0} and (rows[:, 1] >= 1).all()
+    assert len(diagnostics) == pytest.approx(SECONDS, abs=1.5)
+    values = {kv.key: kv.value for kv in diagnostics[-1].status[0].values}
+    assert values['state'] == 'tracking' and diagnostics[-1].status[0].level == 0
+
+
+def test_same_lengths_whatever_the_storage_order_and_format(mcap_bag, tmp_path):
+    reference, runs = replay_bag(mcap_bag, config=CONFIG)
+    other = write_bag(tmp_path / 'colour_first', 'sqlite3', colour_first=True)
+    report, other_runs = replay_bag(other, config=CONFIG)
+    assert other_runs[0].lengths == runs[0].lengths
+    assert other_runs[0].stamps == runs[0].stamps
+    assert report['winches'][0]['rms'] == reference['winches'][0]['rms']
+
+
+def test_every_winch_found_by_namespace_and_no_truth(tmp_path):
+    path = write_bag(tmp_path / 'two', winches=('/cdpr/w1', '/cdpr/w2'), truth=False)
+    report, runs = replay_bag(path, config=CONFIG)
+    assert [w['namespace'] for w in report['winches']] == ['/cdpr/w1', '/cdpr/w2']
+    assert all(w['samples'] > 0 and w['rms'] is None and not w['truth']
+               for w in report['winches'])
+    assert runs[0].lengths != runs[1].lengths   # different noise seeds, separate estimators
+
+
+def test_missing_topics_and_wrong_types_are_named(tmp_path):
+    path = write_bag(tmp_path / 'no_js', skip=('/w1/joint_states',))
+    with pytest.raises(MissingTopicError, match="'/w1/joint_states'"):
+        replay_bag(path, config=CONFIG)
+    path = write_bag(tmp_path / 'no_colour', skip=('/w1/color_readings',))
+    with pytest.raises(MissingTopicError, match='color_readings.*no winch'):
+        replay_bag(path, config=CONFIG)
+    path = tmp_path / 'wrong'
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        writer.add_connection('/w1/color_readings', JS, typestore=STORE)
+        writer.add_connection('/w1/joint_states', JS, typestore=STORE)
+    with pytest.raises(WrongMessageTypeError, match="'/w1/color_readings'.*Image"):
+        replay_bag(path, config=CONFIG)
+
+
+def test_unknown_type_elsewhere_is_ignored_but_named_where_needed(tmp_path, capsys):
+    store = get_typestore(Stores.ROS2_JAZZY)
+    store.register(get_types_from_msg('float64 value\n', 'my_msgs/msg/Weird'))
+
+    def weird(writer):
+        conn = writer.add_connection('/w1/weird', 'my_msgs/msg/Weird', msgdef='',
+                                     rihs01='RIHS01_' + '0' * 64)
+        writer.write(conn, 1, store.serialize_cdr(store.types['my_msgs/msg/Weird'](value=1.0),
+                                                  'my_msgs/msg/Weird'))
+    path = write_bag(tmp_path / 'weird', extra=weird)
+    report, _ = replay_bag(path, config=CONFIG)
+    assert report['winches'][0]['samples'] > 0
+    path = tmp_path / 'weird_js'
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        writer.add_connection('/w1/color_readings', IMAGE, typestore=STORE)
+        writer.add_connection('/w1/joint_states', 'my_msgs/msg/Weird', msgdef='',
+                              rihs01='RIHS01_' + '0' * 64)
+    assert main(['replay', str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "'/w1/joint_states'" in err and "'my_msgs/msg/Weird'" in err
+
+
+def test_bad_messages_are_counted_not_fatal(tmp_path):
+    messages = sim_messages(seconds=1.0)
+    path = tmp_path / 'bad'
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        js = writer.add_connection('/w1/joint_states', JS, typestore=STORE)
+        im = writer.add_connection('/w1/color_readings', IMAGE, typestore=STORE)
+        for i, (t, j, c, _) in enumerate(messages):
+            receive = int(t * 1e9)
+            if i == 10:
+                j = joint_state(t, 'drum', math.nan)
+            if i == 20:
+                c = image(t, np.zeros((2, 3), dtype=np.uint8))          # 2 rows, not 6
+            if i == 30:
+                writer.write(js, receive, b'\x00\x01\x00\x00\x07')      # truncated CDR
+                continue
+            writer.write(js, receive, STORE.serialize_cdr(j, JS))
+            writer.write(im, receive + 1, STORE.serialize_cdr(c, IMAGE))
+    report, _ = replay_bag(path, config=CONFIG)
+    counters = report['winches'][0]['counters']
+    assert counters['bad_joint_states'] == 1
+    assert counters['bad_color_readings'] == 1
+    assert counters['undecodable'] == 1
+    assert counters['joint_states'] == len(messages) - 1
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_replay_command_in_process(mcap_bag, tmp_path, capsys, storage):
+    out = tmp_path / 'out'
+    plot = tmp_path / 'errors.png'
+    assert main(['replay', str(mcap_bag), '--json', '--out', str(out), '--storage', storage,
+                 '--plot', str(plot), '--config', 'paper29']) == 0
+    report = json.loads(capsys.readouterr().out)
+    [winch] = report['winches']
+    assert set(winch) >= {'namespace', 'samples', 'rms', 'p99', 'max', 'initialized_at'}
+    assert plot.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    with BagReader(out) as bag:
+        assert bag.storage == storage
+        assert bag.topics['/w1/cable_length'].count == winch['samples']
+    assert main(['replay', str(mcap_bag)]) == 0
+    table = capsys.readouterr().out
+    assert '/w1' in table and 'rms mm' in table
+
+
+def test_replay_command_errors(mcap_bag, tmp_path, capsys):
+    data = next(p for p in mcap_bag.iterdir() if p.suffix == '.mcap')
+    broken = tmp_path / 'broken'
+    broken.mkdir()
+    (broken / 'metadata.yaml').write_text((mcap_bag / 'metadata.yaml').read_text())
+    (broken / data.name).write_bytes(data.read_bytes()[:data.stat().st_size // 3])
+    assert main(['replay', str(broken)]) == 2
+    err = capsys.readouterr().err
+    assert str(broken) in err and 'truncated' in err
+    assert main(['replay', str(mcap_bag), '--winch', '/w9']) == 2
+    assert "--winch" in capsys.readouterr().err
+    assert main(['replay', str(mcap_bag), '--config', '/w9=paper29']) == 2
+    assert '/w9' in capsys.readouterr().err
+    assert main(['replay', str(mcap_bag), '--initial-length', '-3']) == 2
+    assert '--initial-length' in capsys.readouterr().err
+    assert main(['replay', str(tmp_path / 'none')]) == 2
+    assert 'no such bag' in capsys.readouterr().err
+    with pytest.raises(BagCorruptError):
+        replay_bag(broken, config=CONFIG)
+
+
+def test_initial_length_by_hand_starts_tracking_at_once(mcap_bag):
+    truth0 = sim_messages(seconds=1 / RATE)[0][3].position[0]
+    report, runs = replay_bag(mcap_bag, [WinchSetup('/w1', CONFIG, initial_length=truth0)])
+    assert report['winches'][0]['initialized_at'] == 0.0
+    assert abs(runs[0].lengths[0] - truth0) < 0.01
+
+
+def test_params_file_gives_the_node_settings(mcap_bag, tmp_path, capsys):
+    import yaml
+    from cable_vernier.core.estimator import EstimatorParams
+    params = tmp_path / 'params.yaml'
+    params.write_text(yaml.safe_dump({
+        '/**': {'ros__parameters': {'diagnostics_period': 0.5}},   # node-only: ignored
+        '/w1/winch_estimator': {'ros__parameters': {
+            'cable_name': 'c1', 'estimator': {'event_sigma': 0.004, 'coiled_at_zero': 0.0}}}}))
+    out = tmp_path / 'out'
+    assert main(['replay', str(mcap_bag), '--params', str(params), '--json',
+                 '--out', str(out)]) == 0
+    report = json.loads(capsys.readouterr().out)
+    expected, runs = replay_bag(mcap_bag, [WinchSetup(
+        '/w1', CONFIG, cable_name='c1', params=EstimatorParams(event_sigma=0.004))])
+    default, default_runs = replay_bag(mcap_bag, config=CONFIG)
+    assert report['winches'][0]['rms'] == expected['winches'][0]['rms']
+    assert runs[0].lengths != default_runs[0].lengths   # the setting took effect
+    with BagReader(out) as bag:
+        names = {tuple(m.name) for _, _, m in bag.messages(['/w1/cable_length'])}
+    assert names == {('c1',)}
+    params.write_text(yaml.safe_dump({'winch_estimator': {'ros__parameters': {
+        'estimator': {'no_such_thing': 1.0}}}}))
+    assert main(['replay', str(mcap_bag), '--params', str(params)]) == 2
+    assert 'estimator.no_such_thing' in capsys.readouterr().err
