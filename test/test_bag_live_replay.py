@@ -1,7 +1,10 @@
 """Record the simulated winch and the live estimator node (in-process nodes, real DDS) with the
 bag recorder, replay the bag offline without rclpy, and get exactly the lengths the node
-published: same stamps, same floats."""
+published: same stamps, same floats. And bag play into a fresh node gives them again."""
+import threading
+
 from cable_vernier.bag.io import BagReader, BagWriter
+from cable_vernier.bag.player import Player
 from cable_vernier.bag.recorder import Recorder
 from cable_vernier.bag.replay import estimator_params_from, replay_bag, WinchSetup
 from cable_vernier.config_file import load_config
@@ -11,6 +14,7 @@ from cable_vernier.ros.sim_node import SimNode
 import pytest
 from rclpy.parameter import Parameter
 from ros_helpers import RosContext, spin_until
+from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 NS = '/live1'
@@ -35,11 +39,12 @@ def test_node_defaults_are_the_replay_defaults():
     assert estimator_params(changed) == estimator_params_from(changed) != EstimatorParams()
 
 
-@pytest.mark.parametrize('storage', ['mcap'])
-def test_replay_gives_exactly_what_the_live_node_published(tmp_path, storage):
-    bag = tmp_path / 'live'
+@pytest.fixture(scope='module')
+def live_bag(tmp_path_factory):
+    """A bag recorded from the simulator and the live estimator node: auto-init, tracking."""
+    bag = tmp_path_factory.mktemp('live') / 'live'
     with RosContext() as ros:
-        writer = BagWriter(bag, storage).open()
+        writer = BagWriter(bag, 'mcap').open()
         recorder = Recorder(ros.node('live_recorder'), writer, TOPICS)
         estimator = EstimatorNode(context=ros.context, namespace=NS, parameter_overrides=params(
             {'auto_init.velocity': 10.0, 'diagnostics_period': 0.5}))
@@ -77,15 +82,51 @@ def test_replay_gives_exactly_what_the_live_node_published(tmp_path, storage):
             (counts, estimator.pipeline.counters)
         writer.close()
     assert recorder.error is None
+    return bag
+
+
+def lengths_in(bag):
     with BagReader(bag) as reader:
-        live = [(m.header.stamp.sec, m.header.stamp.nanosec, m.position[0], m.velocity[0])
+        return [(m.header.stamp.sec, m.header.stamp.nanosec, m.position[0], m.velocity[0])
                 for _, _, m in reader.messages([f'{NS}/cable_length'])]
-    report, runs = replay_bag(bag, config=load_config('paper29'), out=tmp_path / 'out')
-    with BagReader(tmp_path / 'out') as reader:
-        replayed = [(m.header.stamp.sec, m.header.stamp.nanosec, m.position[0], m.velocity[0])
-                    for _, _, m in reader.messages([f'{NS}/cable_length'])]
+
+
+def test_replay_gives_exactly_what_the_live_node_published(live_bag, tmp_path):
+    live = lengths_in(live_bag)
+    report, runs = replay_bag(live_bag, config=load_config('paper29'), out=tmp_path / 'out')
+    replayed = lengths_in(tmp_path / 'out')
     assert len(live) > 100
     assert replayed == live       # identical stamps, lengths and velocities, in order
     [winch] = report['winches']
     assert winch['namespace'] == NS and winch['samples'] == len(live)
     assert winch['compared'] == len(live) and winch['max'] < 0.05
+
+
+def test_play_into_a_fresh_node_with_sim_time_gives_the_same_lengths(live_bag):
+    """bag play --clock into a new estimator node running with use_sim_time: the node
+    publishes again exactly the lengths of the recorded run, and its clock is the bag's."""
+    live = lengths_in(live_bag)
+    received = []
+    with RosContext() as ros:
+        node = EstimatorNode(context=ros.context, namespace=NS, parameter_overrides=params(
+            {'use_sim_time': True, 'queue_depth': 20000}))
+        ros.executor.add_node(node)
+        probe = ros.node('play_probe')
+        probe.create_subscription(JointState, f'{NS}/cable_length', lambda m: received.append(
+            (m.header.stamp.sec, m.header.stamp.nanosec, m.position[0], m.velocity[0])), 20000)
+        with BagReader(live_bag) as bag:
+            player = Player(ros.node('play_player'), bag, rate=2.0, clock_hz=100.0,
+                            topics=[f'{NS}/joint_states', f'{NS}/color_readings'])
+            assert spin_until(ros.executor, lambda: player.wait_for_subscribers(0.0) and
+                              player.clock_publisher.get_subscription_count() > 0)
+            thread = threading.Thread(target=player.run)
+            thread.start()
+            while thread.is_alive():
+                ros.executor.spin_once(timeout_sec=0.01)
+            thread.join()
+            assert spin_until(ros.executor, lambda: len(received) >= len(live), 10.0), \
+                (len(received), len(live))
+            first_ns, duration = bag.start_ns, bag.duration
+        clock_ns = node.get_clock().now().nanoseconds
+    assert received == live
+    assert first_ns <= clock_ns <= first_ns + int(duration * 1e9) + 10**9
