@@ -90,8 +90,11 @@ def image_to_readings(msg: Any, sensors: int) -> tuple[float, np.ndarray] | str:
         return f'{data.size} data bytes for {height} rows of step {step}'
     if not math.isfinite(stamp):
         return 'stamp is not finite'
-    rows = np.lib.stride_tricks.as_strided(data, shape=(height, channels),
-                                           strides=(step, 1))
+    if step == channels:  # packed rows (the usual case): a plain reshape is much cheaper
+        rows = data[:height * channels].reshape(height, channels)
+    else:
+        rows = np.lib.stride_tricks.as_strided(data, shape=(height, channels),
+                                               strides=(step, 1))
     if channels == 1:
         return stamp, rows[:, 0].copy()
     readings = rows.copy()
