@@ -224,11 +224,12 @@ class _Track:
     """
 
     __slots__ = ('rho_a', 'theta_a', 't_a', 'r', 'e', 'P', 'travel_a', 'layer', 'score',
-                 'rejects', 'reject_sensors', 'strain', 'crossing', 'name')
+                 'rejects', 'reject_sensors', 'strain', 'crossing', 'name', 'bounds')
 
     def __init__(self, name: str, strain: bool) -> None:
         self.name = name
         self.strain = strain
+        self.bounds: list[float] = []   # layer changes in length, at this track's strain
         self.start(math.nan, 1.0, 0.0, 0.0, 0.1, 1e-6, 0.0, 0.0, 0)
 
     def start(self, length: float, var: float, theta: float, stamp: float, r: float,
@@ -609,6 +610,7 @@ class LengthEstimator:
         for track in self._tracks:
             track.start(length, sigma * sigma, theta, stamp, r, var_r, p.strain_sigma ** 2,
                         0.0, layer, lever)
+            self._track_bounds(track)
         self._filter = None
         self._prior = None
         self._health_index = self._index_above(length)
@@ -658,9 +660,9 @@ class LengthEstimator:
         tracking = state is EstimatorState.TRACKING
         if tracking:
             self._travel += abs(dtheta) * self._active.r
-            bounds = self._bounds
-            if bounds:
+            if self._bounds:
                 for track in self._tracks:
+                    bounds = track.bounds
                     layer = track.layer
                     rho = track.rho_a + track.r * (angle - track.theta_a)
                     if ((layer < len(bounds) and rho < bounds[layer])
@@ -722,7 +724,7 @@ class LengthEstimator:
         """Switch layer when the length crosses a (predicted or learned) layer change."""
         rho = track.rho_a + track.r * (angle - track.theta_a)
         layer = track.layer
-        bounds = self._bounds
+        bounds = track.bounds
         if layer < len(bounds) and rho < bounds[layer]:
             self._cross(track, layer + 1, bounds[layer], angle)
         elif layer > 0 and rho > bounds[layer - 1]:
@@ -1031,6 +1033,8 @@ class LengthEstimator:
             if ok:
                 track.update(theta, t, rhos[best], L, self._travel, p)
                 track.accept_run()
+                if track.strain:
+                    self._track_bounds(track)
             elif healthy:
                 track.reject_run(sensor)
             results[track.name] = (best, L, res, gate, ok)
@@ -1072,6 +1076,15 @@ class LengthEstimator:
         LOG.info('tracking with the %s model at t=%.3f: %s', track.name, t, reason)
         self.counters['model_switches'] += 1
         self._active = track
+        # The lengths kept for learning layer changes came from the other model.
+        self._accepted.clear()
+        track.crossing = None
+
+    def _track_bounds(self, track: _Track) -> None:
+        """Layer changes as lengths under the track's strain: the drum holds material."""
+        scale = 1.0 + track.e
+        path = self.path_length
+        track.bounds = [scale * (b + path) - path for b in self._bounds]
 
     def _reject(self, t: float, sensor: int, mark: int, colour: int, rho: float,
                 residual: float, reason: str) -> None:
@@ -1110,6 +1123,8 @@ class LengthEstimator:
         rho_fit = c_old + r_old * theta_fit
         var_fit = (self.params.event_sigma ** 2 * (1.0 / len(side_old) + 1.0 / len(side_new))
                    / (r_new - r_old) ** 2) * r_old * r_old
+        # Back to zero strain, where the layer changes are kept.
+        rho_fit = (rho_fit + self.path_length) / (1.0 + active.e) - self.path_length
         prior = self._bounds[index]
         var_prior = self._bound_var[index]
         if abs(rho_fit - prior) > 4.0 * math.sqrt(var_prior + var_fit) + 0.05:
@@ -1119,5 +1134,7 @@ class LengthEstimator:
         var = 1.0 / (1.0 / var_prior + 1.0 / var_fit)
         self._bounds[index] = var * (prior / var_prior + rho_fit / var_fit)
         self._bound_var[index] = var
+        for track in self._tracks:
+            self._track_bounds(track)
         LOG.debug('layer change %d learned at %.4f m (+- %.4f)', index, self._bounds[index],
                   math.sqrt(var))
