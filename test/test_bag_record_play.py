@@ -176,3 +176,27 @@ def test_play_command_rejects_unknown_type_and_bad_rate(tmp_path, capsys):
     assert '--rate' in capsys.readouterr().err
     assert main(['bag', 'play', str(path), '--topics', '/w1/other']) == 2
     assert "'/w1/other'" in capsys.readouterr().err
+
+
+def test_recorder_all_topics_skips_rosout_and_picks_up_late_topics(tmp_path):
+    with RosContext() as ros:
+        talker = ros.node('all_talker')
+        first = talker.create_publisher(Float64, '/all1/first', 10)
+        writer = BagWriter(tmp_path / 'bag').open()
+        recorder = Recorder(ros.node('all_recorder'), writer, None)
+        assert spin_until(ros.executor, lambda: recorder.poll() or
+                          '/all1/first' in recorder.subscriptions)
+        late = talker.create_publisher(Float64, '/all1/late', 10)
+        assert spin_until(ros.executor, lambda: recorder.poll() or
+                          '/all1/late' in recorder.subscriptions)
+        assert spin_until(ros.executor, lambda: first.get_subscription_count() and
+                          late.get_subscription_count())
+        first.publish(Float64(data=1.0))
+        late.publish(Float64(data=2.0))
+        assert spin_until(ros.executor, lambda: recorder.counts.get('/all1/first') == 1 and
+                          recorder.counts.get('/all1/late') == 1)
+        writer.close()
+    assert '/rosout' not in recorder.subscriptions
+    with BagReader(tmp_path / 'bag') as bag:
+        got = {t: m.data for t, _, m in bag.messages(['/all1/first', '/all1/late'])}
+    assert got == {'/all1/first': 1.0, '/all1/late': 2.0}
