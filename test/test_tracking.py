@@ -136,3 +136,318 @@ def test_bad_input_is_counted_never_raised():
     est.set_length(math.inf)
     assert est.counters['bad_input'] == 7
     assert est.state == EstimatorState.INITIALIZING
+
+
+# State transitions ----------------------------------------------------------------------------
+def test_every_state_transition_with_its_reason():
+    sc = scenario(initial_length=25.0, sensors={'jitter': 0.001},
+                  trajectory=[{'length': 19.0, 'speed': 0.5}])
+    sim = WinchSimulator(CONFIG, sc, seed=2)
+    est = LengthEstimator(CONFIG, params(sc))
+    assert est.state == EstimatorState.UNINITIALIZED and est.length is None
+    states = []
+    last = None
+    for s in sim.run():
+        sample = est.on_encoder(s.stamp, s.angle)
+        est.on_colours(s.stamp, s.rgb)
+        states.append(est.state)
+        if sample is not None:
+            last = (s, sample)
+    assert states[0] == EstimatorState.INITIALIZING
+    assert EstimatorState.TRACKING in states
+    s, sample = last
+    assert abs(sample.length - s.true_length) < 0.01
+    # An encoder jump: lost, then the next events identify the length again.
+    jump = s.angle + 40.0
+    assert est.on_encoder(s.stamp + 0.005, jump) is None
+    assert est.state == EstimatorState.LOST
+    assert est.length is None and est.counters['encoder_jumps'] == 1
+    sc2 = scenario(initial_length=s.true_length, sensors={'jitter': 0.001},
+                   trajectory=[{'length': s.true_length - 6.0, 'speed': 0.5}])
+    sim2 = WinchSimulator(CONFIG, sc2, seed=5)
+    t0 = s.stamp + 0.005
+    after = []
+    for s2 in sim2.run():
+        sample = est.on_encoder(t0 + s2.stamp, s2.angle + jump)
+        est.on_colours(t0 + s2.stamp, s2.rgb)
+        after.append(est.state)
+        if sample is not None:
+            final = (s2, sample)
+    assert after[0] == EstimatorState.LOST
+    assert EstimatorState.INITIALIZING in after
+    assert after[-1] == EstimatorState.TRACKING
+    s2, sample = final
+    assert abs(sample.length - s2.true_length) < 0.01
+    reasons = [(old, new) for _, old, new, reason in est.transitions if reason]
+    assert reasons[:5] == [('uninitialized', 'initializing'), ('initializing', 'tracking'),
+                           ('tracking', 'lost'), ('lost', 'initializing'),
+                           ('initializing', 'tracking')]
+    assert 'encoder jump' in est.transitions[2][3]
+
+
+def test_a_run_of_inconsistent_events_loses_the_length():
+    sc = scenario(initial_length=20.0, trajectory=[{'length': 26.0, 'speed': 0.5}])
+    sim = WinchSimulator(CONFIG, sc, seed=1)
+    est = LengthEstimator(CONFIG, params(sc))
+    first = True
+    for s in sim.run():
+        est.on_encoder(s.stamp, s.angle)
+        if first:
+            # A wrong manual length (0.7 m off): no event fits, the estimator must give up
+            # rather than track it.
+            est.set_length(s.true_length + 0.7, 0.001)
+            first = False
+        est.on_colours(s.stamp, s.rgb)
+        if est.state != EstimatorState.TRACKING:
+            break
+    assert est.state == EstimatorState.LOST
+    assert 'inconsistent events' in est.transitions[-1][3]
+    assert est.counters['events_used'] == 0
+    assert est.counters['events_rejected'] >= est.params.lost_after
+
+
+# Radius and layers ----------------------------------------------------------------------------
+def test_radius_is_tracked_per_layer_across_a_layer_change():
+    # 62 m on the drum at rho 0: layer 0 holds ~31.4 m, so the layer changes near 30.6 m.
+    sc = scenario(initial_length=36.0, drum={'coiled_at_zero': 62.0, 'path_length': 16.0,
+                                             'radius_error': 0.003, 'layer_pitch': 0.0035,
+                                             'turns_per_layer': 49.6},
+                  sensors={'jitter': 0.002, 'miss': 0.02},
+                  trajectory=[{'length': 24.0, 'speed': 0.8}, {'length': 37.0, 'speed': 0.8},
+                              {'length': 24.0, 'speed': 0.8}])
+    sim = WinchSimulator(CONFIG, sc, seed=3)
+    # The integrator knows the cable on the drum to half a metre only.
+    est = LengthEstimator(CONFIG, EstimatorParams(coiled_at_zero=62.5, path_length=16.0))
+    radii = {}
+    first = True
+    errors = []
+    for s in sim.run():
+        sample = est.on_encoder(s.stamp, s.angle)
+        if first:
+            est.set_length(s.true_length, 0.001)
+            first = False
+        est.on_colours(s.stamp, s.rgb)
+        if sample is not None:
+            errors.append((s.layer, sample.length - s.true_length))
+            if est.radius is not None:
+                radii.setdefault(s.layer, []).append(est.radius)
+    true0 = sim.drum.radius(0)
+    true1 = sim.drum.radius(1)
+    assert set(radii) == {0, 1}
+    model = est.layer_model()
+    # Each layer's learned radius within 0.1 % of the truth: not one global mean (the two
+    # differ by 3.5 %), and not the nominal geometry (0.3 % and 0.5 mm pitch off).
+    assert model['radii'][0] == pytest.approx(true0, rel=1e-3)
+    assert model['radii'][1] == pytest.approx(true1, rel=1e-3)
+    error = np.array([e for _, e in errors])
+    assert np.max(np.abs(error)) < 0.015
+    assert np.sqrt(np.mean(error ** 2)) < 0.003
+    # The change was crossed three times: its position was learned. Truth: 62 m minus
+    # 49.6 turns; the nominal prediction (62.5 m minus 50 turns) is over 0.3 m off.
+    true_bound = sc.drum.coiled_at_zero - sim.coiled(2 * math.pi * 49.6)
+    nominal_bound = est._layer_bounds[0]
+    assert abs(nominal_bound - true_bound) > 0.3
+    assert abs(model['bounds'][0] - true_bound) < 0.1
+    assert model['bound_sigma'][0] < est.params.boundary_sigma / 3
+
+
+# Misreads, reversals, failures ------------------------------------------------------------------
+def test_a_misread_colour_is_rejected_and_counted():
+    sc = scenario(initial_length=20.0, trajectory=[{'length': 23.0, 'speed': 0.5}])
+    sim = WinchSimulator(CONFIG, sc, seed=4)
+    est = LengthEstimator(CONFIG, params(sc))
+    green = np.array(CONFIG.colour(2).rgb, dtype=np.uint8)
+    blue = np.array(CONFIG.colour(3).rgb, dtype=np.uint8)
+    red = np.array(CONFIG.colour(1).rgb, dtype=np.uint8)
+    first = True
+    pulses = 0
+    was_on = False
+    forged = None
+    events = []
+    for s in sim.run():
+        est.on_encoder(s.stamp, s.angle)
+        if first:
+            est.set_length(s.true_length, 0.001)
+            first = False
+        rgb = s.rgb.copy()
+        on = rgb[2].max() > 120            # sensor 3 sees a mark
+        if on and not was_on:
+            pulses += 1
+        was_on = on
+        if on and pulses == 2:
+            # The second mark sensor 3 sees is reported in another palette colour.
+            shown = int(np.argmax([np.abs(rgb[2].astype(int) - c.astype(int)).sum() * -1
+                                   for c in (red, green, blue)])) + 1
+            forged = 1 + shown % 3
+            rgb[2] = (red, green, blue)[forged - 1]
+        est.on_colours(s.stamp, rgb)
+        events += est.pop_events()
+    assert forged is not None
+    rejected = [e for e in events if not e.accepted]
+    assert len(rejected) == 1
+    assert rejected[0].sensor == 3 and rejected[0].colour == forged
+    assert 'gate' in rejected[0].reason
+    assert est.counters['events_rejected'] == 1
+    assert est.state == EstimatorState.TRACKING
+    assert sum(e.accepted for e in events) == est.counters['events_used'] > 5
+    assert abs(est.length - sim.rho) < 0.005
+
+
+def test_direction_reversals_between_two_events_and_inside_a_mark():
+    # Back and forth by less than the 0.4 m between events, then a stop and a reversal with
+    # a mark half way into sensor 1 (rho 22.0 is mark 19 on sensor 1: 10*2).
+    sc = scenario(initial_length=20.5, sensors={'jitter': 0.001},
+                  trajectory=[{'length': 20.75, 'speed': 0.3}, {'length': 20.6, 'speed': 0.3},
+                              {'length': 20.72, 'speed': 0.3}, {'length': 21.995, 'speed': 0.3},
+                              {'wait': 0.5}, {'length': 21.5, 'speed': 0.3},
+                              {'length': 23.0, 'speed': 0.5}])
+    data = drive(WinchSimulator(CONFIG, sc, seed=6),
+                 est := LengthEstimator(CONFIG, params(sc)))
+    error = data[:, 2] - data[:, 1]
+    assert np.max(np.abs(error)) < 0.006
+    assert est.counters['events_rejected'] == 0
+    # The pulse of the mark the drum turned back inside is not used as an event.
+    assert est.counters['pulses_discarded'] >= 1
+    assert est.state == EstimatorState.TRACKING
+
+
+def test_dead_and_stuck_sensors_are_flagged_ignored_and_recovered():
+    sc = scenario(initial_length=15.0, sensors={'jitter': 0.001},
+                  failures=[{'sensor': 2, 'mode': 'dead', 'start': 0.0, 'end': 12.0},
+                            {'sensor': 4, 'mode': 'stuck', 'start': 6.0, 'end': 9.0,
+                             'colour': 2}],
+                  trajectory=[{'length': 24.0, 'speed': 0.6}, {'length': 16.0, 'speed': 0.6}])
+    sim = WinchSimulator(CONFIG, sc, seed=7)
+    est = LengthEstimator(CONFIG, params(sc))
+    health = []
+    first = True
+    worst = 0.0
+    for s in sim.run():
+        sample = est.on_encoder(s.stamp, s.angle)
+        if first:
+            est.set_length(s.true_length, 0.001)
+            first = False
+        est.on_colours(s.stamp, s.rgb)
+        health.append((s.stamp, est.sensor_health()))
+        if sample is not None:
+            worst = max(worst, abs(sample.length - s.true_length))
+
+    def flagged(sensor: int, value: str) -> list[float]:
+        return [stamp for stamp, h in health if h[sensor - 1] == value]
+
+    # Sensor 2 is silent from the start: flagged once it missed three of its marks (every
+    # dc = 2 m of cable, 0.6 m/s), ignored, then back after it works again at 12 s.
+    dead = flagged(2, 'dead')
+    assert dead and dead[0] < 12.0 and 12.0 < dead[-1] < 16.0
+    stuck = flagged(4, 'stuck')
+    assert stuck and 6.0 < stuck[0] < 9.0 and stuck[-1] > 9.0
+    assert not flagged(1, 'dead') and not flagged(3, 'stuck')
+    assert health[-1][1] == ['ok'] * 6           # both came back with consistent events
+    assert est.state == EstimatorState.TRACKING
+    assert worst < 0.01
+    assert est.counters['sensor_failures'] == 2
+
+
+# Time alignment -------------------------------------------------------------------------------
+def record(sc: SimScenario, seed: int):
+    sim = WinchSimulator(CONFIG, sc, seed=seed)
+    return [(s.stamp, s.angle, s.rgb, s.true_length) for s in sim.run()]
+
+
+def test_colour_readings_are_aligned_by_stamp_not_arrival_order():
+    sc = scenario(initial_length=20.0, trajectory=[{'length': 24.0, 'speed': 0.8}])
+    samples = record(sc, seed=8)
+    outcomes = []
+    for lag in (0, 15, -15):
+        est = LengthEstimator(CONFIG, params(sc))
+        est.on_encoder(samples[0][0], samples[0][1])
+        est.set_length(samples[0][3], 0.001)
+        n = len(samples)
+        # lag > 0: colour readings arrive 15 samples late; lag < 0: 15 samples early
+        # (before the encoder samples that bracket them). Stamps are the true ones.
+        delivered = 0
+        for i in range(1, n + abs(lag)):
+            if i < n:
+                est.on_encoder(samples[i][0], samples[i][1])
+            while delivered < n - 1 and delivered + 1 <= i - lag:
+                delivered += 1
+                est.on_colours(samples[delivered][0], samples[delivered][2])
+        events = [(e.sensor, e.mark, round(e.rho, 9), e.accepted) for e in est.pop_events()]
+        outcomes.append((events, est.length))
+    assert len(outcomes[0][0]) > 5
+    assert outcomes[1][0] == outcomes[0][0] == outcomes[2][0]
+    assert outcomes[1][1] == pytest.approx(outcomes[0][1], abs=2e-4)
+    assert outcomes[2][1] == pytest.approx(outcomes[0][1], abs=2e-4)
+    assert abs(outcomes[0][1] - samples[-1][3]) < 0.005
+
+
+# Strain ---------------------------------------------------------------------------------------
+@pytest.mark.parametrize('strain', [0.0, 0.01])
+def test_strain_is_estimated_and_compensated_only_when_significant(strain):
+    sc = scenario(initial_length=30.0, strain={'static': strain},
+                  sensors={'jitter': 0.002},
+                  trajectory=[{'length': 45.0, 'speed': 0.8}, {'length': 33.0, 'speed': 0.8}])
+    sim = WinchSimulator(CONFIG, sc, seed=9)
+    est = LengthEstimator(CONFIG, params(sc))
+    errors = []
+    for s in sim.run():
+        sample = est.on_encoder(s.stamp, s.angle)
+        if len(errors) == 0 and sample is None and est.state != EstimatorState.TRACKING:
+            est.set_length(s.true_length, 0.001)
+        est.on_colours(s.stamp, s.rgb)
+        if sample is not None:
+            errors.append(sample.length - s.true_length)
+    assert est.strain == pytest.approx(strain, abs=5e-4)
+    assert est.strain_compensated == (strain > 0)
+    assert np.sqrt(np.mean(np.square(errors[len(errors) // 2:]))) < 0.004
+
+
+# Scenarios and the benchmark command ---------------------------------------------------------
+def test_shipped_scenarios_load_and_a_bad_one_names_the_key(tmp_path):
+    from pathlib import Path
+
+    from cable_vernier.config_file import load_scenario
+    names = sorted(p.stem for p in (Path(__file__).parent.parent / 'config' / 'scenarios')
+                   .glob('paper29_60m*.yaml'))
+    assert 'paper29_60m' in names and len(names) >= 4
+    for name in names:
+        sc = load_scenario(name)
+        assert sc.name == name and sc.trajectory
+        EstimatorParams.from_mapping(sc.estimator)
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('config: paper29\nsensors: {jitter: -1}\n')
+    with pytest.raises(ConfigError) as err:
+        load_scenario(bad)
+    assert 'sensors.jitter' in str(err.value)
+    with pytest.raises(ConfigError) as err:
+        EstimatorParams.from_mapping({'gate_sigma': 3})
+    assert err.value.key == 'estimator.gate_sigma'
+
+
+def test_benchmark_command_compares_the_three_on_one_run(tmp_path, capsys):
+    import json
+
+    from cable_vernier.cli import main
+    scenario_file = tmp_path / 'short.yaml'
+    scenario_file.write_text(
+        'config: paper29\nseed: 3\nrate: 200\ninitial_length: 36.0\n'
+        'drum: {radius_error: 0.003, layer_pitch: 0.0035, turns_per_layer: 49.6}\n'
+        'sensors: {jitter: 0.002, misread: 0.02, miss: 0.02}\n'
+        'trajectory: [{length: 33.0, speed: 0.5}, {length: 26.0, speed: 0.8},'
+        ' {length: 34.0, speed: 0.8}]\n'
+        'estimator: {coiled_at_zero: 62.3}\n')
+    plot = tmp_path / 'errors.png'
+    assert main(['benchmark', '--scenario', str(scenario_file), '--json',
+                 '--plot', str(plot)]) == 0
+    result = json.loads(capsys.readouterr().out)
+    for row in ('vernier', 'encoder_nominal', 'encoder_fitted'):
+        assert set(result[row]) >= {'rms', 'p99', 'max'}
+        assert result[row]['rms'] <= result[row]['p99'] * 1.5 + 1e-9
+        assert result[row]['p99'] <= result[row]['max']
+    assert result['events_used'] > 10 and result['events_rejected'] >= 0
+    # Same data: the estimator beats both encoder-only lengths, and the fitted radius beats
+    # the nominal one (it is the least-squares optimum over the same samples).
+    assert result['vernier']['rms'] < 0.2 * result['encoder_fitted']['rms']
+    assert result['encoder_fitted']['rms'] <= result['encoder_nominal']['rms']
+    assert plot.stat().st_size > 10000
+    assert main(['benchmark', '--scenario', str(tmp_path / 'missing.yaml')]) == 2

@@ -705,6 +705,9 @@ class LengthEstimator:
 
     def _encoder_jump(self, stamp: float, angle: float, dtheta: float, dt: float) -> None:
         self.counters['encoder_jumps'] += 1
+        # Angles before the jump are not comparable with those after it.
+        self._times.clear()
+        self._angles.clear()
         self._times.append(stamp)
         self._angles.append(angle)
         self._pending.clear()
