@@ -62,3 +62,16 @@ def test_plot(tmp_path, capsys):
     assert main(['init-cost', '--config', 'paper29', '--rho-min', '10', '--rho-max', '12',
                  '--step', '0.1', '--plot', str(path)]) == 0
     assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
+def test_alpha_curve(tmp_path, capsys):
+    path = tmp_path / 'alpha.png'
+    assert main(['init-cost', '--config', 'paper29', '--rho-min', '20', '--rho-max', '40',
+                 '--step', '1', '--method', 'robust', '--misread', '0.05', '--miss', '0.05',
+                 '--alphas', '1e-2,1e-8', '--json', '--plot', str(path)]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r['alpha'] for r in rows] == [1e-2, 1e-8]
+    # A stricter alpha never declares sooner on the same streams.
+    assert rows[1]['distance']['mean'] >= rows[0]['distance']['mean']
+    assert path.read_bytes()[:4] == b'\x89PNG'
+    assert main(['init-cost', '--config', 'paper29', '--alphas', '1e-3']) == 2

@@ -79,6 +79,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help='relative odometry uncertainty of the model (default 0.01)')
     m.add_argument('--alpha', type=probability_arg, default=1e-6, metavar='A',
                    help='declare when posterior >= 1 - A (default 1e-6)')
+    m.add_argument('--alphas', metavar='A1,A2,...',
+                   help='trade-off curve: evaluate each alpha (robust only); --json prints '
+                        'a list of {"alpha", ...summary}, --plot draws distance against '
+                        'alpha')
     m.add_argument('--prior-offset', type=float_arg, metavar='D',
                    help='warm start: prior length = true initial length + D')
     m.add_argument('--prior-sigma', type=positive_float_arg, metavar='S',
@@ -149,7 +153,74 @@ def work(task: tuple[int, list[int]]) -> list[TrialResult]:
                     **kwargs)
 
 
+def parse_alphas(text: str | None) -> list[float] | None:
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(',') if v.strip()]
+    except ValueError:
+        raise ConfigError('--alphas', f'not a list of numbers: {text!r}') from None
+    if not values or not all(0 < v < 1 for v in values):
+        raise ConfigError('--alphas', 'each alpha must be in (0, 1)')
+    return values
+
+
 def run(args: argparse.Namespace) -> int:
+    alphas = parse_alphas(args.alphas)
+    if alphas is not None:
+        if args.method != 'robust':
+            raise ConfigError('--alphas', 'only used by --method robust')
+        return run_curve(args, alphas)
+    return run_one(args)
+
+
+def run_curve(args: argparse.Namespace, alphas: list[float]) -> int:
+    rows = []
+    plot, as_json = args.plot, args.json
+    args.plot, args.json = None, True
+    for alpha in alphas:
+        args.alpha = alpha
+        summary = evaluate_args(args)[0]
+        rows.append(dict(alpha=alpha, **summary))
+        print(f'init-cost: alpha {alpha:g}: mean {summary["distance"]["mean"]:.4f} m, '
+              f'wrong {summary["wrong"]}', file=sys.stderr)
+    if plot:
+        from cable_vernier.plots_init import plot_tradeoff
+        plot_tradeoff(alphas, [r['distance']['mean'] for r in rows],
+                      [r['identified'] / r['trials'] for r in rows], plot,
+                      'robust filter: travel against alpha')
+    if as_json:
+        print_json(rows)
+        return 0
+    print(f'{"alpha":>10} {"mean m":>8} {"max m":>7} {"identified":>10} {"wrong":>6}')
+    for r in rows:
+        print(f'{r["alpha"]:>10g} {r["distance"]["mean"]:>8.4f} {r["distance"]["max"]:>7.3f} '
+              f'{r["identified"]:>10} {r["wrong"]:>6}')
+    return 0
+
+
+def run_one(args: argparse.Namespace) -> int:
+    summary, results, config = evaluate_args(args)
+    if args.plot:
+        from cable_vernier.plots_init import plot_fig4
+        title = (f'{args.method}: {config.cable.marks} marks, {config.mast.sensors} sensors, '
+                 f'dc {float(config.cable.mark_spacing):g}, '
+                 f'dm {float(config.mast.sensor_spacing):g}, {args.direction}')
+        plot_fig4(results, args.plot, title)
+    if args.json:
+        print_json(summary)
+        return 0
+    d, e = summary['distance'], summary['events']
+    print(f'{args.method}, {config.cable.marks} marks, {config.mast.sensors} sensors, '
+          f'{summary["trials"]} trials from {args.rho_min:g} to {args.rho_max:g} m')
+    print(f'identified {summary["identified"]}, wrong {summary["wrong"]}, unidentified '
+          f'{summary["unidentified"]}')
+    print(f'distance mean {d["mean"]:.4f} m, variance {d["variance"]:.4f}, min {d["min"]:.3f},'
+          f' max {d["max"]:.3f}; events mean {e["mean"]:.2f}, max {e["max"]:g}')
+    return 0
+
+
+def evaluate_args(args: argparse.Namespace) -> tuple[dict, list[TrialResult], WinchConfig]:
     config = geometry_from_args(args)
     lengths = grid(args)
     check_range(config, lengths)
@@ -189,21 +260,4 @@ def run(args: argparse.Namespace) -> int:
     else:
         results = evaluate(config, args.method, lengths,
                            progress=lambda done, _total: report(done), **kwargs)
-    summary = summarize(results).as_dict()
-    if args.plot:
-        from cable_vernier.plots_init import plot_fig4
-        title = (f'{args.method}: {config.cable.marks} marks, {config.mast.sensors} sensors, '
-                 f'dc {float(config.cable.mark_spacing):g}, '
-                 f'dm {float(config.mast.sensor_spacing):g}, {args.direction}')
-        plot_fig4(results, args.plot, title)
-    if args.json:
-        print_json(summary)
-        return 0
-    d, e = summary['distance'], summary['events']
-    print(f'{args.method}, {config.cable.marks} marks, {config.mast.sensors} sensors, '
-          f'{summary["trials"]} trials from {args.rho_min:g} to {args.rho_max:g} m')
-    print(f'identified {summary["identified"]}, wrong {summary["wrong"]}, unidentified '
-          f'{summary["unidentified"]}')
-    print(f'distance mean {d["mean"]:.4f} m, variance {d["variance"]:.4f}, min {d["min"]:.3f},'
-          f' max {d["max"]:.3f}; events mean {e["mean"]:.2f}, max {e["max"]:g}')
-    return 0
+    return summarize(results).as_dict(), results, config
