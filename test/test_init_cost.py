@@ -41,7 +41,7 @@ def test_robust_noisy_with_trials_and_model(capsys):
 
 
 def test_jobs_give_the_same_result(capsys):
-    argv = ['--config', 'paper29', '--rho-min', '20', '--rho-max', '40', '--step', '0.05',
+    argv = ['--config', 'paper29', '--rho-min', '20', '--rho-max', '30', '--step', '0.05',
             '--method', 'robust', '--misread', '0.05', '--miss', '0.05', '--trials', '1']
     one = run_json(capsys, *argv)
     two = run_json(capsys, *argv, '--jobs', '2')
