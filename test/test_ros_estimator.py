@@ -326,6 +326,15 @@ def test_diagnostics_error_when_lost_and_warn_on_a_stuck_sensor(tmp_path):
         assert values['state'] == 'lost'
 
 
+def test_diagnostics_before_the_first_encoder_sample():
+    with RosContext() as ros:
+        est, _ = start(ros, est={'initial_length': 20.0}, with_sim=False)
+        probe = Probe(ros)
+        status, values = probe.status()
+        assert status.level == DiagnosticStatus.WARN and 'no joint_states' in status.message
+        assert values['state'] == 'tracking' and values['length'] == ''
+
+
 def test_use_sim_time_stamps_diagnostics_with_the_ros_clock():
     with RosContext() as ros:
         est, _ = start(ros, est={'use_sim_time': True}, with_sim=False)

@@ -141,7 +141,8 @@ class EstimatorNode(Node):
                                       estimator_params(self.p), self.p['max_skew'])
         self.estimator = self.pipeline.estimator
         self.counters = self.pipeline.counters
-        self.counters.update({'lengths_published': 0, 'state_file_errors': 0})
+        self.counters.update({'lengths_published': 0, 'state_file_errors': 0,
+                              'internal_errors': 0})
         self.reported_reason = ''
         self.seen_stamp: float | None = None
         self.last_input_time = -math.inf                # node clock, s
@@ -185,11 +186,20 @@ class EstimatorNode(Node):
 
     def on_joint_state(self, msg: JointState) -> None:
         self.last_input_time = self.now()
-        self.process_output(self.pipeline.on_joint_state(msg))
+        self.guarded(lambda: self.process_output(self.pipeline.on_joint_state(msg)))
 
     def on_color_readings(self, msg: Image) -> None:
         self.last_input_time = self.now()
-        self.process_output(self.pipeline.on_color_readings(msg))
+        self.guarded(lambda: self.process_output(self.pipeline.on_color_readings(msg)))
+
+    def guarded(self, work) -> None:
+        """A bug below must not take the node (and the robot's length) down: count, log."""
+        try:
+            work()
+        except Exception as exc:  # noqa: BLE001 - reported in diagnostics
+            self.counters['internal_errors'] = self.counters.get('internal_errors', 0) + 1
+            self.get_logger().error(f'internal error: {type(exc).__name__}: {exc}',
+                                    throttle_duration_sec=5.0)
 
     def flush_tick(self) -> None:
         """Timer: release inputs held for the other stream once both went silent."""
@@ -415,8 +425,10 @@ class EstimatorNode(Node):
             level, message = DiagnosticStatus.ERROR, 'lost: length no longer trusted'
         elif state == 'tracking':
             level = DiagnosticStatus.OK
-            message = f'tracking: {length:.4f} m' + (f' ± {sigma * 1000:.1f} mm'
-                                                     if sigma is not None else '')
+            message = 'tracking: ' + ('waiting for the first encoder sample' if length is None
+                                      else f'{length:.4f} m')
+            if sigma is not None:
+                message += f' ± {sigma * 1000:.1f} mm'
         elif state == 'initializing':
             level = DiagnosticStatus.WARN
             message = f'initializing: {est.hypotheses_alive} hypotheses alive'
@@ -456,7 +468,13 @@ class EstimatorNode(Node):
     def publish_diagnostics(self) -> None:
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.status = [self.diagnostic_status()]
+        try:
+            msg.status = [self.diagnostic_status()]
+        except Exception as exc:  # noqa: BLE001 - still say something on /diagnostics
+            msg.status = [DiagnosticStatus(level=DiagnosticStatus.ERROR,
+                                           name=f'{self.get_fully_qualified_name()}: cable '
+                                           'length', message=f'internal error: {exc}',
+                                           hardware_id=self.p['cable_name'])]
         self.diag_pub.publish(msg)
 
     # --- shutdown -----------------------------------------------------------------------
