@@ -144,6 +144,8 @@ class EstimatorNode(Node):
         self.counters.update({'lengths_published': 0, 'state_file_errors': 0,
                               'internal_errors': 0})
         self.reported_reason = ''
+        self.clock = self.get_clock()
+        self.length_msg = JointState(name=[self.p['cable_name']])   # reused: publish copies
         self.seen_stamp: float | None = None
         self.last_input_time = -math.inf                # node clock, s
         self.last_encoder_time: float | None = None    # node clock, s
@@ -182,32 +184,35 @@ class EstimatorNode(Node):
     # --- inputs -------------------------------------------------------------------------
 
     def now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+        return self.clock.now().nanoseconds * 1e-9
 
     def on_joint_state(self, msg: JointState) -> None:
-        self.last_input_time = self.now()
-        self.guarded(lambda: self.process_output(self.pipeline.on_joint_state(msg)))
+        now = self.last_input_time = self.now()
+        try:
+            self.process_output(self.pipeline.on_joint_state(msg), now)
+        except Exception as exc:  # noqa: BLE001 - see internal_error
+            self.internal_error(exc)
 
     def on_color_readings(self, msg: Image) -> None:
-        self.last_input_time = self.now()
-        self.guarded(lambda: self.process_output(self.pipeline.on_color_readings(msg)))
-
-    def guarded(self, work) -> None:
-        """A bug below must not take the node (and the robot's length) down: count, log."""
+        now = self.last_input_time = self.now()
         try:
-            work()
-        except Exception as exc:  # noqa: BLE001 - reported in diagnostics
-            self.counters['internal_errors'] = self.counters.get('internal_errors', 0) + 1
-            self.get_logger().error(f'internal error: {type(exc).__name__}: {exc}',
-                                    throttle_duration_sec=5.0)
+            self.process_output(self.pipeline.on_color_readings(msg), now)
+        except Exception as exc:  # noqa: BLE001 - see internal_error
+            self.internal_error(exc)
+
+    def internal_error(self, exc: Exception) -> None:
+        """A bug below must not take the node (and the robot's length) down: count, log."""
+        self.counters['internal_errors'] = self.counters.get('internal_errors', 0) + 1
+        self.get_logger().error(f'internal error: {type(exc).__name__}: {exc}',
+                                throttle_duration_sec=5.0)
 
     def flush_tick(self) -> None:
         """Timer: release inputs held for the other stream once both went silent."""
         if self.pipeline.order.pending and self.now() - self.last_input_time > \
                 2 * self.p['max_skew']:
-            self.process_output(self.pipeline.flush())
+            self.process_output(self.pipeline.flush(), self.now())
 
-    def process_output(self, out: Output) -> None:
+    def process_output(self, out: Output, now: float) -> None:
         pipeline = self.pipeline
         counters = pipeline.counters
         if pipeline.last_reason != self.reported_reason:
@@ -216,18 +221,17 @@ class EstimatorNode(Node):
                                    throttle_duration_sec=5.0)
         if pipeline.last_stamp is not None and pipeline.last_stamp != self.seen_stamp:
             self.seen_stamp = pipeline.last_stamp
-            self.last_encoder_time = self.now()
+            self.last_encoder_time = now
             if self.auto is not None:
                 self.auto.angles.append((self.last_encoder_time, pipeline.last_angle))
+        msg = self.length_msg
         for sample, header in out.lengths:
-            msg = JointState()
             msg.header.stamp = header.stamp
             msg.header.frame_id = header.frame_id
-            msg.name = [self.p['cable_name']]
             msg.position = [float(sample.length)]
             msg.velocity = [float(sample.velocity)]
             self.length_pub.publish(msg)
-            counters['lengths_published'] = counters.get('lengths_published', 0) + 1
+            counters['lengths_published'] += 1
         if out.events:
             self.publish_events(out.events)
         if self.auto is not None:
