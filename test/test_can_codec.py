@@ -134,9 +134,12 @@ def test_unknown_ids_remote_and_extended_frames_are_dropped():
     assert codec.decode(arbitration_id, data, is_remote=True).reason == 'remote_frame'
 
 
-def test_command_encoding_refuses_out_of_range():
+def test_encoding_refuses_out_of_range():
     with pytest.raises(Exception):
         CODEC.encode_command(0, 100.5)
+    for bad in ({'sensor': 0}, {'sensor': 17}, {'class_id': 255}, {'rgb': (0, 256, 0)}):
+        with pytest.raises(ValueError):
+            CODEC.encode_colour(0, **{'sensor': 1, 'cycle': 0, **bad})
     assert CODEC.command_limit() == 100.0
 
 

@@ -68,8 +68,13 @@ def test_auto_init_and_tracking_through_the_can_bridge():
         answer = future.result()
         assert answer.success, answer.message
         found = float(answer.message.split('length ')[1].split(' m')[0])
-        assert abs(found - sim.sample.true_length) < 0.05
+        assert abs(found - sim.sample.true_length) < 0.2     # the drum is still braking
         assert sim.sample.true_length < 22.0 - 0.5            # coiled, through CAN frames
+        # once stopped, the published length is the true one
+        assert spin_until(ros.executor, lambda: abs(sim.sim.omega) < 1e-9, 5.0)
+        count = len(lengths)
+        assert spin_until(ros.executor, lambda: len(lengths) > count + 20)
+        assert abs(lengths[-1].position[0] - truth.at(stamp(lengths[-1]))) < 0.01
         assert sim.winch.commands_received > 10
         assert bridge.core.by_name['winch1'].counters['commands'] > 10
 
@@ -115,3 +120,41 @@ def test_build_can_path_errors_name_the_parameter():
         with pytest.raises(ConfigError) as info:
             build_can_path([('a', {'can.heartbeat_period': -1.0})], context=ros.context)
         assert info.value.key == 'can.heartbeat_period'
+        from cable_vernier.can.sim_node import CanSimNode, SHARED
+        same = [Parameter('can.channel', value='twice'), Parameter('can.winch_id', value=2)]
+        first = CanSimNode(context=ros.context, parameter_overrides=same)
+        with pytest.raises(ConfigError) as info:
+            CanSimNode(node_name='other', context=ros.context, parameter_overrides=same)
+        assert info.value.key == 'can.winch_id' and 'already' in info.value.message
+        first.destroy_node()
+        assert not any(key[1] == 'twice' for key in SHARED)   # the bus was closed
+
+
+def test_bring_up_spec_via_can():
+    from cable_vernier.can.bridge_node import CanBridgeNode
+    from cable_vernier.can.demo_path import create_nodes_via_can
+    from cable_vernier.can.sim_node import CanSimNode
+    from cable_vernier.ros.bringup import parse_bringup
+    spec = parse_bringup({'common': {'config_file': 'paper29'}, 'winches': [
+        {'name': 'left', 'sim': {'sim': {'seed': 1}}},
+        {'name': 'right', 'sim': False}]})
+    with RosContext() as ros:
+        nodes = create_nodes_via_can(spec, context=ros.context)
+        try:
+            kinds = [(type(n).__name__, n.get_namespace()) for n in nodes]
+            assert kinds == [('EstimatorNode', '/left'), ('EstimatorNode', '/right'),
+                             ('CanSimNode', '/left'), ('CanBridgeNode', '/')]
+            bridge = nodes[-1]
+            assert isinstance(bridge, CanBridgeNode) and isinstance(nodes[2], CanSimNode)
+            assert list(bridge.core.by_name) == ['left']
+            for node in nodes:
+                ros.executor.add_node(node)
+            probe = ros.node('probe')
+            joints = []
+            probe.create_subscription(JointState, '/left/joint_states', joints.append, 100)
+            assert spin_until(ros.executor, lambda: len(joints) > 10)
+        finally:
+            for node in nodes:
+                if node in ros.executor.get_nodes():
+                    continue
+                node.destroy_node()

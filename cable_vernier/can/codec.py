@@ -247,10 +247,18 @@ class CanCodec:
 
     # encoding ---------------------------------------------------------------------------
 
-    def encode(self, name: str, winch: int, values: dict[str, Any]) -> tuple[int, bytes]:
-        """(arbitration id, payload); raises cantools' EncodeError when a value is out of range."""
+    def encode(self, name: str, winch: int, values: dict[str, Any],
+               strict: bool = True) -> tuple[int, bytes]:
+        """(arbitration id, payload); raises cantools' EncodeError when a value is out of range
+        (``strict=False``: the caller has already made sure every value is in range)."""
         message = self.messages[name]
-        return self.arbitration_id(name, winch), bytes(message.encode(values, strict=True))
+        return self.arbitration_id(name, winch), bytes(message.encode(values, strict=strict))
+
+    def check(self, name: str, values: dict[str, Any]) -> None:
+        """ValueError when a value lies outside its signal's DBC range (cheap, no encoding)."""
+        for signal, low, high in self.limits[name]:
+            if not low <= values[signal] <= high:
+                raise ValueError(f'{name}.{signal} = {values[signal]} outside [{low}, {high}]')
 
     def encode_encoder(self, winch: int, counts: int, sequence: int,
                        velocity: float = 0.0) -> tuple[int, bytes]:
@@ -261,16 +269,18 @@ class CanCodec:
         if self.encoder_velocity is not None:
             low, high = self.encoder_velocity
             values['Velocity'] = min(high, max(low, velocity)) if math.isfinite(velocity) else 0.0
-        return self.encode('EncoderPosition', winch, values)
+        # every value is wrapped or saturated above: skip cantools' range check (hot path)
+        return self.encode('EncoderPosition', winch, values, strict=False)
 
     def encode_colour(self, winch: int, sensor: int, cycle: int, rgb: tuple[int, int, int] = (
             0, 0, 0), class_id: int | None = None, fault: bool = False) -> tuple[int, bytes]:
-        """RGB reading, or class id mode when class_id is given."""
-        return self.encode('ColourReading', winch, {
-            'Sensor': sensor, 'Cycle': cycle % self.cycle_modulus,
-            'Mode': 0 if class_id is None else 1, 'SensorFault': int(bool(fault)),
-            'Red': int(rgb[0]), 'Green': int(rgb[1]), 'Blue': int(rgb[2]),
-            'ClassId': 0 if class_id is None else int(class_id)})
+        """RGB reading, or class id mode when class_id is given; ValueError when out of range."""
+        values = {'Sensor': sensor, 'Cycle': cycle % self.cycle_modulus,
+                  'Mode': 0 if class_id is None else 1, 'SensorFault': int(bool(fault)),
+                  'Red': int(rgb[0]), 'Green': int(rgb[1]), 'Blue': int(rgb[2]),
+                  'ClassId': 0 if class_id is None else int(class_id)}
+        self.check('ColourReading', values)
+        return self.encode('ColourReading', winch, values, strict=False)
 
     def encode_heartbeat(self, winch: int, device: str, period: float,
                          state: int = OPERATIONAL, error: int = 0) -> tuple[int, bytes]:

@@ -68,7 +68,9 @@ def build_can_path(winches: Sequence[tuple[str, dict[str, Any]]], interface: str
         bridge = {'interface': interface, 'channel': channel, 'bitrate': 0,
                   'winches': names, 'winch_ids': list(range(len(names))),
                   'config_files': config_files, 'drum_joint': drum_joint,
-                  'frame_id': frame_id, **(bridge_parameters or {})}
+                  'frame_id': frame_id,
+                  # simulated devices share a loaded Python process: their heartbeats jitter
+                  'heartbeat_tolerance': 5.0, **(bridge_parameters or {})}
         nodes.append(CanBridgeNode(namespace='/', parameter_overrides=[
             Parameter(k, value=v) for k, v in bridge.items()], **node_kwargs))
     except Exception:
@@ -76,3 +78,28 @@ def build_can_path(winches: Sequence[tuple[str, dict[str, Any]]], interface: str
             node.destroy_node()
         raise
     return nodes
+
+
+def create_nodes_via_can(spec: Any, interface: str = 'virtual', channel: str | None = None,
+                         **node_kwargs: Any) -> list[Node]:
+    """A bring-up spec (``cable_vernier.ros.bringup.BringupSpec``) run with its simulated
+    winches behind a CAN bus: the estimators as ``create_nodes`` makes them, then
+    ``build_can_path`` for every winch that has a simulator (its ``common`` + ``sim``
+    parameters). Winches without a simulator keep their estimator only."""
+    from dataclasses import replace
+
+    from cable_vernier.ros.bringup import create_nodes
+
+    estimators = create_nodes(replace(spec, winches=[replace(w, sim=None)
+                                                     for w in spec.winches]), **node_kwargs)
+    simulated = [(w.name, {**spec.common, **w.sim}) for w in spec.winches
+                 if w.sim is not None]
+    if not simulated:
+        return estimators
+    try:
+        return estimators + build_can_path(simulated, interface=interface, channel=channel,
+                                           **node_kwargs)
+    except Exception:
+        for node in estimators:
+            node.destroy_node()
+        raise

@@ -97,6 +97,10 @@ class SimulatedCanDevices:
             winch.winch_id
         return winch
 
+    def remove(self, winch_id: int) -> None:
+        self.winches.pop(winch_id, None)
+        self.command_ids = {i: w for i, w in self.command_ids.items() if w != winch_id}
+
     def send(self, arbitration_id: int, data: bytes, extended: bool = False) -> None:
         message = can.Message(arbitration_id=arbitration_id, data=data,
                               is_extended_id=extended)

@@ -58,24 +58,24 @@ class CanSimNode(SimNode):
             raise ConfigError('can.winch_id', f'must be in 0..{WINCH_ID_SPAN - 1}')
         if self.can_p['can.heartbeat_period'] <= 0 or self.can_p['can.colour_every'] < 1:
             raise ConfigError('can.heartbeat_period', 'must be positive (and colour_every >= 1)')
-        codec = CanCodec(self.can_p['can.dbc'] or None)
+        self.shared_key = (self.can_p['can.interface'], self.can_p['can.channel'],
+                           self.can_p['can.dbc'])
+        self.devices = shared_devices(self.shared_key)
         try:
-            self.bus = can.Bus(interface=self.can_p['can.interface'],
-                               channel=self.can_p['can.channel'])
-        except Exception as exc:  # noqa: BLE001 - python-can raises many types here
-            raise ConfigError('can.interface', f'cannot open {self.can_p["can.interface"]} '
-                              f'{self.can_p["can.channel"]}: {exc}') from None
-        self.devices = SimulatedCanDevices(self.bus, codec)
-        self.winch = self.devices.add(SimulatedWinch(
-            winch_id, self.sim, self.config.drum.counts_per_rev, self.config.mast.sensors,
-            colour_every=self.can_p['can.colour_every'],
-            heartbeat_period=self.can_p['can.heartbeat_period'],
-            command_timeout=self.p['command_timeout'],
-            counter_offset=self.can_p['can.counter_offset']))
+            self.winch = self.devices.add(SimulatedWinch(
+                winch_id, self.sim, self.config.drum.counts_per_rev, self.config.mast.sensors,
+                colour_every=self.can_p['can.colour_every'],
+                heartbeat_period=self.can_p['can.heartbeat_period'],
+                command_timeout=self.p['command_timeout'],
+                counter_offset=self.can_p['can.counter_offset']))
+        except ConfigError as exc:
+            release_devices(self.shared_key, -1)   # closes the bus if nobody else uses it
+            raise ConfigError('can.winch_id', exc.message) from None
 
     def tick(self) -> None:
         previous = self.sample
-        sample = self.devices.step(self.dt)[self.winch.winch_id]
+        self.devices.receive_commands()
+        sample = self.devices.step_winch(self.winch, self.dt)
         self.sample = sample
         truth = JointState()
         truth.header.stamp = self.get_clock().now().to_msg()
@@ -93,8 +93,38 @@ class CanSimNode(SimNode):
         self.winch.command_time = None
 
     def destroy_node(self) -> None:
+        release_devices(self.shared_key, self.winch.winch_id)
+        super().destroy_node()
+
+
+# The CanSimNodes of one process share one bus per (interface, channel, dbc): on the virtual
+# interface every receiver costs a deep copy of every frame, so one device-side bus instead
+# of one per winch keeps a 4-winch demo within real time.
+SHARED: dict[tuple[str, str, str], SimulatedCanDevices] = {}
+
+
+def shared_devices(key: tuple[str, str, str]) -> SimulatedCanDevices:
+    devices = SHARED.get(key)
+    if devices is None:
+        interface, channel, dbc = key
+        codec = CanCodec(dbc or None)
         try:
-            self.bus.shutdown()
+            bus = can.Bus(interface=interface, channel=channel)
+        except Exception as exc:  # noqa: BLE001 - python-can raises many types here
+            raise ConfigError('can.interface', f'cannot open {interface} {channel}: '
+                              f'{exc}') from None
+        devices = SHARED[key] = SimulatedCanDevices(bus, codec)
+    return devices
+
+
+def release_devices(key: tuple[str, str, str], winch_id: int) -> None:
+    devices = SHARED.get(key)
+    if devices is None:
+        return
+    devices.remove(winch_id)
+    if not devices.winches:
+        del SHARED[key]
+        try:
+            devices.bus.shutdown()
         except Exception:  # noqa: BLE001 - already closed
             pass
-        super().destroy_node()
