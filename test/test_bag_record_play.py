@@ -200,3 +200,31 @@ def test_recorder_all_topics_skips_rosout_and_picks_up_late_topics(tmp_path):
     with BagReader(tmp_path / 'bag') as bag:
         got = {t: m.data for t, _, m in bag.messages(['/all1/first', '/all1/late'])}
     assert got == {'/all1/first': 1.0, '/all1/late': 2.0}
+
+
+def test_record_process_closes_the_bag_on_sigterm(tmp_path):
+    """bag record as its own process (cross-process DDS); SIGTERM, like Ctrl-C, finishes the
+    bag so that it is readable."""
+    import signal
+    import subprocess
+    import sys
+    out = tmp_path / 'proc_bag'
+    proc = subprocess.Popen([sys.executable, '-m', 'cable_vernier.cli', 'bag', 'record',
+                             str(out), '--topics', '/proc1/speed', '--json'],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        with RosContext() as ros:
+            pub = ros.node('proc_talker').create_publisher(Float64, '/proc1/speed', 100)
+            assert spin_until(ros.executor, lambda: pub.get_subscription_count() > 0, 20.0)
+            for i in range(50):
+                pub.publish(Float64(data=float(i)))
+            time.sleep(1.0)   # delivery to the other process (reliable QoS)
+            proc.send_signal(signal.SIGTERM)
+            stdout, stderr = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, stderr
+    assert json.loads(stdout)['topics'][0]['count'] == 50
+    with BagReader(out) as bag:
+        assert [m.data for _, _, m in bag.messages()] == [float(i) for i in range(50)]

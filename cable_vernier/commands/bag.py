@@ -2,7 +2,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import signal
 import sys
+import threading
 import time
 
 from cable_vernier.bag.io import STORAGES, BagReader, BagWriter
@@ -70,6 +73,23 @@ def run(args: argparse.Namespace) -> int:
     return args.bag_run(args)
 
 
+def raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt():
+    """SIGTERM (like Ctrl-C) ends recording/playing cleanly: the bag gets its metadata."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, raise_interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def topic_list(counts: dict[str, int], types: dict[str, str]) -> list[dict]:
     return [{'name': t, 'type': types.get(t, ''), 'count': counts[t]} for t in sorted(counts)]
 
@@ -89,7 +109,8 @@ def run_record(args: argparse.Namespace) -> int:
                 print(f'recording into {args.out} ({args.storage}); Ctrl-C to stop',
                       file=sys.stderr)
             try:
-                recorder.run(ros.executor, args.duration)
+                with sigterm_as_interrupt():
+                    recorder.run(ros.executor, args.duration)
             except KeyboardInterrupt:
                 pass
     finally:
@@ -122,7 +143,8 @@ def run_play(args: argparse.Namespace) -> int:
                   file=sys.stderr)
         started = time.monotonic()
         try:
-            player.run()
+            with sigterm_as_interrupt():
+                player.run()
         except KeyboardInterrupt:
             pass
         result = {'bag': args.bag, 'published': player.published, 'passes': player.passes,
