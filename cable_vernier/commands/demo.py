@@ -41,6 +41,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--init-velocity', type=positive_float_arg, default=4.0,
                         metavar='RAD_S', help='drum speed during auto-init (default 4)')
     parser.add_argument('--seed', type=int, default=0, help='noise seed (default 0)')
+    parser.add_argument('--via', choices=('ros', 'can'), default='ros',
+                        help='ros: winch_sim publishes the sensor topics (default); can: the '
+                        'simulated encoders, colour sensors and drives are CAN devices on a '
+                        'python-can virtual bus, decoded by a can_bridge node')
 
 
 def mm(value: Any) -> str:
@@ -75,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError('--winches', f'the frame has 4 top corners (got {args.winches})')
     from cable_vernier.ros.demo import DemoOptions, run_demo
     options = DemoOptions(winches=args.winches, duration=args.duration, rate=args.rate,
-                          init_velocity=args.init_velocity, seed=args.seed)
+                          init_velocity=args.init_velocity, seed=args.seed, via=args.via)
     result = run_demo(options)
     if args.plot:
         plot(result, args.plot)

@@ -47,6 +47,7 @@ class DemoOptions:
     period: float = 40.0            # s, platform trajectory period
     blend: float = 6.0              # s to bring the cables from their init end to the path
     gain: float = 2.0               # 1/s, proportional term of the cable position loop
+    via: str = 'ros'                # 'ros': winch_sim topics; 'can': through can_bridge
 
 
 @dataclass
@@ -192,14 +193,26 @@ def demo_spec(options: DemoOptions, lengths: np.ndarray) -> BringupSpec:
 
 def statistics(r: WinchRecord, radius: float) -> dict[str, Any]:
     """Errors over the tracking phase against the truth, and the encoder-only baseline."""
-    pairs = [(ns, est) for ns, est in r.estimate if ns in r.truth and ns in r.angle]
+    # Over CAN (--via can) the bridge stamps at reception, not with the simulator's stamps:
+    # there the truth is interpolated at the estimate's stamp (an exact stamp is used as is).
+    truth_ns = np.array(sorted(r.truth), dtype=np.int64)
+    if truth_ns.size < 2:
+        return {'samples': 0}
+    truth_len = np.array([r.truth[ns] for ns in truth_ns])
+    truth_t = (truth_ns - truth_ns[0]).astype(float)
+
+    def true(ns: int) -> float:
+        return r.truth[ns] if ns in r.truth else float(np.interp(
+            ns - truth_ns[0], truth_t, truth_len))
+    pairs = [(ns, est) for ns, est in r.estimate
+             if ns in r.angle and truth_ns[0] <= ns <= truth_ns[-1]]
     if not pairs:
         return {'samples': 0}
     first = pairs[0][0]
-    base_length, base_angle = r.truth[first], r.angle[first]
+    base_length, base_angle = true(first), r.angle[first]
     times = np.array([(ns - first) * 1e-9 for ns, _ in pairs])
-    error = np.array([est - r.truth[ns] for ns, est in pairs])
-    encoder = np.array([base_length + radius * (r.angle[ns] - base_angle) - r.truth[ns]
+    error = np.array([est - true(ns) for ns, est in pairs])
+    encoder = np.array([base_length + radius * (r.angle[ns] - base_angle) - true(ns)
                         for ns, _ in pairs])
     return {'samples': len(pairs), 'times': times, 'error': error, 'encoder_error': encoder,
             'rms': float(np.sqrt(np.mean(error ** 2))), 'max': float(np.max(np.abs(error))),
@@ -225,7 +238,11 @@ def run_demo(options: DemoOptions, progress: Progress | None = None) -> dict[str
     executor = SingleThreadedExecutor(context=context)
     nodes = []
     try:
-        nodes = create_nodes(spec, context=context)
+        if options.via == 'can':     # sim -> CAN (virtual bus) -> can_bridge -> estimator
+            from cable_vernier.can.demo_path import create_nodes_via_can
+            nodes = create_nodes_via_can(spec, context=context)
+        else:
+            nodes = create_nodes(spec, context=context)
         radius = float(nodes[0].config.drum.radius)
         driver = DemoDriver(records, options, radius, trajectory, context=context)
         nodes.append(driver)
