@@ -102,6 +102,7 @@ class EstimatorParams:
     encoder_buffer: int = 4000        # encoder samples kept for time alignment
     colour_buffer: int = 4000         # colour readings waiting for the encoder
     prior_track_sigma: float = 0.05   # a prior at least this good starts tracking directly
+    blend_min: float = 0.03           # m; a layer change known worse is crossed in 3 steps
     score_memory: float = 0.98        # forgetting of the model log-likelihoods, per event
     strain_switch: float = 6.0        # nats by which the strain model must win to be used
 
@@ -224,12 +225,17 @@ class _Track:
     """
 
     __slots__ = ('rho_a', 'theta_a', 't_a', 'r', 'e', 'P', 'travel_a', 'layer', 'score',
-                 'rejects', 'reject_sensors', 'strain', 'crossing', 'name', 'bounds')
+                 'rejects', 'reject_sensors', 'strain', 'crossing', 'name', 'bounds',
+                 'steps', 'pos')
 
     def __init__(self, name: str, strain: bool) -> None:
         self.name = name
         self.strain = strain
-        self.bounds: list[float] = []   # layer changes in length, at this track's strain
+        # Thresholds (decreasing lengths, at this track's strain) where the radius steps,
+        # and what lies below each: (layer or -1 inside a change, change index, fraction).
+        self.bounds: list[float] = []
+        self.steps: list[tuple[int, int, float]] = [(0, -1, 0.0)]
+        self.pos = 0
         self.start(math.nan, 1.0, 0.0, 0.0, 0.1, 1e-6, 0.0, 0.0, 0)
 
     def start(self, length: float, var: float, theta: float, stamp: float, r: float,
@@ -611,6 +617,10 @@ class LengthEstimator:
             track.start(length, sigma * sigma, theta, stamp, r, var_r, p.strain_sigma ** 2,
                         0.0, layer, lever)
             self._track_bounds(track)
+            track.pos = sum(1 for b in track.bounds if length < b)
+            here, _, _ = track.steps[track.pos]
+            if here < 0:
+                track.r, track.P[3] = self._step_radius(track.pos, track)
         self._filter = None
         self._prior = None
         self._health_index = self._index_above(length)
@@ -663,10 +673,10 @@ class LengthEstimator:
             if self._bounds:
                 for track in self._tracks:
                     bounds = track.bounds
-                    layer = track.layer
+                    pos = track.pos
                     rho = track.rho_a + track.r * (angle - track.theta_a)
-                    if ((layer < len(bounds) and rho < bounds[layer])
-                            or (layer > 0 and rho > bounds[layer - 1])):
+                    if ((pos < len(bounds) and rho < bounds[pos])
+                            or (pos > 0 and rho > bounds[pos - 1])):
                         self._check_crossing(track, angle)
         pending = self._pending
         if pending:
@@ -724,36 +734,53 @@ class LengthEstimator:
             self._transition(self.state, 'encoder jump: identification restarted', stamp)
 
     def _check_crossing(self, track: _Track, angle: float) -> None:
-        """Switch layer when the length crosses a (predicted or learned) layer change."""
+        """Step the radius when the length crosses a threshold of a layer change."""
         rho = track.rho_a + track.r * (angle - track.theta_a)
-        layer = track.layer
+        pos = track.pos
         bounds = track.bounds
-        if layer < len(bounds) and rho < bounds[layer]:
-            self._cross(track, layer + 1, bounds[layer], angle)
-        elif layer > 0 and rho > bounds[layer - 1]:
-            self._cross(track, layer - 1, bounds[layer - 1], angle)
+        if pos < len(bounds) and rho < bounds[pos]:
+            self._cross(track, pos + 1, bounds[pos], angle)
+        elif pos > 0 and rho > bounds[pos - 1]:
+            self._cross(track, pos - 1, bounds[pos - 1], angle)
 
-    def _cross(self, track: _Track, new: int, bound: float, angle: float) -> None:
-        """Move the anchor to the layer change and take the new layer's radius."""
-        old = track.layer
+    def _step_radius(self, pos: int, track: _Track) -> tuple[float, float]:
+        """Radius and variance below threshold ``pos - 1``: a layer's, or a blend inside an
+        uncertain change (the expected radius, given where the change may be)."""
+        layer, index, fraction = track.steps[pos]
+        if layer >= 0:
+            return self._layer_prior(layer)
+        r_a, var_a = self._layer_prior(index)
+        r_b, var_b = self._layer_prior(index + 1)
+        return (1.0 - fraction) * r_a + fraction * r_b, max(var_a, var_b)
+
+    def _cross(self, track: _Track, new_pos: int, bound: float, angle: float) -> None:
+        """Move the anchor to the threshold and take the radius beyond it."""
+        old_layer = track.layer
         r_old = track.r
         theta_b = track.theta_a + (bound - track.rho_a) / r_old
         track.move_anchor(theta_b, self._times[-1], self._travel, self.params)
-        if track is self._active:
-            self._learned_radius[old] = (track.r, track.P[3])
-            self.counters['layer_changes'] += 1
-            LOG.debug('layer %d -> %d at rho %.3f', old, new, bound)
-        r_new, var_new = self._layer_prior(new)
+        here, _, _ = track.steps[track.pos]
+        if here >= 0 and track is self._active:
+            self._learned_radius[here] = (track.r, track.P[3])
+        threshold = min(track.pos, new_pos)
+        _, index, _ = track.steps[threshold + 1]
+        track.pos = new_pos
+        r_new, var_new = self._step_radius(new_pos, track)
         p00, _, p02, _, _, p22 = track.P
         # Until learned, where the change is stays uncertain: an angle error there turns
-        # into a length error of (r_new - r_old) * angle.
-        index = min(old, new)
-        angle_var = self._bound_var[index] / (r_old * r_old)
+        # into a length error of (r_new - r_old) * angle (shared by its thresholds).
+        parts = sum(1 for _, i, _ in track.steps[1:] if i == index)
+        angle_var = self._bound_var[index] / (r_old * r_old) / max(parts, 1)
         track.P = [p00 + (r_new - r_old) ** 2 * angle_var, 0.0, p02, var_new, 0.0, p22]
         track.r = r_new
-        track.layer = new
-        track.crossing = (index, old)
-        # A fast move may cross two changes in one sample.
+        layer, _, _ = track.steps[new_pos]
+        if layer >= 0 and layer != old_layer:
+            track.layer = layer
+            track.crossing = (index, old_layer)
+            if track is self._active:
+                self.counters['layer_changes'] += 1
+                LOG.debug('layer %d -> %d at rho %.3f', old_layer, layer, bound)
+        # A fast move may cross several thresholds in one sample.
         self._check_crossing(track, angle)
 
     def _sigma_at(self, theta: float) -> float:
@@ -1055,8 +1082,10 @@ class LengthEstimator:
         self._events_out.append(VernierEvent(t, sensor, mark, colour, rho_event, res, True,
                                              'used'))
         active = self._active
-        self._accepted.append((theta, active.rho_a, active.layer))
-        self._learned_radius[active.layer] = (active.r, active.P[3])
+        here, _, _ = active.steps[active.pos]
+        self._accepted.append((theta, active.rho_a, here))
+        if here >= 0:
+            self._learned_radius[here] = (active.r, active.P[3])
         self._learn_boundary()
         self._health_limits()
 
@@ -1084,10 +1113,35 @@ class LengthEstimator:
         track.crossing = None
 
     def _track_bounds(self, track: _Track) -> None:
-        """Layer changes as lengths under the track's strain: the drum holds material."""
+        """Thresholds of the layer changes as lengths under the track's strain.
+
+        The drum holds material length, hence the strain. A change whose position is still
+        uncertain (never seen) is crossed in three radius steps at its terciles, so the
+        radius follows the expected one instead of betting on the predicted position.
+        """
         scale = 1.0 + track.e
         path = self.path_length
-        track.bounds = [scale * (b + path) - path for b in self._bounds]
+        bounds: list[float] = []
+        steps: list[tuple[int, int, float]] = [(0, -1, 0.0)]
+        spread = self.params.blend_min
+        for i, b in enumerate(self._bounds):
+            rho = scale * (b + path) - path
+            sigma = math.sqrt(self._bound_var[i])
+            if sigma > spread:
+                for offset, fraction in ((0.97, 1.0 / 3.0), (0.0, 2.0 / 3.0), (-0.97, 1.0)):
+                    bounds.append(rho + offset * sigma)
+                    steps.append((i + 1 if fraction == 1.0 else -1, i, fraction))
+            else:
+                bounds.append(rho)
+                steps.append((i + 1, i, 1.0))
+        here, _, _ = track.steps[track.pos] if track.pos < len(track.steps) else (-1, 0, 0)
+        track.bounds = bounds
+        track.steps = steps
+        if here >= 0:
+            track.pos = next((p for p, st in enumerate(steps) if st[0] == here), 0)
+        elif self._angles:
+            rho = track.predict(self._angles[-1])
+            track.pos = sum(1 for b in bounds if rho < b)
 
     def _reject(self, t: float, sensor: int, mark: int, colour: int, rho: float,
                 residual: float, reason: str) -> None:
@@ -1114,7 +1168,7 @@ class LengthEstimator:
         if len(side_new) < 6:
             return
         active.crossing = None
-        if len(side_old) < 4:
+        if len(side_old) < 3:
             return
         r_old = self._learned_radius.get(old, (active.r, 0.0))[0]
         r_new = active.r
