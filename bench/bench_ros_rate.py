@@ -5,9 +5,10 @@ A publisher in a separate process sends joint_states and color_readings at the s
 (pairs with equal stamps, simulated drum coiling at 0.5 m/s, real RGB with marks) for
 DURATION s; the receiver in this process is either the estimator node (length set by hand, so
 it also publishes cable_length for every sample) or a bare node with two counting
-subscriptions (same QoS: reliable, keep last 100). For each R of a ladder both receivers run
-on the same publisher; "sustained" is the highest R at which every message of both streams
-arrived. Targets: estimator >= 80% of the bare node's sustained rate and >= 1 kHz.
+subscriptions (same QoS: reliable, keep last 1000, the estimator's default). For each R of a
+ladder both receivers run on the same publisher; "sustained" is the highest R at which every
+message of both streams arrived. Targets: estimator >= 80% of the bare node's sustained rate
+and >= 1 kHz.
 
 Prints one JSON object.
 """
@@ -27,7 +28,8 @@ from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import Image, JointState  # noqa: E402
 
 RATES = [500, 1000, 1250, 1500, 1750, 2000, 2500, 3000]
-DURATION = 2.0
+DURATION = 3.0
+QUEUE = 1000      # the estimator's default queue_depth: same QoS for both receivers
 NAMESPACE = '/bench_rate'
 
 
@@ -77,8 +79,8 @@ def publisher(rate: float, duration: float) -> None:
 class Counter:
     def __init__(self, node):
         self.counts = {'joint_states': 0, 'color_readings': 0}
-        node.create_subscription(JointState, 'joint_states', self.on_joint, 100)
-        node.create_subscription(Image, 'color_readings', self.on_image, 100)
+        node.create_subscription(JointState, 'joint_states', self.on_joint, QUEUE)
+        node.create_subscription(Image, 'color_readings', self.on_image, QUEUE)
 
     def on_joint(self, msg):
         self.counts['joint_states'] += 1

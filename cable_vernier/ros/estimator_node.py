@@ -41,9 +41,10 @@ from std_srvs.srv import Trigger
 EVENT_FIELDS = ('stamp', 'sensor', 'mark', 'colour', 'rho', 'residual', 'accepted')
 
 NODE_SPECS = [
-    ParamSpec('drum_joint', 'drum', '', 'name of the drum joint in joint_states'),
+    ParamSpec('drum_joint', 'drum', '', 'name of the drum joint in joint_states',
+              read_only=True),
     ParamSpec('cable_name', 'cable', '', 'joint name published in cable_length and the '
-              'diagnostics hardware_id'),
+              'diagnostics hardware_id', read_only=True),
     ParamSpec('initial_length', 0.0, 'm', 'set the cable length by hand (at start-up or at '
               'any time); 0 = not given', 0.0, 10000.0),
     ParamSpec('initial_length_sigma', 0.001, 'm', 'standard deviation of a length set by hand',
@@ -59,20 +60,20 @@ NODE_SPECS = [
     ParamSpec('auto_init.stall_timeout', 1.0, 's', 'auto-init fails as stalled when the drum '
               'moved less than a fifth of the commanded angle over this time', 0.05, 60.0),
     ParamSpec('auto_init.command_period', 0.05, 's', 'period of drum_velocity_command while '
-              'auto-initializing (the winch stops when commands stop)', 0.001, 0.4),
+              'auto-initializing (the winch stops when commands stop)', 0.001, 0.4, True),
     ParamSpec('state_file', '', '', 'file keeping the last length, radius and encoder angle '
-              'for a warm start after a restart; empty = none'),
+              'for a warm start after a restart; empty = none', read_only=True),
     ParamSpec('state_save_period', 1.0, 's', 'how often the state file is rewritten while '
-              'the length is known', 0.01, 3600.0),
+              'the length is known', 0.01, 3600.0, True),
     ParamSpec('warm_start_sigma', 0.05, 'm', 'standard deviation of the warm-start prior '
-              'from the state file', 1e-6, 100.0),
-    ParamSpec('diagnostics_period', 1.0, 's', 'period of /diagnostics', 0.01, 3600.0),
+              'from the state file', 1e-6, 100.0, True),
+    ParamSpec('diagnostics_period', 1.0, 's', 'period of /diagnostics', 0.01, 3600.0, True),
     ParamSpec('input_timeout', 1.0, 's', 'diagnostics warn when no joint_states came for this '
               'long', 0.01, 3600.0),
-    ParamSpec('queue_depth', 100, '', 'depth of the input subscriptions (reliable, keep '
-              'last)', 1, 100000),
+    ParamSpec('queue_depth', 1000, '', 'depth of the input subscriptions (reliable, keep '
+              'last)', 1, 100000, True),
     ParamSpec('best_effort_inputs', False, '', 'subscribe the inputs best effort (sensor-data '
-              'publishers) instead of reliable'),
+              'publishers) instead of reliable', read_only=True),
 ]
 
 ESTIMATOR_SPECS = [
@@ -170,8 +171,7 @@ class EstimatorNode(Node):
         self.create_service(Trigger, '~/reset', self.on_reset)
         self.create_timer(self.p['diagnostics_period'], self.publish_diagnostics)
         self.create_timer(self.p['max_skew'], self.flush_tick)
-        self.command_timer = self.create_timer(self.p['auto_init.command_period'],
-                                               self.auto_init_tick)
+        self.command_timer = None     # only while auto-init runs: fewer entities to wait on
         self.state_path = Path(self.p['state_file']) if self.p['state_file'] else None
         if self.state_path is not None:
             self.create_timer(self.p['state_save_period'], self.save_state)
@@ -286,6 +286,8 @@ class EstimatorNode(Node):
                              restarts=self.estimator.counters.get('init_restarts', 0))
         self.get_logger().info(f'auto-init: driving the drum at {self.auto.velocity} rad/s')
         self.command(self.auto.velocity)
+        self.command_timer = self.create_timer(self.p['auto_init.command_period'],
+                                               self.auto_init_tick)
         success, message = await self.auto.future
         response.success = success
         response.message = message
@@ -356,6 +358,9 @@ class EstimatorNode(Node):
         """The one exit of auto-init: stop the drum, then answer."""
         auto, self.auto = self.auto, None
         self.command(0.0)
+        if self.command_timer is not None:
+            self.destroy_timer(self.command_timer)
+            self.command_timer = None
         if auto is None:
             return
         log = self.get_logger().info if success else self.get_logger().error

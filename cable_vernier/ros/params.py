@@ -46,9 +46,11 @@ class ParamSpec:
 
     def range_text(self) -> str:
         if self.choices:
-            return ' | '.join(self.choices)
+            return ' / '.join(self.choices)
         if self.low is None:
             return ''
+        if isinstance(self.default, int) and not isinstance(self.default, bool):
+            return f'[{self.low}, {self.high}]'
         return f'[{self.low:g}, {self.high:g}]'
 
 
@@ -199,6 +201,7 @@ def markdown_table(specs: list[ParamSpec]) -> str:
              '| --- | --- | --- | --- | --- | --- |']
     for s in specs:
         default = repr(s.default) if isinstance(s.default, str) else f'{s.default}'
-        lines.append(f'| `{s.name}` | {s.type_name} | {s.unit} | {s.range_text()} | '
+        kind = s.type_name + (', read-only' if s.read_only else '')
+        lines.append(f'| `{s.name}` | {kind} | {s.unit} | {s.range_text()} | '
                      f'`{default}` | {s.description} |')
     return '\n'.join(lines)
