@@ -103,6 +103,7 @@ class EstimatorParams:
     colour_buffer: int = 4000         # colour readings waiting for the encoder
     prior_track_sigma: float = 0.05   # a prior at least this good starts tracking directly
     blend_min: float = 0.03           # m; a layer change known worse is crossed in 3 steps
+    confirm_events: int = 2           # events that must fit an identified length before use
     score_memory: float = 0.98        # forgetting of the model log-likelihoods, per event
     strain_switch: float = 6.0        # nats by which the strain model must win to be used
 
@@ -438,6 +439,9 @@ class LengthEstimator:
         self._last_reason = ''
 
     def _clear_tracking(self) -> None:
+        self._tracking = False        # the tracking filters run (confirming or tracking)
+        self._confirm_left = 0
+        self._confirm_reason = ''
         self._tracks = [_Track('no strain', False), _Track('strain', True)]
         self._active = self._tracks[0]
         self._travel = 0.0            # m of cable travelled in total while tracking
@@ -608,9 +612,10 @@ class LengthEstimator:
         return _SimpleInitFilter(self.config, self._by_key, p.odometry_sigma_rel)
 
     def _start_tracking(self, length: float, sigma: float, theta: float, stamp: float,
-                        reason: str, lever: float = 0.0) -> None:
+                        reason: str, lever: float = 0.0, confirm: bool = False) -> None:
         p = self.params
         self._clear_tracking()
+        self._tracking = True
         layer = self._layer_of(length)
         r, var_r = self._layer_prior(layer)
         for track in self._tracks:
@@ -625,7 +630,24 @@ class LengthEstimator:
         self._prior = None
         self._health_index = self._index_above(length)
         self._health_limits()
+        if confirm and p.confirm_events > 0:
+            # Identified: published once the next events fit it (a wrong identification, or
+            # a strain that moved every event, shows there, not in the published length).
+            self._confirm_left = p.confirm_events
+            self._confirm_reason = reason
+            LOG.info('length identified at t=%.3f (%s): confirming', stamp, reason)
+            return
         self._transition(EstimatorState.TRACKING, reason, stamp)
+
+    def _unconfirmed(self, reason: str, stamp: float) -> None:
+        """The identified length did not survive its confirmation: identify again."""
+        self.counters['init_restarts'] += 1
+        self._clear_tracking()
+        self._filter = self._make_filter()
+        self._filter_origin = self._angles[-1] if self._angles else 0.0
+        self._filter_fed = 0.0
+        self._transition(EstimatorState.INITIALIZING, f'identification not confirmed: {reason}',
+                         stamp)
 
     def _lose(self, reason: str, stamp: float) -> None:
         self.counters['lost'] += 1
@@ -667,7 +689,7 @@ class LengthEstimator:
         if state is EstimatorState.UNINITIALIZED:
             self._start_filter(stamp, 'first encoder sample')
             state = self.state
-        tracking = state is EstimatorState.TRACKING
+        tracking = self._tracking
         if tracking:
             self._travel += abs(dtheta) * self._active.r
             if self._bounds:
@@ -683,8 +705,8 @@ class LengthEstimator:
             while pending and pending[0][0] <= stamp:
                 t, ids = pending.popleft()
                 self._colour_at(t, ids)
-            tracking = self.state is EstimatorState.TRACKING
-        if tracking:
+            tracking = self._tracking
+        if tracking and not self._confirm_left:
             track = self._active
             d = angle - track.theta_a
             rho = track.rho_a + track.r * d
@@ -723,8 +745,10 @@ class LengthEstimator:
         self._pending.clear()
         self._pulses = [_Pulse() for _ in range(self.sensors)]
         self._pulses_on = 0
-        if self.state == EstimatorState.TRACKING:
+        if self._tracking and not self._confirm_left:
             self._lose(f'encoder jump of {dtheta:.3f} rad in {dt:.4f} s', stamp)
+        elif self._tracking:
+            self._unconfirmed('encoder jump while confirming', stamp)
         elif self.state != EstimatorState.UNINITIALIZED:
             # Odometry since the filter started is meaningless now: start it again.
             self.counters['init_restarts'] += 1
@@ -923,7 +947,7 @@ class LengthEstimator:
         if theta is None:
             self.counters['colour_too_old'] += 1
             return
-        radius = self._r if self.state == EstimatorState.TRACKING else self._odometry_radius()
+        radius = self._r if self._tracking else self._odometry_radius()
         max_angle = (self.params.stuck_travel + self.mark_width) / radius
         for k in range(self.sensors):
             colour = ids[k]
@@ -975,7 +999,7 @@ class LengthEstimator:
     # Events ------------------------------------------------------------------------------
     def _on_event(self, t: float, sensor: int, colour: int, theta: float) -> None:
         state = self.state
-        if state == EstimatorState.TRACKING:
+        if self._tracking:
             self._track_event(t, sensor, colour, theta)
             return
         if self._filter is None:
@@ -1012,7 +1036,7 @@ class LengthEstimator:
             lever = length + self.h - sensor * self.dm
             self._start_tracking(length, sigma, theta_now, self._times[-1],
                                  f'identified after {self.counters["events_during_init"]} '
-                                 'events', lever)
+                                 'events', lever, confirm=True)
         elif failed:
             self.counters['init_restarts'] += 1
             self._filter = self._make_filter()
@@ -1081,6 +1105,12 @@ class LengthEstimator:
         self.counters['events_used'] += 1
         self._events_out.append(VernierEvent(t, sensor, mark, colour, rho_event, res, True,
                                              'used'))
+        if self._confirm_left:
+            self._confirm_left -= 1
+            if not self._confirm_left:
+                self._transition(EstimatorState.TRACKING,
+                                 f'{self._confirm_reason}, confirmed by '
+                                 f'{self.params.confirm_events} events', t)
         active = self._active
         here, _, _ = active.steps[active.pos]
         self._accepted.append((theta, active.rho_a, here))
@@ -1108,6 +1138,8 @@ class LengthEstimator:
         LOG.info('tracking with the %s model at t=%.3f: %s', track.name, t, reason)
         self.counters['model_switches'] += 1
         self._active = track
+        if self._confirm_left:
+            self._confirm_left = self.params.confirm_events
         # The lengths kept for learning layer changes came from the other model.
         self._accepted.clear()
         track.crossing = None
@@ -1150,6 +1182,9 @@ class LengthEstimator:
                                              reason))
         active = self._active
         if self._health[sensor - 1] != 'ok' or not active.reject_sensors:
+            return
+        if self._confirm_left and active.rejects >= 2:
+            self._unconfirmed(f'{active.rejects} events in a row do not fit', t)
             return
         if active.rejects >= self.params.lost_after and len(active.reject_sensors) >= 2:
             self._lose(f'{active.rejects} inconsistent events in a row from sensors '
