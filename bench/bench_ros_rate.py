@@ -7,8 +7,8 @@ DURATION s; the receiver in this process is either the estimator node (length se
 it also publishes cable_length for every sample) or a bare node with two counting
 subscriptions (same QoS: reliable, keep last 1000, the estimator's default). For each R of a
 ladder both receivers run on the same publisher; "sustained" is the highest R at which every
-message of both streams arrived. Targets: estimator >= 80% of the bare node's sustained rate
-and >= 1 kHz.
+message of both streams arrived, and at every lower R. Targets: estimator >= 80% of the bare
+node's sustained rate and >= 1 kHz.
 
 Prints one JSON object.
 """
@@ -138,9 +138,14 @@ def main() -> None:
             break
 
     def sustained(kind):
-        ok = [r['rate'] for r in runs[kind] if r['no_drops']
-              and r['publisher_rate'] >= 0.95 * r['rate']]
-        return max(ok) if ok else 0
+        """The highest rate below the first one with drops (a later lucky pass on this
+        shared machine does not count)."""
+        best = 0
+        for r in runs[kind]:
+            if not r['no_drops'] or r['publisher_rate'] < 0.95 * r['rate']:
+                break
+            best = r['rate']
+        return best
     est, bare = sustained('estimator'), sustained('bare')
     print(json.dumps({
         'benchmark': 'ros_rate',
