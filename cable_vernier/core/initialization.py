@@ -803,9 +803,17 @@ class RobustFilter(InitFilter):
             self._declared = (anchor[0], anchor[1], float(self.L0[b]))
 
     def anchor(self, L0: float) -> tuple[float, float] | None:
-        """(rho, travel) of the last detection matched with the right colour under L0."""
+        """(rho, travel) of the latest detection that is surely a mark under L0.
+
+        A detection matched with the right colour can still be spurious (anywhere within
+        the gate); a real one agrees with the previous real one: the travel between them
+        equals the distance between their marks' event lengths, within the odometry and
+        detection noise. The latest detection so confirmed is the anchor.
+        """
+        p = self.params
         gate = self.gate()
-        for obs in reversed(self.observations):
+        matched: list[tuple[float, float]] = []
+        for obs in self.observations:
             rho = self.tables.by_sensor_rho[obs.sensor - 1]
             colours = self.tables.by_sensor_colour[obs.sensor - 1]
             if rho.size == 0:
@@ -813,7 +821,15 @@ class RobustFilter(InitFilter):
             x = L0 + obs.travel
             j = int(np.argmin(np.abs(rho - x)))
             if abs(rho[j] - x) <= gate and colours[j] == obs.colour:
-                return float(rho[j]), obs.travel
+                matched.append((float(rho[j]), obs.travel))
+        for k in range(len(matched) - 1, 0, -1):
+            rho_k, t_k = matched[k]
+            for i in range(k - 1, max(k - 4, -1), -1):
+                rho_i, t_i = matched[i]
+                slack = 3.0 * (p.odometry_sigma_rel * abs(t_k - t_i)
+                               + math.sqrt(2.0) * p.event_sigma) + p.grid_step
+                if abs((rho_k - rho_i) - (t_k - t_i)) <= slack:
+                    return rho_k, t_k
         return None
 
     @property
