@@ -18,7 +18,18 @@ two sensors are ``dm`` apart whatever the strain, those of two marks on one sens
 The drum radius is tracked per layer: with ``coiled_at_zero`` (cable on the drum at
 rho = 0) the drum geometry predicts at which lengths the layers change; each layer keeps its
 own learned radius, and each layer change its learned position (refitted from the events on
-both sides after every crossing), so a second pass over a layer change is predicted well.
+both sides after every crossing), so a second pass over a layer change is predicted well. A
+change whose position is still uncertain is crossed in three radius steps at the terciles
+of its position's distribution (the expected radius), not in one bet on the prediction.
+
+Two such filters run side by side, one with the strain fixed at 0 and one estimating it;
+their event log-likelihoods (forgotten over ~50 events) choose which one gives the length:
+the strain is compensated only when the events show it is significant.
+
+An identified length is published only after ``confirm_events`` more events fit it. Sensor
+health: a sensor that misses ``dead_after`` expected events in a row is 'dead', one that
+shows a mark over too long a travel or without drum motion is 'stuck'; both are ignored
+(their events cannot lose the length) until one of their events fits again.
 """
 from __future__ import annotations
 
