@@ -10,6 +10,8 @@ tracks. Timed on the same bag in the same run (best of REPEATS):
 - replay: ``cable_vernier.bag.replay`` without an output bag (conversions, StampOrder,
   estimator, error statistics);
 - replay_out: the same, writing cable_length, vernier_events and /diagnostics into a bag;
+- pipeline_only: the node's WinchPipeline (conversions, StampOrder, estimator) fed the already
+  deserialized messages (no bag reading);
 - estimator_only: the core estimator fed the already converted inputs (the floor that the
   core sets, no bag at all).
 
@@ -35,11 +37,12 @@ from cable_vernier.config_file import load_config  # noqa: E402
 from cable_vernier.core.estimator import LengthEstimator  # noqa: E402
 from cable_vernier.core.simulator import SimScenario, WinchSimulator  # noqa: E402
 from cable_vernier.ros.conversions import image_to_readings, joint_state_to_angle  # noqa: E402
+from cable_vernier.ros.pipeline import WinchPipeline  # noqa: E402
 
 RATE = 1000.0
 DURATION = 20.0
 VELOCITY = -12.0      # rad/s, coiling
-REPEATS = 3
+REPEATS = 5
 STORE = get_typestore(Stores.ROS2_JAZZY)
 T = STORE.types
 JS = 'sensor_msgs/msg/JointState'
@@ -101,6 +104,21 @@ def estimator_only(config, inputs):
     return lengths
 
 
+def deserialized(path):
+    with Reader(path) as reader:
+        return [(connection.msgtype == JS, STORE.deserialize_cdr(data, connection.msgtype))
+                for connection, _, data in reader.messages()]
+
+
+def pipeline_only(config, messages):
+    pipeline = WinchPipeline(config)
+    lengths = 0
+    for is_joint, msg in messages:
+        out = pipeline.on_joint_state(msg) if is_joint else pipeline.on_color_readings(msg)
+        lengths += len(out.lengths)
+    return lengths + len(pipeline.flush().lengths)
+
+
 def converted_inputs(path, sensors):
     inputs = []
     with Reader(path) as reader:
@@ -151,6 +169,10 @@ def main():
             print(f'bench_replay {name}: bare {DURATION / bare:.1f}x, replay '
                   f'{DURATION / full:.1f}x, with output {DURATION / full_out:.1f}x real time',
                   file=progress)
+        messages = deserialized(os.path.join(work, 'bag_mcap'))
+        piped, _ = best(lambda: pipeline_only(config, messages))
+        result['pipeline_only_s'] = round(piped, 4)
+        result['pipeline_only_x_realtime'] = round(DURATION / piped, 1)
         inputs = converted_inputs(os.path.join(work, 'bag_mcap'), config.mast.sensors)
         core, lengths = best(lambda: estimator_only(config, inputs))
         result['estimator_only_s'] = round(core, 4)
