@@ -61,7 +61,7 @@ def sim_messages(seed=1, seconds=SECONDS, velocity=-12.0, start=50.0):
 
 
 def write_bag(path, storage='mcap', winches=('/w1',), colour_first=False, truth=True,
-              extra=None, skip=()):
+              extra=None, skip=(), first_seed=1):
     """A bag as a recorder would write it; ``colour_first`` stores each colour reading before
     the joint_states of the same stamp (another arrival order)."""
     with Writer(path, version=9, storage_plugin=PLUGINS[storage]) as writer:
@@ -75,7 +75,7 @@ def write_bag(path, storage='mcap', winches=('/w1',), colour_first=False, truth=
         if extra:
             extra(writer)
         for k, ns in enumerate(winches):
-            for t, js, im, tr in sim_messages(seed=1 + k):
+            for t, js, im, tr in sim_messages(seed=first_seed + k):
                 receive = int(round(t * 1e9)) + 300_000
                 order = [('color_readings', im, IMAGE), ('joint_states', js, JS)] \
                     if colour_first else [('joint_states', js, JS), ('color_readings', im, IMAGE)]
@@ -286,3 +286,42 @@ def test_params_file_gives_the_node_settings(mcap_bag, tmp_path, capsys):
         'estimator': {'no_such_thing': 1.0}}}}))
     assert main(['replay', str(mcap_bag), '--params', str(params)]) == 2
     assert 'estimator.no_such_thing' in capsys.readouterr().err
+
+
+def test_shared_joint_states_with_a_drum_joint_per_winch(tmp_path, capsys):
+    """A robot's /joint_states carrying both drums (not remapped per winch): each winch takes
+    its joint (drum_joint per namespace from the params file) and gets the lengths it gets
+    from a bag of its own."""
+    import yaml
+    single = {}
+    for k, ns in enumerate(('/w1', '/w2')):
+        single[ns] = write_bag(tmp_path / f'single{k}', winches=(ns,), truth=False,
+                               first_seed=1 + k)
+    path = tmp_path / 'shared'
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        js = writer.add_connection('/joint_states', JS, typestore=STORE)
+        colour = {ns: writer.add_connection(f'{ns}/color_readings', IMAGE, typestore=STORE)
+                  for ns in single}
+        one, two = sim_messages(seed=1), sim_messages(seed=2)
+        for (t, js1, im1, _), (_, js2, im2, _) in zip(one, two):
+            both = T[JS](header=js1.header, name=['drum1', 'drum2'],
+                         position=np.array([js1.position[0], js2.position[0]]),
+                         velocity=np.zeros(2), effort=np.zeros(2))
+            receive = int(round(t * 1e9))
+            writer.write(js, receive, STORE.serialize_cdr(both, JS))
+            writer.write(colour['/w1'], receive + 1, STORE.serialize_cdr(im1, IMAGE))
+            writer.write(colour['/w2'], receive + 2, STORE.serialize_cdr(im2, IMAGE))
+    params = tmp_path / 'params.yaml'
+    params.write_text(yaml.safe_dump({
+        '/w1/winch_estimator': {'ros__parameters': {'drum_joint': 'drum1'}},
+        '/w2/winch_estimator': {'ros__parameters': {'drum_joint': 'drum2'}}}))
+    out = tmp_path / 'out'
+    assert main(['replay', str(path), '--params', str(params), '--json',
+                 '--out', str(out)]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert [w['namespace'] for w in report['winches']] == ['/w1', '/w2']
+    for ns, bag in single.items():
+        _, [alone] = replay_bag(bag, config=CONFIG)
+        with BagReader(out) as reader:
+            shared = [m.position[0] for _, _, m in reader.messages([f'{ns}/cable_length'])]
+        assert shared == alone.lengths and shared

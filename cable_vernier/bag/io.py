@@ -87,6 +87,9 @@ class BagReader:
         self.name = str(path)
         if not self.path.exists():
             raise BagNotFoundError(self.name, 'no such bag')
+        if self.path.is_dir() and not (self.path / 'metadata.yaml').exists():
+            raise BagCorruptError(self.name, 'not a rosbag2 bag: no metadata.yaml (or its '
+                                  'recording was killed before the bag was closed)')
         try:
             self.reader = Reader(self.path)
         except (ReaderError, FileNotFoundError) as exc:
