@@ -87,6 +87,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help='warm start: prior length = true initial length + D')
     m.add_argument('--prior-sigma', type=positive_float_arg, metavar='S',
                    help='warm start: prior standard deviation, m')
+    m.add_argument('--prior-outlier', type=probability_arg, default=0.01, metavar='P',
+                   help='warm start: probability that the prior is wrong (default 0.01); '
+                        'smaller trusts the prior more: faster with a good prior, wrong '
+                        'lengths with a bad one')
     m.add_argument('--known-range', action='store_true',
                    help='tell the robust filter the initial length is in '
                         '[--rho-min, --rho-max] (default: only the physical range)')
@@ -122,6 +126,7 @@ def filter_params(args: argparse.Namespace) -> dict[str, Any]:
         # A placeholder prior: evaluate() moves it to each true length + offset.
         params['prior_length'] = 0.0
         params['prior_sigma'] = args.prior_sigma
+        params['prior_outlier'] = args.prior_outlier
     RobustParams(**params)
     return params
 

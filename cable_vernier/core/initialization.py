@@ -499,7 +499,8 @@ class RobustParams:
     prior_length / prior_sigma: warm start (length at travel 0 saved before a restart);
     prior_outlier is the probability that this prior is wrong (the cable moved while
     off), so the prior is a Gaussian mixed with a uniform and is only ever confirmed by
-    events, never declared on its own (``prior_min_matches`` matched events at least).
+    events, never declared on its own: at least ``prior_min_matches`` matched events, and
+    the events alone (flat prior) must give the hypothesis 1 - ``prior_confirm``.
     grid_step: spacing of the initial-length grid, m. prune: hypotheses more than this
     many nats below the best are dropped. length_min / length_max: what is known of the
     initial length (default the physical range 0..rho_max). fail_p: the data are declared
@@ -516,6 +517,7 @@ class RobustParams:
     prior_sigma: float | None = None
     prior_outlier: float = 0.01
     prior_min_matches: int = 2
+    prior_confirm: float = 0.01
     event_sigma: float = 0.005
     grid_step: float = 0.01
     prune: float = 50.0
@@ -544,6 +546,8 @@ class RobustParams:
             raise ValueError('prior_length must be finite')
         if not 0.0 < self.prior_outlier < 1.0:
             raise ValueError('prior_outlier must be in (0, 1)')
+        if not 0.0 < self.prior_confirm < 1.0:
+            raise ValueError('prior_confirm must be in (0, 1)')
         if (self.length_min is not None and self.length_max is not None
                 and not self.length_min < self.length_max):
             raise ValueError('length_min must be below length_max')
@@ -791,12 +795,13 @@ class RobustFilter(InitFilter):
         if tail < 1e-3:
             return      # the best explanation is itself doubtful: wait for more data
         if self.params.prior_length is not None:
-            # A prior only confirms: enough matched events, and the evidence alone must
-            # not prefer another hypothesis.
+            # A prior only confirms: enough matched events, and the evidence alone (flat
+            # prior) must already give this hypothesis 1 - prior_confirm.
             if int(self.assoc[b]) - int(self.misread[b]) < self.params.prior_min_matches:
                 return
             evidence = self.score - self.prior
-            if abs(float(self.L0[int(np.argmax(evidence))]) - float(self.L0[b])) > radius:
+            flat = np.exp(evidence - float(evidence.max()))
+            if float(flat[near].sum()) / float(flat.sum()) < 1.0 - self.params.prior_confirm:
                 return
         anchor = self.anchor(float(self.L0[b]))
         if anchor is not None:
