@@ -148,8 +148,11 @@ class EstimatorNode(Node):
         self.clock = self.get_clock()
         self.length_msg = JointState(name=[self.p['cable_name']])   # reused: publish copies
         self.seen_stamp: float | None = None
-        self.last_input_time = -math.inf                # node clock, s
+        # The clock is read per message only while auto-init runs; otherwise the timers
+        # notice silence by counting messages (cheaper at kHz rates).
         self.last_encoder_time: float | None = None    # node clock, s
+        self.flush_seen = -1                           # input count at the last flush tick
+        self.diag_seen = -1                            # joint_states count at the last check
         self.auto: AutoInit | None = None
         self.last_saved: tuple | None = None
         self.stopped = False
@@ -187,16 +190,14 @@ class EstimatorNode(Node):
         return self.clock.now().nanoseconds * 1e-9
 
     def on_joint_state(self, msg: JointState) -> None:
-        now = self.last_input_time = self.now()
         try:
-            self.process_output(self.pipeline.on_joint_state(msg), now)
+            self.process_output(self.pipeline.on_joint_state(msg))
         except Exception as exc:  # noqa: BLE001 - see internal_error
             self.internal_error(exc)
 
     def on_color_readings(self, msg: Image) -> None:
-        now = self.last_input_time = self.now()
         try:
-            self.process_output(self.pipeline.on_color_readings(msg), now)
+            self.process_output(self.pipeline.on_color_readings(msg))
         except Exception as exc:  # noqa: BLE001 - see internal_error
             self.internal_error(exc)
 
@@ -208,11 +209,13 @@ class EstimatorNode(Node):
 
     def flush_tick(self) -> None:
         """Timer: release inputs held for the other stream once both went silent."""
-        if self.pipeline.order.pending and self.now() - self.last_input_time > \
-                2 * self.p['max_skew']:
-            self.process_output(self.pipeline.flush(), self.now())
+        counters = self.pipeline.counters
+        seen = counters['joint_states'] + counters['color_readings']
+        if self.pipeline.order.pending and seen == self.flush_seen:
+            self.process_output(self.pipeline.flush())
+        self.flush_seen = seen
 
-    def process_output(self, out: Output, now: float) -> None:
+    def process_output(self, out: Output) -> None:
         pipeline = self.pipeline
         counters = pipeline.counters
         if pipeline.last_reason != self.reported_reason:
@@ -221,8 +224,8 @@ class EstimatorNode(Node):
                                    throttle_duration_sec=5.0)
         if pipeline.last_stamp is not None and pipeline.last_stamp != self.seen_stamp:
             self.seen_stamp = pipeline.last_stamp
-            self.last_encoder_time = now
             if self.auto is not None:
+                self.last_encoder_time = self.now()
                 self.auto.angles.append((self.last_encoder_time, pipeline.last_angle))
         msg = self.length_msg
         for sample, header in out.lengths:
@@ -450,6 +453,10 @@ class EstimatorNode(Node):
         if failed:
             message += '; failed sensor ' + ', '.join(f'{k} ({health[k - 1]})' for k in failed)
         now = self.now()
+        count = self.pipeline.counters['joint_states']
+        if count != self.diag_seen:
+            self.diag_seen = count
+            self.last_encoder_time = now
         if self.last_encoder_time is None or now - self.last_encoder_time > \
                 self.p['input_timeout']:
             if level == DiagnosticStatus.OK:
