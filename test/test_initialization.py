@@ -302,3 +302,15 @@ def test_robust_filter_uses_absence_of_events():
     assert best_crossed == crossed.min()
     assert crossed.max() > crossed.min()
     assert not filt.identified and filt.sigma() is None
+
+
+def test_sigma_grows_with_travel_after_identification():
+    cfg = worked_example()
+    for method, params in (('elimination', {}), ('robust', CLEAN)):
+        filt = make_filter(method, cfg, **params)
+        feed(filt, [(-0.1, 4, 3), (-0.5, 5, 2), (-0.9, 1, 2), (-0.9, 6, 3)])
+        assert filt.identified
+        near = filt.sigma()
+        filt.on_odometry(-1.2)        # before the next event (20.2): nothing missed
+        assert filt.length() == pytest.approx(20.3)
+        assert filt.sigma() > near > 0

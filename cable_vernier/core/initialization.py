@@ -194,9 +194,18 @@ class InitFilter(ABC):
         start = self.initial_length()
         return None if start is None else start + self.travel
 
+    # Used by sigma() of the paper's filters, which have no error model of their own.
+    event_sigma = 0.005
+    odometry_sigma_rel = 0.01
+
     def sigma(self) -> float | None:
-        """Standard deviation of ``length()``, m (None until identified)."""
-        return None if not self.identified else 0.0
+        """Standard deviation of ``length()``, m (None until identified): a detection's
+        position error plus 1 % of the travel since the identifying event."""
+        if not self.identified:
+            return None
+        return self.event_sigma + self.odometry_sigma_rel * abs(self.travel - self.anchor_travel)
+
+    anchor_travel: float = 0.0
 
     travel: float = 0.0
 
@@ -272,6 +281,7 @@ class WindowFilter(InitFilter):
             self._failed = True
             return
         self._initial = rho - travel
+        self.anchor_travel = travel
         self.sensor_used = sensor
 
     def matches(self, colours: Sequence[int]) -> list[int]:
@@ -319,8 +329,7 @@ class WindowFilter(InitFilter):
             nxt_mark = mark + 1 if d < 0 else mark - 1
             nxt = None
             if 1 <= nxt_mark <= t.marks:
-                nxt = (rho - d * -t.dc if d > 0 else rho - t.dc, best + 1,
-                       int(t.sequence[nxt_mark - 1]))
+                nxt = (rho + d * t.dc, best + 1, int(t.sequence[nxt_mark - 1]))
             out.append((x, nxt))
         p = 1.0 / len(out) if out else 0.0
         return [Hypothesis(x, p, nxt) for x, nxt in out]
@@ -450,6 +459,7 @@ class EliminationFilter(InitFilter):
             return
         if self.index.size == 1 and self._declared is None:
             self._declared = int(self.index[0])
+            self.anchor_travel = self.group_travel
 
     @property
     def identified(self) -> bool:
