@@ -451,3 +451,30 @@ def test_benchmark_command_compares_the_three_on_one_run(tmp_path, capsys):
     assert result['encoder_fitted']['rms'] <= result['encoder_nominal']['rms']
     assert plot.stat().st_size > 10000
     assert main(['benchmark', '--scenario', str(tmp_path / 'missing.yaml')]) == 2
+
+
+def test_a_mark_appearing_while_the_drum_stands_still_flags_the_sensor_stuck():
+    sc = scenario(initial_length=20.0, sensors={'jitter': 0.001},
+                  failures=[{'sensor': 3, 'mode': 'stuck', 'start': 3.0, 'end': 3.5,
+                             'colour': 1}],
+                  trajectory=[{'length': 20.9, 'speed': 0.5}, {'wait': 2.0},
+                              {'length': 23.0, 'speed': 0.5}])
+    sim = WinchSimulator(CONFIG, sc, seed=11)
+    est = LengthEstimator(CONFIG, params(sc))
+    first = True
+    seen = []
+    for s in sim.run():
+        est.on_encoder(s.stamp, s.angle)
+        if first:
+            est.set_length(s.true_length, 0.001)
+            first = False
+        est.on_colours(s.stamp, s.rgb)
+        seen.append((s.stamp, s.true_angle, est.sensor_health()[2]))
+    stuck = [(t, a) for t, a, h in seen if h == 'stuck']
+    assert stuck, 'never flagged'
+    t_stuck, angle = stuck[0]
+    still = [a for t, a, _ in seen if 2.9 <= t <= 3.5]
+    assert 3.0 <= t_stuck < 3.1 and max(still) - min(still) < 1e-9   # the drum stood still
+    assert seen[-1][2] == 'ok'
+    assert est.counters['events_rejected'] == 0
+    assert est.counters['pulses_discarded'] >= 1

@@ -985,6 +985,8 @@ class LengthEstimator:
                 pulse.theta_rise = pulse.theta_last = pulse.theta_min = pulse.theta_max = theta
                 pulse.t_rise = pulse.t_last = t
                 pulse.void = '' if self._moving(t, theta) else 'no motion'
+                if pulse.void:
+                    self._set_health(k, 'stuck', 'mark appeared without drum motion')
 
     def _end_pulse(self, k: int, pulse: _Pulse) -> None:
         pulse.on = False
