@@ -35,9 +35,9 @@ def stamp_ns(msg):
 class Probe:
     """A test node recording what the winch publishes and calling its services."""
 
-    def __init__(self, ros, name='probe'):
+    def __init__(self, ros, name='probe', namespace='/'):
         self.ros = ros
-        self.node = ros.node(name)
+        self.node = ros.node(name, namespace=namespace)
         self.lengths, self.commands, self.diagnostics, self.events = [], [], [], []
         self.truth = {}
         n = self.node
@@ -380,11 +380,14 @@ def test_auto_init_across_processes_and_stop_on_sigterm():
             sim = SimNode(context=ros.context, namespace='/remote',
                           parameter_overrides=params({'rate': 200.0}))
             ros.executor.add_node(sim)
-            probe = Probe(ros)
+            probe = Probe(ros, namespace='/remote')
             answer = Probe.call(probe, '/remote/winch_estimator/auto_init', timeout=30.0)
             assert answer.success, answer.message
-            assert abs(float(answer.message.split('length ')[1].split(' m')[0])
-                       - sim.sample.true_length) < 0.05
+            found = float(answer.message.split('length ')[1].split(' m')[0])
+            # (the sim goes on moving until the stop arrives: compare with what it went through)
+            assert min(probe.truth.values()) - 0.05 < found < max(probe.truth.values()) + 0.05
+            assert probe.spin(lambda: len(probe.errors()) > 50)
+            assert max(probe.errors()) < 0.03
             # A second run, interrupted by SIGTERM: the drum is told to stop.
             assert Probe.call(probe, '/remote/winch_estimator/reset').success
             commands = []

@@ -152,7 +152,7 @@ class EstimatorNode(Node):
         # notice silence by counting messages (cheaper at kHz rates).
         self.last_encoder_time: float | None = None    # node clock, s
         self.flush_seen = -1                           # input count at the last flush tick
-        self.diag_seen = -1                            # joint_states count at the last check
+        self.diag_seen = 0                             # joint_states count at the last check
         self.auto: AutoInit | None = None
         self.last_saved: tuple | None = None
         self.stopped = False
