@@ -325,3 +325,37 @@ def test_shared_joint_states_with_a_drum_joint_per_winch(tmp_path, capsys):
         with BagReader(out) as reader:
             shared = [m.position[0] for _, _, m in reader.messages([f'{ns}/cable_length'])]
         assert shared == alone.lengths and shared
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_damaged_bytes_give_a_bag_error_or_counted_bad_input_never_a_crash(tmp_path, storage):
+    """Random byte ranges of the storage file overwritten: replay either runs (damaged
+    messages counted) or stops with a BagError naming the bag; no other exception."""
+    from cable_vernier.bag.errors import BagError
+    clean = tmp_path / 'clean'
+    with Writer(clean, version=9, storage_plugin=PLUGINS[storage]) as writer:
+        js = writer.add_connection('/w1/joint_states', JS, typestore=STORE)
+        im = writer.add_connection('/w1/color_readings', IMAGE, typestore=STORE)
+        for t, j, c, _ in sim_messages(seconds=0.4):
+            writer.write(js, int(t * 1e9), STORE.serialize_cdr(j, JS))
+            writer.write(im, int(t * 1e9) + 1, STORE.serialize_cdr(c, IMAGE))
+    storage_file = next(p for p in clean.iterdir() if p.suffix in ('.mcap', '.db3'))
+    original = storage_file.read_bytes()
+    rng = np.random.default_rng(7)
+    outcomes = set()
+    for case in range(12):
+        damaged = tmp_path / f'damaged{case}'
+        damaged.mkdir()
+        (damaged / 'metadata.yaml').write_text((clean / 'metadata.yaml').read_text())
+        raw = bytearray(original)
+        start = int(rng.integers(0, len(raw) - 64))
+        length = int(rng.integers(1, 64))
+        raw[start:start + length] = rng.integers(0, 256, size=length, dtype=np.uint8).tobytes()
+        (damaged / storage_file.name).write_bytes(bytes(raw))
+        try:
+            replay_bag(damaged, config=CONFIG)
+            outcomes.add('ran')
+        except BagError as exc:
+            assert str(damaged) in str(exc)
+            outcomes.add('error')
+    assert outcomes   # both outcomes are fine; anything else raised fails the test

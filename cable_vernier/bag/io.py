@@ -220,14 +220,9 @@ class BagReader:
                 from None
         except BagError:
             raise
-        except (OSError, ValueError, KeyError, IndexError, EOFError, RuntimeError) as exc:
+        except Exception as exc:  # storage bytes damaged: struct, seek, apsw, zstd errors...
             raise BagCorruptError(self.name, f'unreadable (truncated or corrupt?): '
                                   f'{type(exc).__name__}: {exc}') from None
-        except Exception as exc:  # apsw errors do not derive from the builtin classes
-            if type(exc).__module__.split('.')[0] in ('apsw', 'zstd', 'backports'):
-                raise BagCorruptError(self.name, f'unreadable (truncated or corrupt?): '
-                                      f'{type(exc).__name__}: {exc}') from None
-            raise
 
     def decoder(self, topic: str, msgtype: str) -> Any:
         """A function bytes -> message for that type, or UnknownMessageTypeError naming it."""
