@@ -27,6 +27,7 @@ from cable_vernier.ros.bringup import BringupSpec, create_nodes, WinchSpec
 import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
@@ -243,6 +244,8 @@ def run_demo(options: DemoOptions, progress: Progress | None = None) -> dict[str
             nodes = create_nodes_via_can(spec, context=context)
         else:
             nodes = create_nodes(spec, context=context)
+        for node in nodes:     # the progress bar and the table tell the story
+            node.get_logger().set_level(LoggingSeverity.WARN)
         radius = float(nodes[0].config.drum.radius)
         driver = DemoDriver(records, options, radius, trajectory, context=context)
         nodes.append(driver)
