@@ -47,8 +47,8 @@ def build_can_path(winches: Sequence[tuple[str, dict[str, Any]]], interface: str
     drum_joint = frame_id = None
     try:
         for winch_id, (namespace, params) in enumerate(winches):
-            own = {**params, 'can.interface': interface, 'can.channel': channel,
-                   'can.winch_id': winch_id}
+            own = {'can.heartbeat_period': 0.5, **params, 'can.interface': interface,
+                   'can.channel': channel, 'can.winch_id': winch_id}
             nodes.append(CanSimNode(namespace='/' + namespace.strip('/'),
                                     parameter_overrides=[Parameter(k, value=v)
                                                          for k, v in own.items()],
@@ -70,6 +70,7 @@ def build_can_path(winches: Sequence[tuple[str, dict[str, Any]]], interface: str
                   'config_files': config_files, 'drum_joint': drum_joint,
                   'frame_id': frame_id,
                   # simulated devices share a loaded Python process: their heartbeats jitter
+                  # (0.5 s period, silent after 2.5 s)
                   'heartbeat_tolerance': 5.0, **(bridge_parameters or {})}
         nodes.append(CanBridgeNode(namespace='/', parameter_overrides=[
             Parameter(k, value=v) for k, v in bridge.items()], **node_kwargs))
