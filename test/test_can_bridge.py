@@ -78,8 +78,9 @@ def test_encoder_frames_become_joint_states_across_the_counter_wrap(channel):
             assert spin_until(ros.executor,
                               lambda: bridge.count_subscribers('w1/joint_states') > 0)
             counts = [2 ** 32 - 3000 + 1000 * i for i in range(8)]    # wraps after 3 frames
+            sequence = [0, 1, 2, 5, 6, 7, 8, 9]        # frames 3 and 4 were lost
             for i, c in enumerate(counts):
-                send(device, CODEC.encode_encoder(3, c, i, velocity=1.5))
+                send(device, CODEC.encode_encoder(3, c, sequence[i], velocity=1.5))
             assert spin_until(ros.executor, lambda: len(joints.items) == len(counts))
             before = bridge.get_clock().now().nanoseconds
             angles = [m.position[0] for m in joints.items]
@@ -89,6 +90,9 @@ def test_encoder_frames_become_joint_states_across_the_counter_wrap(channel):
                 assert list(m.name) == ['drum'] and list(m.velocity) == [pytest.approx(1.5)]
                 assert 0 < m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec <= before
             assert not other.items   # winch 0 sent nothing
+            encoder = {s.name.split(': ')[1]: s for s in bridge.device_statuses()}['w1/encoder']
+            assert value(encoder, 'frames_lost') == '2' and value(encoder, 'counter_wraps') == '1'
+            assert value(encoder, 'frames') == '8'
         finally:
             device.shutdown()
 
