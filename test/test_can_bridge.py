@@ -7,6 +7,7 @@ import time
 import uuid
 
 import can
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import pytest
 from rclpy.parameter import Parameter
@@ -320,5 +321,30 @@ def test_winches_with_different_masts_and_a_full_queue(channel):
             assert reader.overflow == 90
             assert spin_until(ros.executor, lambda: bridge.published['joint_states'] == 10)
             assert value(bridge.bus_status(), 'queue_overflow') == '90'
+        finally:
+            device.shutdown()
+
+
+def test_stamps_follow_the_node_clock_with_use_sim_time(channel):
+    from rosgraph_msgs.msg import Clock
+    with RosContext() as ros:
+        bridge = make_bridge(ros, channel, winches=['w0'], winch_ids=[0])
+        bridge.set_parameters([Parameter('use_sim_time', value=True)])
+        node = ros.node('clock_source')
+        clock = node.create_publisher(Clock, '/clock', 10)
+        joints = Collector(node, JointState, 'w0/joint_states')
+        device = can.Bus(interface='virtual', channel=channel)
+        try:
+            def publish_clock():
+                clock.publish(Clock(clock=Time(sec=1000, nanosec=0)))
+                return bridge.get_clock().now().nanoseconds == 1000 * 10 ** 9
+            assert spin_until(ros.executor, publish_clock)
+            assert spin_until(ros.executor,
+                              lambda: bridge.count_subscribers('w0/joint_states') > 0)
+            send(device, CODEC.encode_encoder(0, 1, 0))
+            assert spin_until(ros.executor, lambda: joints.items)
+            stamp = joints.items[0].header.stamp
+            # the sim time, minus at most the (wall) time the frame waited in the queue
+            assert 999 * 10 ** 9 < stamp.sec * 10 ** 9 + stamp.nanosec <= 1000 * 10 ** 9
         finally:
             device.shutdown()
