@@ -22,6 +22,7 @@ from collections import Counter
 from dataclasses import dataclass
 import math
 import os
+import sys
 from typing import Any, Union
 
 import cantools
@@ -51,7 +52,10 @@ OPERATIONAL = 5
 def default_dbc_path() -> str:
     """The shipped DBC: config/ of a checkout, or share/cable_vernier/config when installed."""
     here = os.path.dirname(os.path.abspath(__file__))
-    candidates = [os.path.join(here, '..', '..', 'config', 'cable_vernier.dbc')]
+    candidates = [os.path.join(here, '..', '..', 'config', 'cable_vernier.dbc'),
+                  # a plain pip install puts setup.py's data_files under the prefix
+                  os.path.join(sys.prefix, 'share', 'cable_vernier', 'config',
+                               'cable_vernier.dbc')]
     try:
         from ament_index_python.packages import get_package_share_directory
         candidates.append(os.path.join(get_package_share_directory('cable_vernier'),
