@@ -112,7 +112,11 @@ def checked(name: str, value: Any) -> Any:
 
 
 class BusReader(threading.Thread):
-    """Blocks in bus.recv; hands frames (or the exception that ended it) to the executor."""
+    """Blocks in bus.recv; hands frames (or the exception that ended it) to the executor.
+
+    Not can.Notifier: on a failing bus its thread either dies with the exception or, when a
+    listener handles errors, retries recv in a tight loop; this reader stops at the first
+    error and lets the node reopen the bus with back-off."""
 
     def __init__(self, bus: can.BusABC, frames: queue.SimpleQueue, wake, limit: int) -> None:
         super().__init__(name='can_bridge_reader', daemon=True)
