@@ -34,7 +34,7 @@ shows a mark over too long a travel or without drum motion is 'stuck'; both are 
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import Enum
 import logging
 import math
@@ -101,6 +101,10 @@ class EstimatorParams:
     gate_max_fraction: float = 0.3    # of dc: gate never wider than this
     length_noise: float = 5e-8        # m^2 per m travelled (random walk of the length)
     radius_noise: float = 1e-10       # m^2 per m travelled (random walk of the radius)
+    # Without coiled_at_zero the layer changes are not predicted: the radius must follow
+    # them from the events, so it walks faster and starts wider (any of a few layers).
+    radius_noise_no_layers: float = 1e-7
+    strain_min_events: int = 1        # events tracked before the strain model may win
     radius_sigma_rel: float = 0.01    # prior of an unseen layer's radius
     strain_sigma: float = 0.01        # prior of the strain
     strain_noise: float = 1e-10       # per s (random walk of the strain)
@@ -368,6 +372,9 @@ class LengthEstimator:
         self.classifier = ColourClassifier(config.palette, self.sensors, p.background,
                                            p.colour_enter, p.colour_leave)
         self._layer_bounds, self._layer_radius = self._nominal_layers()
+        # What the tracking filters use: the radius walks faster without layer geometry.
+        self._kf = (p if self._layer_bounds
+                    else replace(p, radius_noise=max(p.radius_noise, p.radius_noise_no_layers)))
         self._gate_max = p.gate_max_fraction * self.dc
         self.transitions: list[tuple[float, str, str, str]] = []
         self.counters: dict[str, int] = {}
@@ -405,6 +412,11 @@ class LengthEstimator:
         if layer in self._learned_radius:
             return self._learned_radius[layer]
         nominal = self._layer_radius[min(layer, len(self._layer_radius) - 1)]
+        if not self._bounds and not self._learned_radius:
+            # No drum geometry to say which layer: a few cable diameters either way.
+            spread = 2.0 * self.cable_diameter
+            return (nominal + 0.5 * spread,
+                    (self.params.radius_sigma_rel * nominal) ** 2 + spread ** 2)
         # Shift the nominal radius by what the nearest learned layer taught us.
         if self._learned_radius:
             near = min(self._learned_radius, key=lambda i: abs(i - layer))
@@ -453,6 +465,7 @@ class LengthEstimator:
         self._tracking = False        # the tracking filters run (confirming or tracking)
         self._confirm_left = 0
         self._confirm_reason = ''
+        self._events_tracked = 0
         self._tracks = [_Track('no strain', False), _Track('strain', True)]
         self._active = self._tracks[0]
         self._travel = 0.0            # m of cable travelled in total while tracking
@@ -793,7 +806,7 @@ class LengthEstimator:
         old_layer = track.layer
         r_old = track.r
         theta_b = track.theta_a + (bound - track.rho_a) / r_old
-        track.move_anchor(theta_b, self._times[-1], self._travel, self.params)
+        track.move_anchor(theta_b, self._times[-1], self._travel, self._kf)
         here, _, _ = track.steps[track.pos]
         if here >= 0 and track is self._active:
             self._learned_radius[here] = (track.r, track.P[3])
@@ -1071,7 +1084,7 @@ class LengthEstimator:
             if abs(res) < abs(best_res):
                 best, best_res = i, res
         L = (self.marks - marks[best]) * self.dc + self.b
-        res, s = track.innovation(theta, rhos[best], L, self._travel, p)
+        res, s = track.innovation(theta, rhos[best], L, self._travel, self._kf)
         gate = min(self._gate_max, max(p.gate_min, p.gate_sigmas * math.sqrt(max(s, 1e-12))))
         return best, L, res, s, gate
 
@@ -1098,7 +1111,7 @@ class LengthEstimator:
                     ll = -0.5 * (gate * gate / s + math.log(s)) - 2.0
                 track.score = p.score_memory * track.score + ll
             if ok:
-                track.update(theta, t, rhos[best], L, self._travel, p)
+                track.update(theta, t, rhos[best], L, self._travel, self._kf)
                 track.accept_run()
                 if track.strain:
                     self._track_bounds(track)
@@ -1118,6 +1131,7 @@ class LengthEstimator:
         self.counters['events_used'] += 1
         self._events_out.append(VernierEvent(t, sensor, mark, colour, rho_event, res, True,
                                              'used'))
+        self._events_tracked += 1
         if self._confirm_left:
             self._confirm_left -= 1
             if not self._confirm_left:
@@ -1137,7 +1151,8 @@ class LengthEstimator:
         plain, strained = self._tracks
         margin = self.params.strain_switch
         active = self._active
-        if active is plain and strained.score > plain.score + margin:
+        if (active is plain and strained.score > plain.score + margin
+                and self._events_tracked >= self.params.strain_min_events):
             self._switch(strained, t, 'strain significant (%.2e)' % strained.e)
         elif active is strained and plain.score >= strained.score - 1.0:
             self._switch(plain, t, 'strain no longer significant')
