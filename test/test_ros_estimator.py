@@ -111,7 +111,9 @@ def test_auto_init_identifies_the_length_then_stops_the_drum():
         answer = probe.call('winch_estimator/auto_init')
         assert answer.success, answer.message
         found = float(answer.message.split('length ')[1].split(' m')[0])
-        assert abs(found - sim.sample.true_length) < 0.05
+        # The truth around the answer (the drum keeps moving until the stop arrives).
+        recent = [v for k, v in sorted(probe.truth.items())[-100:]]
+        assert min(recent) - 0.05 < found < max(recent) + 0.05
         assert sim.sample.true_length < 30.0 - 0.5        # coiled ('coil' is the default)
         assert probe.commands[0] == -8.0 and probe.commands[-1] == 0.0
         assert probe.spin(lambda: abs(sim.sim.omega) < 1e-9, 3.0), 'drum did not stop'
