@@ -54,6 +54,8 @@ def bits(row: dict[str, Any]) -> str:
     """Payload bits of a signal: 'a..b' (little-endian), or its MSB and length (big-endian)."""
     if row['byte_order'] == 'big_endian':
         return f'MSB {row["start"]}, {row["length"]} bits'
+    if row['length'] == 1:
+        return str(row['start'])
     return f'{row["start"]}..{row["start"] + row["length"] - 1}'
 
 
