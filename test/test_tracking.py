@@ -478,3 +478,19 @@ def test_a_mark_appearing_while_the_drum_stands_still_flags_the_sensor_stuck():
     assert seen[-1][2] == 'ok'
     assert est.counters['events_rejected'] == 0
     assert est.counters['pulses_discarded'] >= 1
+
+
+def test_without_drum_geometry_a_layer_change_is_lost_and_identified_again():
+    # The estimator is told nothing about the layers: the radius jump at the change cannot
+    # be predicted, so it must give the length up rather than drift, and identify it again
+    # with the radius it had learned (not the bare-drum nominal one).
+    sc = scenario(initial_length=36.0, drum={'coiled_at_zero': 62.0, 'path_length': 16.0},
+                  sensors={'jitter': 0.002, 'miss': 0.02, 'misread': 0.02},
+                  trajectory=[{'length': 24.0, 'speed': 0.8}, {'length': 37.0, 'speed': 0.8}])
+    est = LengthEstimator(CONFIG, EstimatorParams())
+    data = drive(WinchSimulator(CONFIG, sc, seed=3), est)
+    error = np.abs(data[:, 2] - data[:, 1])
+    assert est.counters['lost'] >= 1
+    assert est.state == EstimatorState.TRACKING
+    assert error.max() < 0.08
+    assert np.median(error) < 0.003

@@ -409,6 +409,10 @@ class LengthEstimator:
 
     def _layer_prior(self, layer: int) -> tuple[float, float]:
         """Radius (effective) and its variance for a layer: learned, else from neighbours."""
+        if not self._bounds and layer in self._learned_radius:
+            # Without geometry the cable may have changed layer since it was learned.
+            r, var = self._learned_radius[layer]
+            return r, max(var, self.cable_diameter ** 2)
         if layer in self._learned_radius:
             return self._learned_radius[layer]
         nominal = self._layer_radius[min(layer, len(self._layer_radius) - 1)]
@@ -460,6 +464,8 @@ class LengthEstimator:
         self._pulse_travel = [-math.inf] * self.sensors
         self._velocity = 0.0
         self._last_reason = ''
+        self._last_length: float | None = None
+        self._odo_radius = self._choose_odometry_radius()
 
     def _clear_tracking(self) -> None:
         self._tracking = False        # the tracking filters run (confirming or tracking)
@@ -607,14 +613,24 @@ class LengthEstimator:
         self._transition(EstimatorState.INITIALIZING, reason, stamp)
 
     def _odometry_radius(self) -> float:
-        """Radius for the identification filter's odometry: the mid-range layer."""
+        """Radius for the identification filter's odometry (cached per filter)."""
+        return self._odo_radius
+
+    def _choose_odometry_radius(self) -> float:
+        """The layer of the last known length if any (after a loss the cable is still
+        about there), else the mid-range layer; without drum geometry, the last learned
+        radius, else the nominal one a layer up."""
         if not self._bounds:
-            return self.nominal_radius
-        mid = 0.5 * (self.rho_min + self.rho_max)
-        return self._layer_prior(self._layer_of(mid))[0]
+            if 0 in self._learned_radius:
+                return self._learned_radius[0][0]
+            return self.nominal_radius + self.cable_diameter
+        where = (self._last_length if self._last_length is not None
+                 else 0.5 * (self.rho_min + self.rho_max))
+        return self._layer_prior(self._layer_of(where))[0]
 
     def _make_filter(self) -> Any:
         p = self.params
+        self._odo_radius = self._choose_odometry_radius()
         kwargs: dict[str, Any] = {'misread': p.misread, 'miss': p.miss,
                                   'spurious': p.spurious,
                                   'odometry_sigma_rel': p.odometry_sigma_rel}
@@ -675,6 +691,7 @@ class LengthEstimator:
 
     def _lose(self, reason: str, stamp: float) -> None:
         self.counters['lost'] += 1
+        self._last_length = self.length
         self._clear_tracking()
         self._filter = self._make_filter()
         self._filter_origin = self._angles[-1] if self._angles else 0.0
