@@ -348,3 +348,35 @@ def test_stamps_follow_the_node_clock_with_use_sim_time(channel):
             assert 999 * 10 ** 9 < stamp.sec * 10 ** 9 + stamp.nanosec <= 1000 * 10 ** 9
         finally:
             device.shutdown()
+
+
+def test_a_silent_bus_is_reopened_with_back_off_without_going_down(channel):
+    with RosContext() as ros:
+        bridge = make_bridge(ros, channel, winches=['w0'], winch_ids=[0],
+                             heartbeat_period=0.05, heartbeat_tolerance=2.0,
+                             reconnect_min=0.1, reconnect_max=0.4)
+        diags = Collector(ros.node('monitor'), DiagnosticArray, '/diagnostics')
+        joints = Collector(ros.node('listener'), JointState, 'w0/joint_states')
+        states = set()
+
+        def watch():
+            states.add(bridge.bus_state)
+            return bridge.silence_backoff == 0.4 and bridge.silence_reopens >= 4
+        assert spin_until(ros.executor, watch, 10.0)
+        assert states == {'up'}            # reopened at once, never down
+        assert wait_for_status(ros, diags, 'bus', lambda s: s.level == DiagnosticStatus.WARN
+                               and 'no frame for' in s.message)
+        device = can.Bus(interface='virtual', channel=channel)   # the devices come back
+        try:
+            assert spin_until(ros.executor,
+                              lambda: bridge.count_subscribers('w0/joint_states') > 0)
+
+            def traffic():
+                send(device, CODEC.encode_heartbeat(0, 'encoder', 0.05))
+                send(device, CODEC.encode_encoder(0, 7, 0))
+            assert spin_until(ros.executor, lambda: traffic() or len(joints.items) > 3)
+            assert bridge.silence_backoff == 0.1
+            assert wait_for_status(ros, diags, 'bus', lambda s: s.level == DiagnosticStatus.OK,
+                                   meanwhile=traffic)
+        finally:
+            device.shutdown()

@@ -184,6 +184,10 @@ class CanBridgeNode(Node):
         self.send_errors = 0
         self.commands_not_sent = 0
         self.last_diagnostics = 0.0
+        self.last_frame = time.monotonic()
+        self.silence_backoff = self.p['reconnect_min']
+        self.next_silence_reopen = 0.0
+        self.silence_reopens = 0
         self.open_bus()
         self.create_timer(0.1, self.maintain)
 
@@ -239,6 +243,7 @@ class CanBridgeNode(Node):
         self.bus_state = 'up'
         self.bus_detail = ''
         self.backoff = self.p['reconnect_min']
+        self.last_frame = time.monotonic()     # the silence check starts now
         self.core.reset_streams()
         self.get_logger().info(f'CAN bus {self.p["interface"]} {self.p["channel"]} open')
 
@@ -272,12 +277,34 @@ class CanBridgeNode(Node):
         if self.bus_state == 'down' and now >= self.next_attempt:
             self.reconnects += 1
             self.open_bus()
+        self.check_silence(now)
         silent = self.core.check_heartbeats()
         for health in silent:
             self.get_logger().warning(f'{health.winch or "winch"} {health.device}: no '
                                       'heartbeat')
         if silent or now - self.last_diagnostics >= self.p['diagnostics_period']:
             self.publish_diagnostics()
+
+    def silence_limit(self) -> float:
+        """No frame at all for this long means the bus (not one device) has a problem."""
+        periods = [h.period or h.default_period for h in self.core.devices.values()]
+        return self.core.heartbeat_tolerance * max(periods, default=self.p['heartbeat_period'])
+
+    def check_silence(self, now: float) -> None:
+        """Every device silent: reopen the bus at once (no down window, so commands still go
+        out), again after a delay that doubles up to reconnect_max while it stays silent."""
+        if self.bus_state != 'up' or not self.core.devices:
+            return
+        quiet = now - self.last_frame
+        if quiet <= self.silence_limit() or now < self.next_silence_reopen:
+            return
+        self.silence_reopens += 1
+        self.reconnects += 1
+        self.get_logger().warning(f'no frame on the bus for {quiet:.2f} s: reopening it')
+        self.close_bus()
+        self.open_bus()
+        self.next_silence_reopen = now + self.silence_backoff
+        self.silence_backoff = min(self.silence_backoff * 2.0, self.p['reconnect_max'])
 
     # frames -------------------------------------------------------------------------------
 
@@ -294,10 +321,12 @@ class CanBridgeNode(Node):
         self.pending = False
         now_ns = self.get_clock().now().nanoseconds
         wall = time.time()
-        for _ in range(DRAIN_BATCH):
+        for count in range(DRAIN_BATCH):
             try:
                 item = self.frames.get_nowait()
             except queue.Empty:
+                if count:
+                    self.heard()
                 return
             if isinstance(item, Exception):
                 self.core.counters['bus_errors'] += 1
@@ -308,7 +337,12 @@ class CanBridgeNode(Node):
             except Exception as exc:  # noqa: BLE001 - a bad frame never stops the bridge
                 self.core.counters['handler_errors'] += 1
                 self.get_logger().error(f'frame 0x{item.arbitration_id:x} not handled: {exc}')
+        self.heard()
         self.wake()   # more than one batch waiting: come back after other callbacks
+
+    def heard(self) -> None:
+        self.last_frame = time.monotonic()
+        self.silence_backoff = self.p['reconnect_min']
 
     def handle_frame(self, message: can.Message, now_ns: int, wall: float) -> None:
         # Reception time on the node clock: now, minus how long the frame waited since the
@@ -398,13 +432,17 @@ class CanBridgeNode(Node):
         c = self.core.counters
         if self.bus_state != 'up':
             level, message = ERROR, f'bus {self.bus_state}: {self.last_error}'
+        elif time.monotonic() - self.last_frame > self.silence_limit():
+            level, message = WARN, (f'no frame for {time.monotonic() - self.last_frame:.1f} s '
+                                    f'(reopened {self.silence_reopens} times)')
         elif self.bus_detail:
             level, message = WARN, self.bus_detail
         else:
             level, message = OK, 'bus up'
         values = {'interface': self.p['interface'], 'channel': self.p['channel'],
                   'state': self.bus_state, 'reconnects': self.reconnects,
-                  'open_failures': self.open_failures, 'frames': c['frames'],
+                  'open_failures': self.open_failures, 'silence_reopens': self.silence_reopens,
+                  'frames': c['frames'],
                   'decoded': self.codec.decoded, 'unknown_id': c['unknown_id'],
                   'wrong_length': c['wrong_length'], 'out_of_range': c['out_of_range'],
                   'remote_frame': c['remote_frame'], 'undecodable': c['undecodable'],
