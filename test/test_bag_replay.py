@@ -359,3 +359,17 @@ def test_damaged_bytes_give_a_bag_error_or_counted_bad_input_never_a_crash(tmp_p
             assert str(damaged) in str(exc)
             outcomes.add('error')
     assert outcomes   # both outcomes are fine; anything else raised fails the test
+
+
+def test_replay_runs_without_rclpy(mcap_bag):
+    """Replay, bag I/O and the CLI's replay/info load no rclpy at all (a fresh interpreter)."""
+    import subprocess
+    import sys
+    code = ('import sys\n'
+            'from cable_vernier.cli import main\n'
+            f'assert main(["replay", {str(mcap_bag)!r}, "--json"]) == 0\n'
+            f'assert main(["bag", "info", {str(mcap_bag)!r}]) == 0\n'
+            'assert not [m for m in sys.modules if m.startswith("rclpy")], "rclpy loaded"\n')
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 0, result.stderr
