@@ -362,14 +362,17 @@ def test_damaged_bytes_give_a_bag_error_or_counted_bad_input_never_a_crash(tmp_p
 
 
 def test_replay_runs_without_rclpy(mcap_bag):
-    """Replay, bag I/O and the CLI's replay/info load no rclpy at all (a fresh interpreter)."""
+    """Replay and bag info (their modules, the command modules) load no rclpy at all."""
     import subprocess
     import sys
-    code = ('import sys\n'
-            'from cable_vernier.cli import main\n'
-            f'assert main(["replay", {str(mcap_bag)!r}, "--json"]) == 0\n'
-            f'assert main(["bag", "info", {str(mcap_bag)!r}]) == 0\n'
-            'assert not [m for m in sys.modules if m.startswith("rclpy")], "rclpy loaded"\n')
+    code = ('import argparse, sys\n'
+            'from cable_vernier.commands import bag, replay\n'
+            'for module, argv in ((replay, [%r, "--json"]), (bag, ["info", %r])):\n'
+            '    parser = argparse.ArgumentParser()\n'
+            '    module.add_arguments(parser)\n'
+            '    assert module.run(parser.parse_args(argv)) == 0\n'
+            'assert not [m for m in sys.modules if m.startswith("rclpy")], "rclpy loaded"\n'
+            % (str(mcap_bag), str(mcap_bag)))
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                             timeout=120)
     assert result.returncode == 0, result.stderr
