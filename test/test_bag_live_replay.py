@@ -6,11 +6,14 @@ import threading
 from cable_vernier.bag.io import BagReader, BagWriter
 from cable_vernier.bag.player import Player
 from cable_vernier.bag.recorder import Recorder
-from cable_vernier.bag.replay import estimator_params_from, replay_bag, WinchSetup
+from cable_vernier.bag.replay import (estimator_params_from, EVENT_FIELDS, replay_bag,
+                                      WinchSetup)
 from cable_vernier.config_file import load_config
 from cable_vernier.core.estimator import EstimatorParams
+from cable_vernier.ros.estimator_node import EVENT_FIELDS as NODE_EVENT_FIELDS
 from cable_vernier.ros.estimator_node import estimator_params, EstimatorNode, NODE_SPECS
 from cable_vernier.ros.sim_node import SimNode
+import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 from ros_helpers import RosContext, spin_until
@@ -19,7 +22,7 @@ from std_srvs.srv import Trigger
 
 NS = '/live1'
 TOPICS = [f'{NS}/{name}' for name in ('joint_states', 'color_readings', 'true_cable_length',
-                                      'cable_length')]
+                                      'cable_length', 'vernier_events')]
 
 
 def params(values):
@@ -34,6 +37,7 @@ def test_node_defaults_are_the_replay_defaults():
     assert estimator_params(defaults) == EstimatorParams() == estimator_params_from(defaults)
     assert defaults['max_skew'] == WinchSetup('/', None).max_skew
     assert (defaults['drum_joint'], defaults['cable_name']) == ('drum', 'cable')
+    assert NODE_EVENT_FIELDS == EVENT_FIELDS
     changed = {**defaults, 'estimator.miss': 0.1, 'estimator.coiled_at_zero': 12.5,
                'estimator.lost_after': 7, 'estimator.init_method': 'window'}
     assert estimator_params(changed) == estimator_params_from(changed) != EstimatorParams()
@@ -50,15 +54,15 @@ def live_bag(tmp_path_factory):
             {'auto_init.velocity': 10.0, 'diagnostics_period': 0.5}))
         ros.executor.add_node(estimator)
         # Every subscriber is in place before the simulator publishes its first sample.
-        assert spin_until(ros.executor, lambda: recorder.poll() or list(recorder.subscriptions)
-                          == [f'{NS}/cable_length'])  # the estimator's publisher
+        assert spin_until(ros.executor, lambda: recorder.poll() or sorted(recorder.subscriptions)
+                          == [f'{NS}/cable_length', f'{NS}/vernier_events'])  # the estimator's
         sim = SimNode(context=ros.context, namespace=NS, parameter_overrides=params(
             {'rate': 250.0, 'sim.max_acceleration': 100.0}))
         ros.executor.add_node(sim)
 
         def all_subscribed():
             recorder.poll()
-            return len(recorder.subscriptions) == 4
+            return len(recorder.subscriptions) == 5
         assert spin_until(ros.executor, all_subscribed)
         client = ros.node('live_client').create_client(Trigger, f'{NS}/winch_estimator/auto_init')
         assert client.wait_for_service(timeout_sec=10.0)
@@ -91,12 +95,24 @@ def lengths_in(bag):
                 for _, _, m in reader.messages([f'{NS}/cable_length'])]
 
 
+def events_in(bag):
+    """Every vernier_events row (stamp, sensor, mark, colour, rho, residual, accepted)."""
+    with BagReader(bag) as reader:
+        rows = [tuple(row) for _, _, m in reader.messages([f'{NS}/vernier_events'])
+                for row in m.data.reshape(-1, len(EVENT_FIELDS)).tolist()]
+    return rows
+
+
 def test_replay_gives_exactly_what_the_live_node_published(live_bag, tmp_path):
     live = lengths_in(live_bag)
     report, runs = replay_bag(live_bag, config=load_config('paper29'), out=tmp_path / 'out')
     replayed = lengths_in(tmp_path / 'out')
     assert len(live) > 100
     assert replayed == live       # identical stamps, lengths and velocities, in order
+    live_events, replayed_events = events_in(live_bag), events_in(tmp_path / 'out')
+    assert len(live_events) > 0 and len(replayed_events) == len(live_events)
+    # same rows bit for bit (rows of events used for identification carry NaN rho/residual)
+    assert np.array_equal(np.array(replayed_events), np.array(live_events), equal_nan=True)
     [winch] = report['winches']
     assert winch['namespace'] == NS and winch['samples'] == len(live)
     assert winch['compared'] == len(live) and winch['max'] < 0.05
