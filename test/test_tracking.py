@@ -480,17 +480,19 @@ def test_a_mark_appearing_while_the_drum_stands_still_flags_the_sensor_stuck():
     assert est.counters['pulses_discarded'] >= 1
 
 
-def test_without_drum_geometry_a_layer_change_is_lost_and_identified_again():
-    # The estimator is told nothing about the layers: the radius jump at the change cannot
-    # be predicted, so it must give the length up rather than drift, and identify it again
-    # with the radius it had learned (not the bare-drum nominal one).
+def test_without_drum_geometry_a_layer_change_is_detected_from_the_events():
+    # The estimator is told nothing about the layers: the radius jump at the change is found
+    # from the first event that no longer fits (a one-diameter step between the last two
+    # events explains it), instead of tracking a drifting length or losing it.
     sc = scenario(initial_length=36.0, drum={'coiled_at_zero': 62.0, 'path_length': 16.0},
                   sensors={'jitter': 0.002, 'miss': 0.02, 'misread': 0.02},
                   trajectory=[{'length': 24.0, 'speed': 0.8}, {'length': 37.0, 'speed': 0.8}])
     est = LengthEstimator(CONFIG, EstimatorParams())
-    data = drive(WinchSimulator(CONFIG, sc, seed=3), est)
+    sim = WinchSimulator(CONFIG, sc, seed=3)
+    data = drive(sim, est)
     error = np.abs(data[:, 2] - data[:, 1])
-    assert est.counters['lost'] >= 1
-    assert est.state == EstimatorState.TRACKING
-    assert error.max() < 0.08
+    assert est.counters['lost'] == 0 and est.state == EstimatorState.TRACKING
+    assert est.counters['layer_changes'] == 2              # down into layer 1 and back
+    assert error.max() < 0.04
     assert np.median(error) < 0.003
+    assert est.radius == pytest.approx(sim.drum.radius(0), rel=2e-3)

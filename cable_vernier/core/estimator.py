@@ -1120,6 +1120,10 @@ class LengthEstimator:
         for track in self._tracks:
             best, L, res, s, gate = self._match(track, theta, rhos, marks)
             ok = abs(res) <= gate
+            if not ok and healthy and not self._bounds:
+                ok = self._layer_change(track, theta, t, res)
+                if ok:
+                    res, s = track.innovation(theta, rhos[best], L, self._travel, self._kf)
             if healthy:
                 # Log-likelihood, forgotten over ~50 events: chooses the strain model.
                 if ok:
@@ -1162,6 +1166,33 @@ class LengthEstimator:
             self._learned_radius[here] = (active.r, active.P[3])
         self._learn_boundary()
         self._health_limits()
+
+    def _layer_change(self, track: _Track, theta: float, stamp: float,
+                      residual: float) -> bool:
+        """Without drum geometry: does a layer change since the last event explain a
+        residual too large for the current radius? The radius steps by one cable diameter at
+        an angle x between the last event (the anchor) and this one, with
+        residual = dr * (theta - x); if x falls there, the change is taken (the next events
+        confirm it, or they are rejected and the length is lost)."""
+        moved = theta - track.theta_a
+        pitch = self.cable_diameter
+        noise = 3.0 * math.sqrt(2.0) * self.params.event_sigma
+        if abs(moved) * pitch + noise < abs(residual) or abs(moved) < 1e-9:
+            return False
+        dr = math.copysign(pitch, residual * moved)
+        x = theta - residual / dr
+        x = min(max(x, min(track.theta_a, theta)), max(track.theta_a, theta))
+        if abs(residual - dr * (theta - x)) > noise:
+            return False
+        track.move_anchor(x, stamp, self._travel, self._kf)
+        track.r += dr
+        track.P[0] += (noise / 3.0) ** 2
+        track.P[3] = max(track.P[3], (0.1 * pitch) ** 2)
+        track.P[1] = track.P[4] = 0.0
+        if track is self._active:
+            self.counters['layer_changes'] += 1
+            LOG.info('layer change detected at angle %.3f: radius %+.4f m', x, dr)
+        return True
 
     def _select_track(self, t: float) -> None:
         """Use the strain model only when the events show the strain is significant."""
