@@ -496,3 +496,32 @@ def test_without_drum_geometry_a_layer_change_is_detected_from_the_events():
     assert error.max() < 0.04
     assert np.median(error) < 0.003
     assert est.radius == pytest.approx(sim.drum.radius(0), rel=2e-3)
+
+
+def test_helical_single_layer_drum_and_sigma_growing_between_events():
+    sc = scenario(initial_length=20.0, drum={'helical': True, 'helix_pitch': 0.005},
+                  trajectory=[{'length': 23.0, 'speed': 0.5}])
+    sim = WinchSimulator(CONFIG, sc, seed=12)
+    # One radius everywhere: the effective one of the helix.
+    assert sim.coiled(20.0) - sim.coiled(10.0) == pytest.approx(
+        10.0 * math.hypot(CONFIG.drum.radius, 0.005 / (2 * math.pi)))
+    est = LengthEstimator(CONFIG, EstimatorParams())
+    sigmas = []
+    first = True
+    used = False
+    for s in sim.run():
+        sample = est.on_encoder(s.stamp, s.angle)
+        if first:
+            est.set_length(s.true_length, 0.001)
+            first = False
+        if sample is not None:
+            # 'used': an event was used since the previous sample.
+            sigmas.append((used, sample.sigma, abs(sample.length - s.true_length)))
+        est.on_colours(s.stamp, s.rgb)
+        used = any(e.accepted for e in est.pop_events())
+    # Between two events the uncertainty grows with the drum angle; an event shrinks it.
+    grows = [b[1] >= a[1] for a, b in zip(sigmas, sigmas[1:]) if not b[0]]
+    assert np.mean(grows) > 0.99
+    shrinks = [b[1] < a[1] for a, b in zip(sigmas, sigmas[1:]) if b[0]]
+    assert shrinks and np.mean(shrinks) > 0.9
+    assert max(e for _, _, e in sigmas) < 0.01
