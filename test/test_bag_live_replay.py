@@ -116,6 +116,9 @@ def test_replay_gives_exactly_what_the_live_node_published(live_bag, tmp_path):
     [winch] = report['winches']
     assert winch['namespace'] == NS and winch['samples'] == len(live)
     assert winch['compared'] == len(live) and winch['max'] < 0.05
+    assert winch['recorded'] == {'topic': f'{NS}/cable_length', 'samples': len(live),
+                                 'matched': len(live), 'identical': True,
+                                 'max_difference': 0.0}
 
 
 def test_play_into_a_fresh_node_with_sim_time_gives_the_same_lengths(live_bag):

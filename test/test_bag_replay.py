@@ -376,3 +376,28 @@ def test_replay_runs_without_rclpy(mcap_bag):
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                             timeout=120)
     assert result.returncode == 0, result.stderr
+
+
+def test_replay_compares_with_the_recorded_cable_length(mcap_bag, tmp_path):
+    """A bag that also holds the live node's cable_length: replay says whether it gives the
+    same lengths, and how far apart they are (comparing estimator versions)."""
+    _, [first] = replay_bag(mcap_bag, config=CONFIG)
+    assert first.recorded_topic is None
+    path = tmp_path / 'with_lengths'
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        with BagReader(mcap_bag) as bag:
+            conns = {t: writer.add_connection(t, i.msgtype, typestore=STORE)
+                     for t, i in bag.topics.items()}
+            for topic, _, timestamp, data in bag.raw_messages():
+                writer.write(conns[topic], timestamp, data)
+        out = writer.add_connection('/w1/cable_length', JS, typestore=STORE)
+        for k, (ns, value) in enumerate(zip(first.length_ns, first.lengths)):
+            shifted = value + (0.001 if k == 10 else 0.0)   # one sample off by 1 mm
+            msg = joint_state(ns / 1e9, 'cable', shifted)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 10**9)
+            writer.write(out, ns + 5_000_000, STORE.serialize_cdr(msg, JS))
+    report, _ = replay_bag(path, config=CONFIG)
+    recorded = report['winches'][0]['recorded']
+    assert recorded['samples'] == recorded['matched'] == len(first.lengths)
+    assert not recorded['identical']
+    assert recorded['max_difference'] == pytest.approx(0.001, abs=1e-9)

@@ -93,11 +93,14 @@ class WinchRun:
     joint_topic: str
     colour_topic: str
     truth_topic: str | None
+    recorded_topic: str | None = None   # NS/cable_length recorded from a live node
     pipeline: WinchPipeline = field(init=False)
     stamps: list[float] = field(default_factory=list)      # of the lengths, s
     lengths: list[float] = field(default_factory=list)
     truth_stamps: list[float] = field(default_factory=list)
     truth: list[float] = field(default_factory=list)
+    length_ns: list[int] = field(default_factory=list)     # header stamps of the lengths
+    recorded: list[tuple[int, float]] = field(default_factory=list)
     events: int = 0
     undecodable: int = 0
     first_stamp: float | None = None
@@ -233,6 +236,19 @@ def error_stats(stamps: list[float], lengths: list[float], truth_stamps: list[fl
             'p99': float(np.percentile(errors, 99)), 'max': float(errors.max())}
 
 
+def recorded_comparison(w: 'WinchRun') -> dict[str, Any] | None:
+    """Replay against the cable_length recorded in the bag (what the live node published):
+    same stamps and values, or how far apart."""
+    if w.recorded_topic is None:
+        return None
+    recorded = dict(w.recorded)
+    mine = list(zip(w.length_ns, (float(v) for v in w.lengths)))
+    differences = [abs(value - recorded[ns]) for ns, value in mine if ns in recorded]
+    return {'topic': w.recorded_topic, 'samples': len(w.recorded), 'matched': len(differences),
+            'identical': mine == w.recorded,
+            'max_difference': max(differences) if differences else None}
+
+
 def format_value(value: Any) -> str:
     """As the node formats diagnostic values."""
     if value is None:
@@ -271,7 +287,11 @@ class Replay:
                 bag.require(truth, JOINT_STATE)
             else:
                 truth = None
-            self.winches.append(WinchRun(setup, joint, colour, truth))
+            recorded = topic_in(ns, 'cable_length')
+            if recorded in topics and topics[recorded].msgtype == JOINT_STATE:
+                self.winches.append(WinchRun(setup, joint, colour, truth, recorded))
+            else:
+                self.winches.append(WinchRun(setup, joint, colour, truth))
         # topic -> [(winch, what)]
         self.routes: dict[str, list[tuple[WinchRun, str]]] = {}
         for w in self.winches:
@@ -279,6 +299,8 @@ class Replay:
             self.routes.setdefault(w.colour_topic, []).append((w, 'colour'))
             if w.truth_topic:
                 self.routes.setdefault(w.truth_topic, []).append((w, 'truth'))
+            if w.recorded_topic:
+                self.routes.setdefault(w.recorded_topic, []).append((w, 'recorded'))
         if writer is not None:
             for w in self.winches:
                 writer.add_topic(topic_in(w.namespace, 'cable_length'), JOINT_STATE)
@@ -326,8 +348,11 @@ class Replay:
                     self.output(w, w.pipeline.on_joint_state(msg), timestamp)
                 elif what == 'colour':
                     self.output(w, w.pipeline.on_color_readings(msg), timestamp)
-                else:
+                elif what == 'truth':
                     self.on_truth(w, msg)
+                elif len(msg.position):
+                    w.recorded.append((msg.header.stamp.sec * 1_000_000_000
+                                       + msg.header.stamp.nanosec, float(msg.position[0])))
         for w in self.winches:
             self.output(w, w.pipeline.flush(), last_time or 0)
         return self.report()
@@ -351,6 +376,7 @@ class Replay:
         for sample, header in out.lengths:
             w.stamps.append(sample.stamp)
             w.lengths.append(sample.length)
+            w.length_ns.append(header.stamp.sec * 1_000_000_000 + header.stamp.nanosec)
             if writer is not None:
                 self.write_length(w, timestamp, header, sample)
         if out.events:
@@ -452,7 +478,8 @@ class Replay:
                 'max': stats['max'], 'initialized_at': initialized,
                 'final_state': str(getattr(state, 'value', state)),
                 'final_length': w.estimator.length, 'truth': w.truth_topic is not None,
-                'counters': w.counters, 'last_bad_input': w.pipeline.last_reason})
+                'counters': w.counters, 'last_bad_input': w.pipeline.last_reason,
+                'recorded': recorded_comparison(w)})
         return {'bag': self.bag.name, 'winches': winches}
 
 

@@ -149,6 +149,13 @@ def print_table(report: dict) -> None:
         print(f'{w["namespace"]:<16} {w["samples"]:>8} {init:>9} {mm(w["rms"]):>8} '
               f'{mm(w["p99"]):>8} {mm(w["max"]):>8}  {w["final_state"]}'
               + (f'  bad input: {bad}' if bad else ''))
+    for w in report['winches']:
+        rec = w.get('recorded')
+        if rec:
+            verdict = 'identical' if rec['identical'] else (
+                f'{rec["matched"]} of {rec["samples"]} stamps in common, max difference '
+                f'{mm(rec["max_difference"])} mm')
+            print(f'{w["namespace"]}: against the recorded {rec["topic"]}: {verdict}')
     if not any(w['truth'] for w in report['winches']):
         print('(no true_cable_length in the bag: no error figures)')
     if 'out' in report:
