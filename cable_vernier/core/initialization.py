@@ -527,7 +527,7 @@ class RobustParams:
     prior_sigma: float | None = None
     prior_outlier: float = 0.01
     prior_min_matches: int = 2
-    prior_confirm: float = 0.01
+    prior_confirm: float = 1e-4
     event_sigma: float = 0.005
     grid_step: float = 0.01
     prune: float = 50.0
