@@ -91,6 +91,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help='warm start: probability that the prior is wrong (default 0.01); '
                         'smaller trusts the prior more: faster with a good prior, wrong '
                         'lengths with a bad one')
+    m.add_argument('--prior-confirm', type=probability_arg, default=1e-4, metavar='P',
+                   help='warm start: the events alone must give the declared hypothesis '
+                        '1 - P (default 1e-4)')
     m.add_argument('--known-range', action='store_true',
                    help='tell the robust filter the initial length is in '
                         '[--rho-min, --rho-max] (default: only the physical range)')
@@ -127,6 +130,7 @@ def filter_params(args: argparse.Namespace) -> dict[str, Any]:
         params['prior_length'] = 0.0
         params['prior_sigma'] = args.prior_sigma
         params['prior_outlier'] = args.prior_outlier
+        params['prior_confirm'] = args.prior_confirm
     RobustParams(**params)
     return params
 
