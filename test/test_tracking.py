@@ -525,3 +525,30 @@ def test_helical_single_layer_drum_and_sigma_growing_between_events():
     shrinks = [b[1] < a[1] for a, b in zip(sigmas, sigmas[1:]) if b[0]]
     assert shrinks and np.mean(shrinks) > 0.9
     assert max(e for _, _, e in sigmas) < 0.01
+
+
+def test_an_identified_length_is_published_only_once_confirmed():
+    sc = scenario(initial_length=25.0, sensors={'jitter': 0.001},
+                  trajectory=[{'length': 17.0, 'speed': 0.5}])
+    sim = WinchSimulator(CONFIG, sc, seed=2)
+    est = LengthEstimator(CONFIG, params(sc))
+    jumped = False
+    published_while_confirming = 0
+    offset = 0.0
+    for s in sim.run():
+        sample = est.on_encoder(s.stamp, s.angle + offset)
+        est.on_colours(s.stamp, s.rgb)
+        if est.confirming:
+            published_while_confirming += sample is not None
+            assert est.length is None and est.state == EstimatorState.INITIALIZING
+            if not jumped:
+                # The drum coupling slips while the identification waits for its
+                # confirmation: that identification must not be published.
+                jumped = True
+                offset = 30.0
+    assert jumped and published_while_confirming == 0
+    reasons = [reason for _, _, _, reason in est.transitions]
+    assert any('not confirmed: encoder jump' in r for r in reasons)
+    assert est.state == EstimatorState.TRACKING
+    assert abs(est.length - sim.rho) < 0.005
+    assert 'confirmed by 2 events' in est.transitions[-1][3]

@@ -526,6 +526,11 @@ class LengthEstimator:
         return self.state == EstimatorState.TRACKING and self._active.strain
 
     @property
+    def confirming(self) -> bool:
+        """A length was identified and waits for ``confirm_events`` events to fit it."""
+        return self._tracking and self._confirm_left > 0
+
+    @property
     def hypotheses_alive(self) -> int:
         if self.state == EstimatorState.TRACKING:
             return 1
@@ -564,6 +569,7 @@ class LengthEstimator:
         out['strain'] = strain if strain is not None else math.nan
         out['strain_compensated'] = int(self.strain_compensated)
         out['layer'] = self._layer
+        out['confirming'] = int(self.confirming)
         out['hypotheses_alive'] = self.hypotheses_alive
         for i, h in enumerate(self._health):
             out[f'sensor_{i + 1}'] = h
