@@ -552,3 +552,13 @@ def test_an_identified_length_is_published_only_once_confirmed():
     assert est.state == EstimatorState.TRACKING
     assert abs(est.length - sim.rho) < 0.005
     assert 'confirmed by 2 events' in est.transitions[-1][3]
+
+
+def test_a_length_set_before_the_first_encoder_sample_holds_at_that_sample():
+    est = LengthEstimator(CONFIG)
+    est.set_length(20.0, 0.001)
+    assert est.state == EstimatorState.TRACKING and est.length is None
+    sample = est.on_encoder(100.0, 1234.5)        # an incremental encoder far from 0
+    assert sample.length == pytest.approx(20.0)
+    sample = est.on_encoder(100.01, 1234.6)
+    assert sample.length == pytest.approx(20.0 + 0.1 * est.radius, rel=1e-3)

@@ -465,6 +465,7 @@ class LengthEstimator:
         self._velocity = 0.0
         self._last_reason = ''
         self._last_length: float | None = None
+        self._anchor_at_first_sample = False
         self._odo_radius = self._choose_odometry_radius()
 
     def _clear_tracking(self) -> None:
@@ -585,6 +586,8 @@ class LengthEstimator:
         theta = self._angles[-1] if self._angles else 0.0
         t = self._times[-1] if self._times else 0.0
         self._start_tracking(float(length), float(sigma), theta, t, 'set_length')
+        # Before any encoder sample the length is the one at the first sample.
+        self._anchor_at_first_sample = not self._angles
 
     def set_prior(self, length: float, sigma: float, angle: float) -> None:
         """Warm start: the length was ``length`` +- ``sigma`` at drum angle ``angle``."""
@@ -732,6 +735,11 @@ class LengthEstimator:
         times.append(stamp)
         self._angles.append(angle)
         self.counters['encoder_samples'] += 1
+        if self._anchor_at_first_sample:
+            self._anchor_at_first_sample = False
+            for track in self._tracks:
+                track.theta_a = angle
+                track.t_a = stamp
         state = self.state
         if state is EstimatorState.UNINITIALIZED:
             self._start_filter(stamp, 'first encoder sample')
