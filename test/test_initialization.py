@@ -314,3 +314,18 @@ def test_sigma_grows_with_travel_after_identification():
         filt.on_odometry(-1.2)        # before the next event (20.2): nothing missed
         assert filt.length() == pytest.approx(20.3)
         assert filt.sigma() > near > 0
+
+
+def test_make_filter_parameters():
+    cfg = load_config('paper29')
+    # One parameter set for every method: the paper's filters ignore the error model.
+    for method in ('window', 'elimination', 'robust'):
+        filt = make_filter(method, cfg, misread=0.05, miss=0.05, spurious=0.01,
+                           odometry_sigma_rel=0.01, prior_length=30.0, prior_sigma=0.5)
+        assert filt.method == method
+    with pytest.raises(ValueError, match='does not take'):
+        make_filter('elimination', cfg, misred=0.05)
+    with pytest.raises(ValueError, match='does not take'):
+        make_filter('robust', cfg, alfa=1e-3)
+    assert make_filter('robust', cfg, params=RobustParams.clean(), alpha=1e-3).params.alpha \
+        == 1e-3
