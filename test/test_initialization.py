@@ -329,3 +329,12 @@ def test_make_filter_parameters():
         make_filter('robust', cfg, alfa=1e-3)
     assert make_filter('robust', cfg, params=RobustParams.clean(), alpha=1e-3).params.alpha \
         == 1e-3
+
+
+def test_poisson_tail():
+    from math import exp
+    from cable_vernier.core.initialization import poisson_tail
+    assert poisson_tail(0, 2.0) == 1.0
+    assert poisson_tail(1, 2.0) == pytest.approx(1 - exp(-2.0))
+    assert poisson_tail(3, 2.0) == pytest.approx(1 - exp(-2.0) * (1 + 2 + 2))
+    assert poisson_tail(2, 1e-9) == pytest.approx(0.5e-18, rel=1e-6)

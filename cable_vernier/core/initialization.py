@@ -577,20 +577,26 @@ class Observation:
 
 
 def poisson_tail(k: float, mean: float) -> float:
-    """P(X >= k) for X ~ Poisson(mean)."""
+    """P(X >= k) for X ~ Poisson(mean), accurate far into the tail."""
     if k <= 0:
         return 1.0
     if mean <= 0:
         return 0.0
     k_int = int(math.ceil(k))
-    term = math.exp(-mean)
-    cdf = 0.0
-    for i in range(k_int):
-        cdf += term
-        term *= mean / (i + 1)
-    return max(0.0, 1.0 - cdf) if cdf < 0.999999 else float(
-        sum(math.exp(-mean + j * math.log(mean) - math.lgamma(j + 1))
-            for j in range(k_int, k_int + 60)))
+
+    def term(j: int) -> float:
+        return math.exp(-mean + j * math.log(mean) - math.lgamma(j + 1))
+
+    if k_int > mean:
+        # Upper tail summed directly (terms fall off quickly beyond the mean).
+        total = 0.0
+        for j in range(k_int, k_int + 400):
+            t = term(j)
+            total += t
+            if t < total * 1e-16:
+                break
+        return min(1.0, total)
+    return max(0.0, 1.0 - sum(term(j) for j in range(k_int)))
 
 
 class RobustFilter(InitFilter):
