@@ -338,3 +338,15 @@ def test_poisson_tail():
     assert poisson_tail(1, 2.0) == pytest.approx(1 - exp(-2.0))
     assert poisson_tail(3, 2.0) == pytest.approx(1 - exp(-2.0) * (1 + 2 + 2))
     assert poisson_tail(2, 1e-9) == pytest.approx(0.5e-18, rel=1e-6)
+
+
+@pytest.mark.parametrize('direction', ['coil', 'uncoil'])
+def test_paper_filters_exact_on_clean_data_both_directions(direction):
+    cfg = load_config('paper40')
+    lengths = np.arange(10.0, 50.0, 0.29)
+    for method in ('window', 'elimination'):
+        summary = summarize(evaluate(cfg, method, lengths, direction=direction))
+        assert summary.wrong == 0 and summary.identified == summary.trials
+    # The window method moves (n - 1) marks at least, elimination far less.
+    assert summarize(evaluate(cfg, 'window', lengths, direction=direction)).distance['min'] \
+        >= 3 * 1.5
