@@ -416,41 +416,8 @@ class Replay:
         self.writer.write(topic_in(w.namespace, 'vernier_events'), timestamp,
                           self.Float64MultiArray(layout=layout, data=data))
 
-    def diagnostic_values(self, w: WinchRun) -> tuple[int, str, dict[str, Any]]:
-        """Level, message and values as the node reports them."""
-        est = w.estimator
-        state = str(getattr(est.state, 'value', est.state))
-        health = list(est.sensor_health())
-        failed = [i + 1 for i, h in enumerate(health) if h != 'ok']
-        length, sigma = est.length, est.sigma
-        if state == 'lost':
-            level, message = 2, 'lost: length no longer trusted'
-        elif state == 'tracking':
-            level = 0
-            message = f'tracking: {length:.4f} m' + (f' ± {sigma * 1000:.1f} mm'
-                                                     if sigma is not None else '')
-        elif state == 'initializing':
-            level, message = 1, f'initializing: {est.hypotheses_alive} hypotheses alive'
-        else:
-            level, message = 1, 'uninitialized: length unknown'
-        if failed:
-            level = max(level, 1)
-            message += '; failed sensor ' + ', '.join(f'{k} ({health[k - 1]})' for k in failed)
-        values: dict[str, Any] = {'state': state, 'length': length, 'sigma': sigma,
-                                  'radius': est.radius, 'hypotheses_alive': est.hypotheses_alive,
-                                  'strain': est.strain}
-        for k, h in enumerate(health, start=1):
-            values[f'sensor_{k}'] = h
-        values.update(w.counters)
-        values['last_bad_input'] = w.pipeline.last_reason
-        for key, value in est.counters.items():
-            values[f'estimator.{key}'] = value
-        for key, value in est.status().items():
-            values.setdefault(f'estimator.{key}', value)
-        return level, message, values
-
     def write_diagnostics(self, w: WinchRun, timestamp: int, stamp: float) -> None:
-        level, message, values = self.diagnostic_values(w)
+        level, message, values = w.pipeline.diagnostic(w.counters)
         name = topic_in(w.namespace, 'winch_estimator').lstrip('/')
         status = self.DiagnosticStatus(
             level=level, name=f'/{name}: cable length (replay)', message=message,

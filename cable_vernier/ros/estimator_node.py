@@ -26,7 +26,7 @@ import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
 from cable_vernier.core.estimator import EstimatorParams
 from cable_vernier.ros.params import (declare_all, load_winch_config, ParamSpec,
                                       validate_change)
-from cable_vernier.ros.pipeline import Output, WinchPipeline
+from cable_vernier.ros.pipeline import Output, WARN, WinchPipeline
 from cable_vernier.ros.runner import run_nodes
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -427,31 +427,9 @@ class EstimatorNode(Node):
     # --- diagnostics --------------------------------------------------------------------
 
     def diagnostic_status(self) -> DiagnosticStatus:
-        est = self.estimator
-        state = str(getattr(est.state, 'value', est.state))
-        health = list(est.sensor_health())
-        failed = [i + 1 for i, h in enumerate(health) if h != 'ok']
-        length = est.length
-        sigma = est.sigma
-        if state == 'lost':
-            level, message = DiagnosticStatus.ERROR, 'lost: length no longer trusted'
-        elif state == 'tracking':
-            level = DiagnosticStatus.OK
-            message = 'tracking: ' + ('waiting for the first encoder sample' if length is None
-                                      else f'{length:.4f} m')
-            if sigma is not None:
-                message += f' ± {sigma * 1000:.1f} mm'
-        elif state == 'initializing':
-            level = DiagnosticStatus.WARN
-            message = f'initializing: {est.hypotheses_alive} hypotheses alive'
-        else:
-            level, message = DiagnosticStatus.WARN, 'uninitialized: length unknown'
+        level, message, values = self.pipeline.diagnostic(self.counters)
         if self.auto is not None:
             message += '; auto-init running'
-        if failed and level == DiagnosticStatus.OK:
-            level = DiagnosticStatus.WARN
-        if failed:
-            message += '; failed sensor ' + ', '.join(f'{k} ({health[k - 1]})' for k in failed)
         now = self.now()
         count = self.pipeline.counters['joint_states']
         if count != self.diag_seen:
@@ -459,23 +437,11 @@ class EstimatorNode(Node):
             self.last_encoder_time = now
         if self.last_encoder_time is None or now - self.last_encoder_time > \
                 self.p['input_timeout']:
-            if level == DiagnosticStatus.OK:
-                level = DiagnosticStatus.WARN
+            level = max(level, WARN)
             message += '; no joint_states'
-        values: dict[str, Any] = {
-            'state': state, 'length': length, 'sigma': sigma, 'radius': est.radius,
-            'hypotheses_alive': est.hypotheses_alive, 'strain': est.strain,
-            'auto_init_running': self.auto is not None,
-        }
-        for k, h in enumerate(health, start=1):
-            values[f'sensor_{k}'] = h
-        values.update(self.counters)
-        values['last_bad_input'] = self.pipeline.last_reason
-        for key, value in est.counters.items():
-            values[f'estimator.{key}'] = value
-        for key, value in est.status().items():
-            values.setdefault(f'estimator.{key}', value)
-        status = DiagnosticStatus(level=level, name=f'{self.get_fully_qualified_name()}'
+        values['auto_init_running'] = self.auto is not None
+        status = DiagnosticStatus(level=bytes([level]),
+                                  name=f'{self.get_fully_qualified_name()}'
                                   f': cable length', message=message,
                                   hardware_id=self.p['cable_name'])
         status.values = [KeyValue(key=k, value=format_value(v)) for k, v in values.items()]

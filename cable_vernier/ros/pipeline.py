@@ -15,6 +15,8 @@ from cable_vernier.core.estimator import (EstimatorParams, LengthEstimator, Leng
 from cable_vernier.core.input_order import COLOURS, ENCODER, StampOrder
 from cable_vernier.ros.conversions import image_to_readings, joint_state_to_angle
 
+OK, WARN, ERROR = 0, 1, 2   # diagnostic_msgs/DiagnosticStatus levels
+
 
 @dataclass
 class Output:
@@ -96,3 +98,41 @@ class WinchPipeline:
     def reset(self) -> None:
         self.estimator.reset()
         self.order.reset()
+
+    def diagnostic(self, counters: dict[str, int] | None = None
+                   ) -> tuple[int, str, dict[str, Any]]:
+        """Level (diagnostic_msgs/DiagnosticStatus: 0 OK, 1 WARN, 2 ERROR), message and values
+        of this winch's status: OK when tracking, WARN while initializing or with a failed
+        sensor, ERROR when lost. The node and bag replay both report this."""
+        est = self.estimator
+        state = str(getattr(est.state, 'value', est.state))
+        health = list(est.sensor_health())
+        failed = [i + 1 for i, h in enumerate(health) if h != 'ok']
+        length, sigma = est.length, est.sigma
+        if state == 'lost':
+            level, message = ERROR, 'lost: length no longer trusted'
+        elif state == 'tracking':
+            level = OK
+            message = 'tracking: ' + ('waiting for the first encoder sample' if length is None
+                                      else f'{length:.4f} m')
+            if sigma is not None:
+                message += f' ± {sigma * 1000:.1f} mm'
+        elif state == 'initializing':
+            level, message = WARN, f'initializing: {est.hypotheses_alive} hypotheses alive'
+        else:
+            level, message = WARN, 'uninitialized: length unknown'
+        if failed:
+            level = max(level, WARN)
+            message += '; failed sensor ' + ', '.join(f'{k} ({health[k - 1]})' for k in failed)
+        values: dict[str, Any] = {'state': state, 'length': length, 'sigma': sigma,
+                                  'radius': est.radius, 'hypotheses_alive': est.hypotheses_alive,
+                                  'strain': est.strain}
+        for k, h in enumerate(health, start=1):
+            values[f'sensor_{k}'] = h
+        values.update(self.counters if counters is None else counters)
+        values['last_bad_input'] = self.last_reason
+        for key, value in est.counters.items():
+            values[f'estimator.{key}'] = value
+        for key, value in est.status().items():
+            values.setdefault(f'estimator.{key}', value)
+        return level, message, values
