@@ -15,12 +15,11 @@ from typing import Any
 import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
 import can
 from rcl_interfaces.msg import ParameterDescriptor
-from sensor_msgs.msg import JointState
 
 from cable_vernier.can.codec import CanCodec, WINCH_ID_SPAN
 from cable_vernier.can.devices import SimulatedCanDevices, SimulatedWinch
 from cable_vernier.core.errors import ConfigError
-from cable_vernier.ros.sim_node import SimNode
+from cable_vernier.ros.sim_node import SimNode, truth_message
 
 CAN_PARAMETERS: dict[str, tuple[Any, str]] = {
     'can.interface': ('virtual', 'python-can interface of the simulated devices'),
@@ -77,16 +76,8 @@ class CanSimNode(SimNode):
         self.devices.receive_commands()
         sample = self.devices.step_winch(self.winch, self.dt)
         self.sample = sample
-        truth = JointState()
-        truth.header.stamp = self.get_clock().now().to_msg()
-        truth.name = [self.p['cable_name']]
-        truth.position = [float(sample.true_length)]
-        speed = 0.0
-        if previous is not None:
-            speed = (sample.true_length - previous.true_length) / self.dt
-        truth.velocity = [float(speed)]
-        truth.effort = [0.0]
-        self.truth_pub.publish(truth)
+        self.truth_pub.publish(truth_message(self.get_clock().now().to_msg(),
+                                             self.p['cable_name'], previous, sample, self.dt))
 
     def stop(self) -> None:
         self.winch.command = 0.0

@@ -9,21 +9,11 @@ import threading
 import time
 
 from cable_vernier.bag.io import STORAGES, BagReader, BagWriter
-from cable_vernier.commands.common import fmt, print_json
+from cable_vernier.commands.common import fmt, positive_float_arg, print_json
 from cable_vernier.core.errors import ConfigError
 
 NAME = 'bag'
 HELP = 'record live topics into a rosbag2 bag, play one back, or list what it holds'
-
-
-def positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f'must be positive: {text!r}')
-    return value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -41,7 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     which.add_argument('--all', action='store_true', help='every topic in the graph')
     rec.add_argument('--storage', choices=sorted(STORAGES), default='mcap',
                      help='storage plugin (default mcap)')
-    rec.add_argument('--duration', type=positive_float, metavar='S',
+    rec.add_argument('--duration', type=positive_float_arg, metavar='S',
                      help='stop after S seconds (default: until Ctrl-C)')
     rec.add_argument('--json', action='store_true', help='machine-readable summary')
     rec.set_defaults(bag_run=run_record)
@@ -51,14 +41,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                           'original pace times --rate; --clock publishes /clock with the bag '
                           'time for nodes running with use_sim_time.')
     play.add_argument('bag', metavar='BAG', help='bag directory (or .mcap / .db3 file)')
-    play.add_argument('--rate', type=positive_float, default=1.0, metavar='R',
+    play.add_argument('--rate', type=positive_float_arg, default=1.0, metavar='R',
                       help='playback speed factor (default 1)')
-    play.add_argument('--clock', type=positive_float, nargs='?', const=40.0, default=None,
+    play.add_argument('--clock', type=positive_float_arg, nargs='?', const=40.0, default=None,
                       metavar='HZ', help='publish /clock at HZ wall rate (default 40 when '
                       'given without a value)')
     play.add_argument('--loop', action='store_true', help='start again at the end, forever')
     play.add_argument('--topics', nargs='+', metavar='TOPIC', help='only these topics')
-    play.add_argument('--wait-for-subscribers', type=positive_float, metavar='S',
+    play.add_argument('--wait-for-subscribers', type=positive_float_arg, metavar='S',
                       help='wait up to S seconds for a subscriber on every topic first')
     play.add_argument('--json', action='store_true', help='machine-readable summary')
     play.set_defaults(bag_run=run_play)

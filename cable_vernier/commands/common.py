@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 from fractions import Fraction
 import json
+import math
 import sys
 from typing import Any
 
@@ -35,6 +36,17 @@ def positive_int_arg(text: str) -> int:
         raise argparse.ArgumentTypeError(f'not an integer: {text!r}') from None
     if value <= 0:
         raise argparse.ArgumentTypeError(f'must be positive: {text!r}')
+    return value
+
+
+def positive_float_arg(text: str) -> float:
+    """A finite positive number (durations, rates, speeds)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
+    if not 0 < value < math.inf:
+        raise argparse.ArgumentTypeError(f'must be positive and finite: {text!r}')
     return value
 
 

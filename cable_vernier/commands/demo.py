@@ -11,21 +11,11 @@ import argparse
 import sys
 from typing import Any
 
-from cable_vernier.commands.common import positive_int_arg, print_json
+from cable_vernier.commands.common import positive_float_arg, positive_int_arg, print_json
 from cable_vernier.core.errors import ConfigError
 
 NAME = 'demo'
 HELP = 'live demo: simulated 4-winch CDPR, auto-init over ROS services, then tracking'
-
-
-def positive_float_arg(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f'must be positive: {text!r}')
-    return value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -168,20 +168,27 @@ class SimNode(Node):
         image.data = sample.rgb.tobytes()
         self.colour_pub.publish(image)
 
-        truth = JointState()
-        truth.header.stamp = joint.header.stamp
-        truth.name = [self.p['cable_name']]
-        truth.position = [float(sample.true_length)]
-        speed = 0.0
-        if previous is not None:
-            speed = (sample.true_length - previous.true_length) / self.dt
-        truth.velocity = [float(speed)]
-        truth.effort = [0.0]
-        self.truth_pub.publish(truth)
+        self.truth_pub.publish(truth_message(joint.header.stamp, self.p['cable_name'],
+                                             previous, sample, self.dt))
 
     def stop(self) -> None:
         self.command = 0.0
         self.command_time = None
+
+
+def truth_message(stamp, cable_name: str, previous, sample, dt: float) -> JointState:
+    """The ground truth ``true_cable_length``: length and its rate over the last step.
+
+    Every array is filled: rclpy serializes an empty float64 array with padding that rosbags
+    refuses when reading the bag back."""
+    truth = JointState()
+    truth.header.stamp = stamp
+    truth.name = [cable_name]
+    truth.position = [float(sample.true_length)]
+    speed = 0.0 if previous is None else (sample.true_length - previous.true_length) / dt
+    truth.velocity = [float(speed)]
+    truth.effort = [0.0]
+    return truth
 
 
 def main(args: list[str] | None = None) -> int:
