@@ -35,7 +35,7 @@ from cable_vernier.core.errors import ConfigError
 from cable_vernier.core.estimator import EstimatorParams
 from cable_vernier.core.sequences import format_sequence
 from cable_vernier.ros.conversions import joint_state_to_angle
-from cable_vernier.ros.pipeline import Output, WinchPipeline
+from cable_vernier.ros.pipeline import format_value, Output, WinchPipeline
 
 log = logging.getLogger(__name__)
 
@@ -247,15 +247,6 @@ def recorded_comparison(w: 'WinchRun') -> dict[str, Any] | None:
     return {'topic': w.recorded_topic, 'samples': len(w.recorded), 'matched': len(differences),
             'identical': mine == w.recorded,
             'max_difference': max(differences) if differences else None}
-
-
-def format_value(value: Any) -> str:
-    """As the node formats diagnostic values."""
-    if value is None:
-        return ''
-    if isinstance(value, float):
-        return f'{value:.9g}'
-    return str(value)
 
 
 class Replay:

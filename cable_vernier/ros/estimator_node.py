@@ -26,7 +26,7 @@ import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
 from cable_vernier.core.estimator import EstimatorParams
 from cable_vernier.ros.params import (declare_all, load_winch_config, ParamSpec,
                                       validate_change)
-from cable_vernier.ros.pipeline import Output, WARN, WinchPipeline
+from cable_vernier.ros.pipeline import format_value, Output, WARN, WinchPipeline
 from cable_vernier.ros.runner import run_nodes
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -474,14 +474,6 @@ class EstimatorNode(Node):
         if self.context.ok():
             self.stop()
         super().destroy_node()
-
-
-def format_value(value: Any) -> str:
-    if value is None:
-        return ''
-    if isinstance(value, float):
-        return f'{value:.9g}'
-    return str(value)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -18,6 +18,15 @@ from cable_vernier.ros.conversions import image_to_readings, joint_state_to_angl
 OK, WARN, ERROR = 0, 1, 2   # diagnostic_msgs/DiagnosticStatus levels
 
 
+def format_value(value: Any) -> str:
+    """A diagnostic value as text (diagnostic_msgs/KeyValue), the same in node and replay."""
+    if value is None:
+        return ''
+    if isinstance(value, float):
+        return f'{value:.9g}'
+    return str(value)
+
+
 @dataclass
 class Output:
     """What one input released: lengths (each with the header of its joint_states message)
