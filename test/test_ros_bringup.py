@@ -4,13 +4,17 @@ import os
 from pathlib import Path
 import subprocess
 import sys
+import time
+import uuid
 
 from cable_vernier.core.errors import ConfigError
-from cable_vernier.ros.bringup import create_nodes, load_bringup, parse_bringup
+from cable_vernier.ros.bringup import bridge_parameters, create_nodes, load_bringup, parse_bringup
 import pytest
 from rclpy.parameter import Parameter
 from ros_helpers import RosContext, spin_until
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
 SAMPLE = ROOT / 'config' / 'bringup_cdpr4.yaml'
@@ -120,3 +124,269 @@ def test_launch_file_describes_every_node():
     spec.loader.exec_module(module)
     description = module.generate_launch_description()
     assert description.entities
+
+
+# --- winches on a CAN bus (`can` section) ---------------------------------------------------
+
+CAN_SAMPLE = ROOT / 'config' / 'bringup_cdpr4_can.yaml'
+REAL = {'mode': 'real', 'interface': 'virtual', 'channel': 'unused'}
+
+
+def real_bus(channel, **extra):
+    return {**REAL, 'channel': channel, **extra}
+
+
+def test_can_sample_is_the_real_robot_bus():
+    spec = load_bringup(str(CAN_SAMPLE))
+    assert spec.can.mode == 'real'
+    assert (spec.can.interface, spec.can.channel, spec.can.bitrate) == ('socketcan', 'can0',
+                                                                        500000)
+    assert [w.winch_id for w in spec.winches] == [0, 1, 2, 3]
+    assert all(w.sim is None for w in spec.winches)
+    params = bridge_parameters(spec)
+    assert params['winches'] == ['winch1', 'winch2', 'winch3', 'winch4']
+    assert params['winch_ids'] == [0, 1, 2, 3]
+    assert params['config_files'] == ['paper29'] * 4
+
+
+def winch(name, **keys):
+    return {'name': name, **keys}
+
+
+@pytest.mark.parametrize('data, key', [
+    ({'can': 3, 'winches': [winch('a')]}, 'can'),
+    ({'can': {}, 'winches': [winch('a')]}, 'can.mode'),
+    ({'can': {'mode': 'fake'}, 'winches': [winch('a')]}, 'can.mode'),
+    ({'can': {'mode': 'simulated', 'chanel': 'x'}, 'winches': [winch('a')]}, 'can.chanel'),
+    ({'can': {'mode': 'real', 'channel': 'can0'}, 'winches': [winch('a')]}, 'can.interface'),
+    ({'can': {'mode': 'real', 'interface': 'socketcan'}, 'winches': [winch('a')]},
+     'can.channel'),
+    ({'can': real_bus('x', interface='sockcan'), 'winches': [winch('a')]}, 'can.interface'),
+    ({'can': real_bus(True), 'winches': [winch('a')]}, 'can.channel'),
+    ({'can': real_bus('x', bitrate=-1), 'winches': [winch('a')]}, 'can.bitrate'),
+    ({'can': real_bus('x', bitrate='500k'), 'winches': [winch('a')]}, 'can.bitrate'),
+    ({'can': real_bus('x', dbc=3), 'winches': [winch('a')]}, 'can.dbc'),
+    ({'can': real_bus('x', bridge='fast'), 'winches': [winch('a')]}, 'can.bridge'),
+    ({'can': real_bus('x', bridge={'winch_ids': [3]}), 'winches': [winch('a')]},
+     'can.bridge.winch_ids'),
+    ({'can': real_bus('x', bridge={'channel': 'y'}), 'winches': [winch('a')]},
+     'can.bridge.channel'),
+    ({'can': {'mode': 'simulated', 'bridge': {'frame_id': 'm'}}, 'winches': [winch('a')]},
+     'can.bridge.frame_id'),
+    ({'winches': [winch('a', winch_id=1)]}, 'winches[0].winch_id'),
+    ({'can': REAL, 'winches': [winch('a', winch_id=16)]}, 'winches[0].winch_id'),
+    ({'can': REAL, 'winches': [winch('a', winch_id=True)]}, 'winches[0].winch_id'),
+    ({'can': REAL, 'winches': [winch('a', winch_id=1), winch('b')]}, 'winches[1].winch_id'),
+    ({'can': REAL, 'winches': [winch('a', sim={'rate': 100.0})]}, 'winches[0].sim'),
+    ({'can': {'mode': 'simulated'}, 'winches': [winch('a', sim=False)]}, 'winches[0].sim'),
+    ({'can': REAL, 'winches': [winch('a', estimator={'drum_joint': 'j'}), winch('b')]},
+     'winches[1].estimator.drum_joint'),
+])
+def test_bad_can_keys_name_the_key(data, key):
+    with pytest.raises(ConfigError) as info:
+        bridge_parameters(parse_bringup(data))
+    assert info.value.key == key, str(info.value)
+
+
+@pytest.mark.parametrize('data, key', [
+    ({'can': real_bus('fresh', bridge={'heartbeat_tolerence': 2.0}), 'winches': [winch('a')]},
+     'can.bridge.heartbeat_tolerence'),
+    ({'can': real_bus('fresh', bridge={'heartbeat_tolerance': 0.5}), 'winches': [winch('a')]},
+     'can.bridge.heartbeat_tolerance'),
+    # the bridge decodes with config_file's geometry: a different one per node would give
+    # wrong lengths, so it is an error
+    ({'can': real_bus('fresh'), 'winches': [winch('a', estimator={'mast': {'sensors': 5}})]},
+     'winches[0].estimator.mast.sensors'),
+    ({'can': real_bus('fresh'), 'common': {'drum.counts_per_rev': 2048},
+      'winches': [winch('a')]}, 'common.drum.counts_per_rev'),
+    ({'can': real_bus('fresh'), 'common': {'colour_file': 'x'}, 'winches': [winch('a')]},
+     'common.colour_file'),
+    ({'can': {'mode': 'simulated'}, 'winches': [winch('a', sim={'sim': {'seeed': 1}})]},
+     'winches[0].sim.sim.seeed'),
+    ({'can': {'mode': 'simulated'}, 'winches': [winch('a', sim={'can.winch_id': 3})]},
+     'winches[0].sim.can.winch_id'),
+    ({'can': {'mode': 'simulated'}, 'winches': [winch('a', sim={'mast.sensors': 5})]},
+     'winches[0].sim.mast.sensors'),
+])
+def test_can_parameters_the_nodes_reject_name_the_key(data, key):
+    if data['can'].get('channel') == 'fresh':     # a bus of its own
+        data = {**data, 'can': {**data['can'], 'channel': f'test-{uuid.uuid4()}'}}
+    with RosContext() as ros:
+        with pytest.raises(ConfigError) as info:
+            create_nodes(parse_bringup(data), context=ros.context)
+        assert info.value.key == key, str(info.value)
+
+
+def follow(node, topic, kind=JointState):
+    """The last message of a topic, kept in a one-entry dict."""
+    last = {}
+    node.create_subscription(kind, topic, lambda m: last.__setitem__('msg', m), 100)
+    return last
+
+
+def drive_and_compare(ros, estimator, command_topic, length_topic, truth, velocity=4.0,
+                      meanwhile=None):
+    """Set the estimator to the true length, drive the drum for a while, stop; the length
+    the estimator publishes must have followed the truth. Returns the travel in m."""
+    probe = ros.node(f'driver_{uuid.uuid4().hex[:6]}')
+    lengths = follow(probe, length_topic)
+    command = probe.create_publisher(Float64, command_topic, 10)
+    tick = (lambda: True) if meanwhile is None else meanwhile
+
+    def waiting(condition, timeout=10.0):
+        return spin_until(ros.executor, lambda: tick() and condition(), timeout)
+    assert waiting(lambda: truth() is not None)
+    start = truth()
+    estimator.set_parameters([Parameter('initial_length', value=start)])
+    assert waiting(lambda: 'msg' in lengths and abs(lengths['msg'].position[0] - start) < 1e-3)
+    assert waiting(lambda: command.get_subscription_count() > 0)
+
+    def moving():
+        command.publish(Float64(data=velocity))
+        return abs(truth() - start) > 0.25
+    assert waiting(moving, 15.0), 'the drum did not move on drum_velocity_command'
+    command.publish(Float64(data=0.0))
+    settled = {'last': None, 'since': time.monotonic()}
+
+    def at_rest():        # the truth unchanged for 0.3 s: the drive has stopped
+        now = truth()
+        if now != settled['last']:
+            settled['last'], settled['since'] = now, time.monotonic()
+        return time.monotonic() - settled['since'] > 0.3
+    assert waiting(at_rest)
+    # Between colour events the length is the encoder's times the estimated drum radius:
+    # within a few per cent of the travel; a wrong encoder scale or sign is far off.
+    travel = truth() - start
+    assert waiting(lambda: abs(lengths['msg'].position[0] - truth()) <
+                   0.05 * abs(travel) + 0.002, 5.0), (lengths['msg'].position[0], truth())
+    return travel
+
+
+def test_real_bus_runs_estimators_and_one_bridge_for_the_robots_devices():
+    """Mode real on python-can's virtual interface standing for the robot's bus: the test
+    plays the robot's CAN devices (winch ids 5 and 9, not the list positions)."""
+    from cable_vernier.can.devices import SimulatedCanDevices, simulated_winch
+    from cable_vernier.config_file import load_config
+    from cable_vernier.core.simulator import SimScenario
+    import can
+
+    channel = f'test-{uuid.uuid4()}'
+    spec = parse_bringup({'common': {'config_file': 'paper29'},
+                          'can': real_bus(channel, bitrate=250000,
+                                          bridge={'diagnostics_period': 0.2}),
+                          'winches': [winch('east', winch_id=5), winch('west', winch_id=9)]})
+    config = load_config('paper29')
+    bus = can.Bus(interface='virtual', channel=channel)
+    devices = SimulatedCanDevices(bus)
+    robot = {'east': devices.add(simulated_winch(5, config, SimScenario.from_mapping(
+                 {'initial_length': 17.0}), seed=1)),
+             'west': devices.add(simulated_winch(9, config, SimScenario.from_mapping(
+                 {'initial_length': 21.0}), seed=2))}
+
+    def step():
+        devices.step(0.01)
+        return True
+    try:
+        with RosContext() as ros:
+            nodes = create_nodes(spec, context=ros.context)
+            for node in nodes:
+                ros.executor.add_node(node)
+            assert sorted(n.get_fully_qualified_name() for n in nodes) == [
+                '/can_bridge', '/east/winch_estimator', '/west/winch_estimator']
+            bridge = nodes[-1]
+            assert (bridge.p['interface'], bridge.p['channel'], bridge.p['bitrate']) == \
+                ('virtual', channel, 250000)
+            assert bridge.p['winch_ids'] == [5, 9]
+            west = next(n for n in nodes if n.get_namespace() == '/west')
+
+            def truth():
+                sample = robot['west'].last_sample
+                return None if sample is None else float(sample.true_length)
+            travel = drive_and_compare(ros, west, '/west/drum_velocity_command',
+                                       '/west/cable_length', truth, meanwhile=step)
+            assert abs(travel) > 0.25
+            assert robot['west'].commands_received > 0
+            assert robot['east'].commands_received == 0          # only its own winch moved
+            assert abs(robot['east'].last_sample.true_length - 17.0) < 1e-9
+    finally:
+        bus.shutdown()
+
+
+def test_simulated_can_mode_runs_sim_can_bridge_estimator_from_the_sample():
+    """The sample robot file rehearsed without the robot: `mode: simulated` and no bus."""
+    data = yaml.safe_load(CAN_SAMPLE.read_text())
+    data['can'] = {'mode': 'simulated'}
+    data['common']['rate'] = 100.0
+    data['winches'] = data['winches'][:2]
+    data['winches'][1]['sim'] = {'sim': {'initial_length': 18.3, 'seed': 2}}
+    spec = parse_bringup(data)
+    with RosContext() as ros:
+        nodes = create_nodes(spec, context=ros.context)
+        for node in nodes:
+            ros.executor.add_node(node)
+        assert sorted(n.get_fully_qualified_name() for n in nodes) == [
+            '/can_bridge', '/winch1/can_winch_sim', '/winch1/winch_estimator',
+            '/winch2/can_winch_sim', '/winch2/winch_estimator']
+        bridge = nodes[-1]
+        assert bridge.p['interface'] == 'virtual' and bridge.p['channel'].startswith(
+            'cable_vernier-')
+        estimator = next(n for n in nodes if n.get_fully_qualified_name() ==
+                         '/winch2/winch_estimator')
+        probe = ros.node('truth')
+        true_length = follow(probe, '/winch2/true_cable_length')
+
+        def truth():
+            return true_length['msg'].position[0] if 'msg' in true_length else None
+        assert spin_until(ros.executor, lambda: truth() is not None)
+        assert abs(truth() - 18.3) < 1e-9
+        travel = drive_and_compare(ros, estimator, '/winch2/drum_velocity_command',
+                                   '/winch2/cable_length', truth)
+        assert abs(travel) > 0.25
+
+
+def test_bringup_command_brings_up_a_real_bus_in_another_process(tmp_path):
+    """`cable-vernier bringup FILE` with mode real: the bridge opens the bus the file names
+    (python-can's virtual interface here) and reports it on /diagnostics beside the
+    estimators."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    channel = f'test-{uuid.uuid4()}'
+    robot = tmp_path / 'robot.yaml'
+    robot.write_text(yaml.safe_dump({
+        'can': real_bus(channel, bitrate=125000, bridge={'diagnostics_period': 0.2}),
+        'winches': [winch('winch1', winch_id=2, estimator={'cable_name': 'c1'}),
+                    winch('winch2', winch_id=7)]}))
+    cmd, env = cli('bringup', str(robot), '--duration', '20')
+    process = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True)
+    try:
+        with RosContext() as ros:
+            probe = ros.node('probe')
+            names = {}
+
+            def heard(msg):
+                for status in msg.status:
+                    names[status.name] = status
+            probe.create_subscription(DiagnosticArray, '/diagnostics', heard, 100)
+            bus = '/can_bridge: bus'
+            assert spin_until(ros.executor, lambda: bus in names and any(
+                'winch2/winch_estimator' in n for n in names), 15.0), sorted(names)
+            assert names[bus].hardware_id == f'virtual:{channel}'
+            values = {kv.key: kv.value for kv in names[bus].values}
+            assert values['state'] == 'up'
+            assert {'/can_bridge: winch1/encoder', '/can_bridge: winch2/drive'} <= set(names)
+            assert not any('winch_sim' in n for n in probe.get_node_names())
+        process.terminate()
+        assert process.wait(timeout=15) == 0
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+
+
+def test_bringup_command_with_a_bad_can_key_is_one_line(tmp_path, capsys):
+    from cable_vernier.cli import main
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('can: {mode: real, interface: socketcan}\nwinches:\n  - name: w1\n')
+    assert main(['bringup', str(bad), '--duration', '1']) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and 'can.channel: required with mode real' in lines[0], lines
