@@ -4,9 +4,13 @@
 
 Same file format as ``cable-vernier bringup`` (config/bringup_cdpr4.yaml), checked by the
 same parser; each winch gets a winch_estimator (and a winch_sim unless ``sim: false``) in its
-namespace.
+namespace. With ``can: {mode: real, ...}`` (config/bringup_cdpr4_can.yaml) the estimators
+and one can_bridge with the parameters ``cable-vernier bringup`` gives it. ``mode:
+simulated`` is for ``cable-vernier bringup`` only: the simulated devices and the bridge
+share an in-process virtual bus.
 """
-from cable_vernier.ros.bringup import load_bringup
+from cable_vernier.core.errors import ConfigError
+from cable_vernier.ros.bringup import bridge_parameters, load_bringup
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
@@ -14,7 +18,11 @@ from launch_ros.actions import Node
 
 
 def nodes_of(context):
-    spec = load_bringup(LaunchConfiguration('bringup').perform(context))
+    path = LaunchConfiguration('bringup').perform(context)
+    spec = load_bringup(path)
+    if spec.can is not None and spec.can.mode != 'real':
+        raise ConfigError(f'{path}: can.mode', 'simulated runs in one process: use '
+                          f'`cable-vernier bringup {path}`')
     actions = []
     for winch in spec.winches:
         actions.append(Node(package='cable_vernier', executable='winch_estimator',
@@ -24,6 +32,9 @@ def nodes_of(context):
             actions.append(Node(package='cable_vernier', executable='winch_sim',
                                 namespace=winch.name, output='screen',
                                 parameters=[{**spec.common, **winch.sim}]))
+    if spec.can is not None:
+        actions.append(Node(package='cable_vernier', executable='can_bridge', namespace='/',
+                            output='screen', parameters=[bridge_parameters(spec)]))
     return actions
 
 

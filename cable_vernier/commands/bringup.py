@@ -4,13 +4,15 @@ from __future__ import annotations
 import argparse
 
 NAME = 'bringup'
-HELP = 'run the estimator (and simulator) nodes of several winches, each in its namespace'
+HELP = ('run the estimator (and simulator) nodes of several winches, each in its namespace; '
+        'over CAN with a can_bridge (simulated devices or the robot\'s bus)')
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('file', metavar='FILE.yaml',
-                        help='bring-up file (see config/bringup_cdpr4.yaml), a path or a name '
-                             'in config/')
+                        help='bring-up file (see config/bringup_cdpr4.yaml, and '
+                             'config/bringup_cdpr4_can.yaml for CAN), a path or a name in '
+                             'config/')
     parser.add_argument('--duration', type=float, metavar='S',
                         help='stop after S seconds (default: run until Ctrl-C)')
     parser.add_argument('--ros-args', nargs=argparse.REMAINDER, dest='ros_args', default=[],

@@ -284,6 +284,7 @@ def bridge_parameters(spec: BringupSpec, channel: str | None = None) -> dict[str
         if side == 'sim':
             frames.append((origin('frame_id', own, spec.common, where),
                            str(values.get('frame_id', DEFAULT_FRAME_ID))))
+    check_geometry(spec, config_files)
     for label, found in (('drum_joint', joints), ('frame_id', frames)):
         for where, value in found[1:]:
             if value != found[0][1]:
@@ -306,6 +307,31 @@ def bridge_parameters(spec: BringupSpec, channel: str | None = None) -> dict[str
         result['heartbeat_tolerance'] = SIM_HEARTBEAT_TOLERANCE
     result.update(can_spec.bridge)
     return result
+
+
+def check_geometry(spec: BringupSpec, config_files: list[str]) -> None:
+    """A sensor count or encoder resolution set by parameter, not in the config_file the
+    bridge decodes with, is an error (the nodes would disagree with the bridge)."""
+    from cable_vernier.config_file import load_config
+    sides = ['estimator'] + (['sim'] if spec.can and spec.can.mode == 'simulated' else [])
+    for i, (winch, source) in enumerate(zip(spec.winches, config_files)):
+        for side in sides:
+            own = (winch.sim if side == 'sim' else winch.estimator) or {}
+            values = {**spec.common, **own}
+            if 'mast.sensors' not in values and 'drum.counts_per_rev' not in values:
+                continue
+            try:
+                config = load_config(source)
+            except ConfigError:
+                return      # the node reports its config_file itself
+            where = f'winches[{i}].{side}'
+            for key, expected in (('mast.sensors', config.mast.sensors),
+                                  ('drum.counts_per_rev', config.drum.counts_per_rev)):
+                if key in values and values[key] != expected:
+                    raise ConfigError(f'{origin(key, own, spec.common, where)}.{key}',
+                                      f'{values[key]}, but the can_bridge decodes this winch '
+                                      f'with {expected} (from config_file {source}): on CAN, '
+                                      'give the geometry in config_file')
 
 
 def make_bridge(spec: BringupSpec, channel: str | None, **kwargs: Any) -> Node:
