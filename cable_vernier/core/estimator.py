@@ -461,6 +461,7 @@ class LengthEstimator:
         self._clear_tracking()
         self._health = ['ok'] * self.sensors
         self._missed = [0] * self.sensors
+        self._last_missed = [-1] * self.sensors     # event index last counted as missed
         self._pulse_travel = [-math.inf] * self.sensors
         self._velocity = 0.0
         self._last_reason = ''
@@ -911,6 +912,11 @@ class LengthEstimator:
         window = 2.0 * self.params.health_margin + self.mark_width + 0.05
         if self._travel - self._pulse_travel[k] <= window:
             return
+        if self._last_missed[k] == i:
+            # The cable going back and forth over one mark that this sensor does not see
+            # (a dirty mark) is one missed mark, not one per passage.
+            return
+        self._last_missed[k] = i
         self._missed[k] += 1
         if self._missed[k] >= self.params.dead_after and self._health[k] == 'ok':
             self._set_health(k, 'dead', f'missed {self._missed[k]} expected events')
@@ -988,12 +994,18 @@ class LengthEstimator:
         return angles[i - 1] + w * (angles[i] - angles[i - 1])
 
     def _moving(self, t: float, theta: float) -> bool:
-        """Whether the drum turned in the 0.2 s before t (more than encoder quantization)."""
-        before = self._angle_at(t - 0.2)
-        if before is None:
-            return True
-        cpr = self.config.drum.counts_per_rev
-        return abs(theta - before) > 2.5 * TWO_PI / cpr
+        """Whether the drum turned in the 0.2 s before t (more than encoder quantization).
+
+        Several instants, not only t - 0.2 s: across a reversal the drum can come back to the
+        angle it had 0.2 s before while it never stood still."""
+        threshold = 2.5 * TWO_PI / self.config.drum.counts_per_rev
+        for back in (0.2, 0.15, 0.1, 0.05):
+            before = self._angle_at(t - back)
+            if before is None:
+                return True
+            if abs(theta - before) > threshold:
+                return True
+        return False
 
     def _colour_at(self, t: float, ids: list[int]) -> None:
         if not self._pulses_on and not any(ids):
@@ -1035,6 +1047,11 @@ class LengthEstimator:
     def _end_pulse(self, k: int, pulse: _Pulse) -> None:
         pulse.on = False
         self._pulses_on -= 1
+        if pulse.void != 'stuck':
+            # The sensor sees marks: an event discarded below (no motion, a reversal inside
+            # the mark) is not a missed one.
+            self._pulse_travel[k] = self._travel
+            self._missed[k] = 0
         if pulse.void:
             self.counters['pulses_discarded'] += 1
             if pulse.void == 'no motion':
