@@ -209,6 +209,8 @@ def test_bad_can_keys_name_the_key(data, key):
      'winches[0].sim.mast.sensors'),
     ({'can': {'mode': 'simulated'}, 'winches': [winch('a', estimator={'drum_joint': 'j'})]},
      'winches[0].estimator.drum_joint'),
+    ({'can': real_bus('fresh', dbc='no/such.dbc'), 'winches': [winch('a')]}, 'can.dbc'),
+    ({'can': {'mode': 'simulated', 'dbc': 'no/such.dbc'}, 'winches': [winch('a')]}, 'can.dbc'),
 ])
 def test_can_parameters_the_nodes_reject_name_the_key(data, key):
     if data['can'].get('channel') == 'fresh':     # a bus of its own

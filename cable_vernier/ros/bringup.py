@@ -251,6 +251,9 @@ def make_node(kind: str, namespace: str, common: dict[str, Any], own: dict[str, 
     try:
         node = factory(namespace=namespace, parameter_overrides=overrides, **kwargs)
     except ConfigError as exc:
+        if kind == 'can_sim' and exc.key in ('dbc', 'can.dbc', 'can.interface', 'can.channel'):
+            # the bus and DBC of the simulated devices come from the `can` section
+            raise ConfigError(f'can.{exc.key.split(".")[-1]}', exc.message) from None
         if extra and exc.key in extra and exc.key not in own:
             raise ConfigError(f'{where}: {exc.key}', exc.message) from None
         raise ConfigError(f'{origin(exc.key, own, common, where)}.{exc.key}',
