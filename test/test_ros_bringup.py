@@ -394,3 +394,14 @@ def test_bringup_command_with_a_bad_can_key_is_one_line(tmp_path, capsys):
     assert main(['bringup', str(bad), '--duration', '1']) == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and 'can.channel: required with mode real' in lines[0], lines
+
+
+def test_can_defaults_and_a_numeric_channel():
+    real = parse_bringup({'can': {'mode': 'real', 'interface': 'kvaser', 'channel': 0},
+                          'winches': [winch('a', winch_id=3), winch('b')]})
+    assert (real.can.channel, real.can.bitrate) == ('0', 500000)
+    assert [w.winch_id for w in real.winches] == [3, 1]
+    simulated = parse_bringup({'can': {'mode': 'simulated'}, 'winches': [winch('a')]})
+    assert (simulated.can.interface, simulated.can.channel, simulated.can.bitrate) == \
+        ('virtual', None, 0)
+    assert simulated.winches[0].sim == {}          # a simulator with its defaults
