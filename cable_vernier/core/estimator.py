@@ -119,6 +119,10 @@ class EstimatorParams:
     prior_track_sigma: float = 0.05   # a prior at least this good starts tracking directly
     blend_min: float = 0.03           # m; a layer change known worse is crossed in 3 steps
     confirm_events: int = 2           # events that must fit an identified length before use
+    # An identified length is published only once the strain model knows it to this, m: a
+    # strained cable shifts every event by e L, which the plain model takes for the length
+    # (0.3 % on a 45 m cable: 0.14 m) until the events of a whole sensor cycle show it.
+    declare_sigma: float = 0.01
     score_memory: float = 0.98        # forgetting of the model log-likelihoods, per event
     strain_switch: float = 6.0        # nats by which the strain model must win to be used
 
@@ -473,6 +477,7 @@ class LengthEstimator:
         self._tracking = False        # the tracking filters run (confirming or tracking)
         self._confirm_left = 0
         self._confirm_reason = ''
+        self._settling = False        # confirmed; waiting for the strain to be known
         self._events_tracked = 0
         self._tracks = [_Track('no strain', False), _Track('strain', True)]
         self._active = self._tracks[0]
@@ -1186,7 +1191,7 @@ class LengthEstimator:
         self._events_tracked += 1
         if self._confirm_left:
             self._confirm_left -= 1
-            if not self._confirm_left:
+            if not self._confirm_left and not self._strain_unsettled(theta, t):
                 self._transition(EstimatorState.TRACKING,
                                  f'{self._confirm_reason}, confirmed by '
                                  f'{self.params.confirm_events} events', t)
@@ -1197,6 +1202,30 @@ class LengthEstimator:
             self._learned_radius[here] = (active.r, active.P[3])
         self._learn_boundary()
         self._health_limits()
+
+    def _strain_unsettled(self, theta: float, t: float) -> bool:
+        """Before publishing an identified length: is it still uncertain through the strain?
+
+        Until the strain model knows the length to ``declare_sigma`` the identification
+        keeps confirming (one more event each time); once it does and the two models
+        disagree beyond their uncertainty, the strain is significant: the strain model gives
+        the length (and is confirmed by its own events first).
+        """
+        p = self.params
+        plain, strained = self._tracks
+        var_strained = strained.variance(theta, self._travel, p.length_noise)
+        self._settling = True
+        if var_strained > p.declare_sigma ** 2:
+            self._confirm_left = 1
+            return True
+        if self._active is plain:
+            gap = plain.predict(theta) - strained.predict(theta)
+            var_plain = plain.variance(theta, self._travel, p.length_noise)
+            if abs(gap) > 3.0 * math.sqrt(var_strained + var_plain):
+                self._switch(strained, t, f'strain {strained.e:.2e} significant before the '
+                             'identified length was published')
+                return True
+        return False
 
     def _layer_change(self, track: _Track, theta: float, stamp: float,
                       residual: float) -> bool:
@@ -1230,6 +1259,11 @@ class LengthEstimator:
         plain, strained = self._tracks
         margin = self.params.strain_switch
         active = self._active
+        if self._confirm_left and not self._settling and active is plain:
+            # The first events after an identification confirm it with the strain-free
+            # model alone: the strain model's wide prior (e L) would fit a wrong length
+            # (one Vernier step off reads as 1 % strain at 40 m).
+            return
         if (active is plain and strained.score > plain.score + margin
                 and self._events_tracked >= self.params.strain_min_events):
             self._switch(strained, t, 'strain significant (%.2e)' % strained.e)

@@ -1,0 +1,54 @@
+"""The estimator never publishes a wrong cable length (a seeded grid, core + pipeline only).
+
+Each case drives ``WinchPipeline`` (the live node's input path, no rclpy) with a simulated
+winch: auto-init style coiling (or paying out), the stop, a trajectory with reversals. Every
+published length is compared with the simulator's truth; wrong = |error| > max(5 sigma, 5 cm)
+or > 10 cm (bench/bench_safety.py runs the larger grid and has the definitions).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+import sys
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'bench'))
+import bench_safety  # noqa: E402
+
+
+def describe(row):
+    return (f'{row["length"]} m seed {row["seed"]} geometry {row["geometry"]} {row["rate"]} '
+            f'Hz {row["noise"]} drum {row["drum"]} strain {row["strain"]}: '
+            f'{row["declarations"]} declarations, {row["wrong_declarations"]} wrong '
+            f'{row["wrong_declaration_rows"]}, {row["wrong_samples"]} wrong samples, worst '
+            f'{row["worst_error"]:+.4f} m')
+
+
+@pytest.mark.parametrize('case', bench_safety.grid(quick=True),
+                         ids=lambda c: '-'.join(str(v) for v in c.values()))
+def test_no_wrong_declaration_on_the_grid(case):
+    row = bench_safety.run_case(**case)
+    assert row['declarations'] >= 1, describe(row)      # it did identify (not vacuous)
+    assert row['wrong_declarations'] == 0, describe(row)
+    assert row['wrong_samples'] == 0, describe(row)
+
+
+@pytest.mark.parametrize('strain', [0.003, -0.005])
+def test_a_strained_cable_is_not_declared_at_its_nominal_length(strain):
+    # Regression: a static strain e shifts every event by e L (L the mark's distance from
+    # the cable end), which the plain model took for the length: at 45 m with 0.3 % strain
+    # the node declared a length 0.14 m short with sigma 2 mm, and published it for seconds.
+    # The declaration now waits until the strain model knows the length to 1 cm.
+    row = bench_safety.run_case(45.0, 1, 'unknown', 200.0, 'paper29_60m', strain=strain)
+    assert row['declarations'] >= 1, describe(row)
+    assert row['wrong_declarations'] == 0, describe(row)
+    assert row['wrong_samples'] == 0, describe(row)
+    assert abs(row['first_declaration']['error']) < 0.03, describe(row)
+
+
+def test_the_check_sees_a_length_off_by_40_cm():
+    # The same grading on a run whose published lengths are shifted by 0.4 m must fail.
+    row = bench_safety.run_case(22.0, 3, 'unknown', 100.0, 'paper29_60m', perturb=0.4)
+    assert row['declarations'] >= 1
+    assert row['wrong_declarations'] == row['declarations']
+    assert row['wrong_samples'] == row['published']
