@@ -244,10 +244,21 @@ def test_warm_start_good_prior_and_wrong_prior():
 
 def test_prior_alone_is_never_declared():
     cfg = load_config('paper29')
-    filt = make_filter('robust', cfg, **CLEAN, prior_length=30.0, prior_sigma=0.01)
-    feed(filt, [(-0.1, 1, 1)])
-    filt.on_odometry(-0.2)
-    assert not filt.identified
+    event = [(-0.1, 3, 3)]
+    flat = make_filter('robust', cfg, **CLEAN)
+    feed(flat, event)
+    flat.on_odometry(-0.2)
+    alive = [h for h in flat.hypotheses() if h.probability > 0.01]
+    assert len(alive) >= 2 and not flat.identified      # the events alone cannot tell
+    # A tight prior exactly on one of them, even with the conditional check off (the
+    # mixture alone): the prior's uniform part bounds its weight below 1/alpha.
+    start = alive[1].length + 0.2
+    for confirm in (1e-4, None):
+        filt = make_filter('robust', cfg, **CLEAN, prior_length=start, prior_sigma=0.01,
+                           prior_confirm=confirm)
+        feed(filt, event)
+        filt.on_odometry(-0.2)
+        assert not filt.identified
 
 
 def test_hypotheses_report_next_event_and_stop_changes_nothing():

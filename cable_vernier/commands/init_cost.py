@@ -88,12 +88,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     m.add_argument('--prior-sigma', type=positive_float_arg, metavar='S',
                    help='warm start: prior standard deviation, m')
     m.add_argument('--prior-outlier', type=probability_arg, default=0.01, metavar='P',
-                   help='warm start: probability that the prior is wrong (default 0.01); '
-                        'smaller trusts the prior more: faster with a good prior, wrong '
-                        'lengths with a bad one')
+                   help='warm start: probability that the prior is wrong, the weight of the '
+                        'uniform part of the prior (default 0.01); smaller trusts the prior '
+                        'more: faster with a good prior, wrong lengths with a bad one')
     m.add_argument('--prior-confirm', type=probability_arg, default=1e-4, metavar='P',
-                   help='warm start: the events alone must give the declared hypothesis '
-                        '1 - P (default 1e-4)')
+                   help='warm start: wrong-declaration budget given a wrong prior: the '
+                        'events alone must also give the declared hypothesis 1 - P '
+                        '(default 1e-4); 1 turns the check off (mixture posterior only)')
     m.add_argument('--known-range', action='store_true',
                    help='tell the robust filter the initial length is in '
                         '[--rho-min, --rho-max] (default: only the physical range)')
@@ -130,7 +131,7 @@ def filter_params(args: argparse.Namespace) -> dict[str, Any]:
         params['prior_length'] = 0.0
         params['prior_sigma'] = args.prior_sigma
         params['prior_outlier'] = args.prior_outlier
-        params['prior_confirm'] = args.prior_confirm
+        params['prior_confirm'] = args.prior_confirm if args.prior_confirm < 1 else None
     RobustParams(**params)
     return params
 

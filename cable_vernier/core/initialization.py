@@ -89,6 +89,9 @@ class InitTables:
         self.rho_min = float(self.distinct[0])
         steps = np.diff(self.distinct)
         self.min_step = float(steps.min()) if steps.size else self.dc
+        # Two associations of a detection differ by at least one event step: a length
+        # within half of it of the truth is the right one.
+        self.resolution = max(min(self.min_step, self.dc) / 2, 1e-3)
         # Per sensor: the pair lengths (ascending) and their colours.
         self.by_sensor_rho = [self.rho[self.sensor == k] for k in range(1, self.sensors + 1)]
         self.by_sensor_colour = [self.colour[self.sensor == k]
@@ -526,8 +529,8 @@ class RobustParams:
     prior_length: float | None = None
     prior_sigma: float | None = None
     prior_outlier: float = 0.01
-    prior_min_matches: int = 2
-    prior_confirm: float = 1e-4
+    prior_min_matches: int = 1
+    prior_confirm: float | None = 1e-4
     event_sigma: float = 0.005
     grid_step: float = 0.01
     prune: float = 50.0
@@ -556,8 +559,10 @@ class RobustParams:
             raise ValueError('prior_length must be finite')
         if not 0.0 < self.prior_outlier < 1.0:
             raise ValueError('prior_outlier must be in (0, 1)')
-        if not 0.0 < self.prior_confirm < 1.0:
-            raise ValueError('prior_confirm must be in (0, 1)')
+        if self.prior_confirm is not None and not 0.0 < self.prior_confirm < 1.0:
+            raise ValueError('prior_confirm must be in (0, 1) or None')
+        if int(self.prior_min_matches) != self.prior_min_matches or self.prior_min_matches < 1:
+            raise ValueError('prior_min_matches must be an integer >= 1')
         if (self.length_min is not None and self.length_max is not None
                 and not self.length_min < self.length_max):
             raise ValueError('length_min must be below length_max')
@@ -803,7 +808,10 @@ class RobustFilter(InitFilter):
             return
         weights = np.exp(self.score - best)
         total = float(weights.sum()) + self.pruned_mass
-        radius = self.gate()
+        # The declared hypothesis is "the initial length is within the resolution of the
+        # declared one" (any other association is at least one event step away): its
+        # posterior includes the whole timing spread of the cluster, not only the gate.
+        radius = self.tables.resolution
         near = np.abs(self.L0 - self.L0[b]) <= radius
         self._posterior = float(weights[near].sum()) / total
         if self._posterior < 1.0 - self.params.alpha:
@@ -811,14 +819,20 @@ class RobustFilter(InitFilter):
         if tail < 1e-3:
             return      # the best explanation is itself doubtful: wait for more data
         if self.params.prior_length is not None:
-            # A prior only confirms: enough matched events, and the evidence alone (flat
-            # prior) must already give this hypothesis 1 - prior_confirm.
+            # The prior is a mixture with a uniform outlier part, so it favours one length
+            # over another by at most (1 - eps) peak / (eps / span): the events must fit
+            # the declared length and bring the rest of ln(1/alpha). That bounds the
+            # wrong declarations overall (alpha), not those given a wrong prior, which
+            # can reach alpha times that ratio: prior_confirm is their own budget, the
+            # posterior under the prior's outlier part alone (flat).
             if int(self.assoc[b]) - int(self.misread[b]) < self.params.prior_min_matches:
                 return
-            evidence = self.score - self.prior
-            flat = np.exp(evidence - float(evidence.max()))
-            if float(flat[near].sum()) / float(flat.sum()) < 1.0 - self.params.prior_confirm:
-                return
+            if self.params.prior_confirm is not None:
+                evidence = self.score - self.prior
+                flat = np.exp(evidence - float(evidence.max()))
+                if (float(flat[near].sum()) / float(flat.sum())
+                        < 1.0 - self.params.prior_confirm):
+                    return
         anchor = self.anchor(float(self.L0[b]))
         if anchor is not None:
             self._declared = (anchor[0], anchor[1], float(self.L0[b]))
@@ -851,6 +865,18 @@ class RobustFilter(InitFilter):
                                + math.sqrt(2.0) * p.event_sigma) + p.grid_step
                 if abs((rho_k - rho_i) - (t_k - t_i)) <= slack:
                     return rho_k, t_k
+        if matched:
+            # No second detection confirms one yet: the latest one still anchors if, under
+            # the model, it is a spurious detection inside the gate with probability below
+            # alpha (the clean model; or a detection right on its predicted position).
+            rho_k, t_k = matched[-1]
+            sigma = self.sigma_now()
+            error = (L0 + t_k) - rho_k
+            real = ((1 - self.q) * math.exp(self.colour_ok) * math.exp(-0.5 * (error / sigma) ** 2)
+                    / (sigma * math.sqrt(2 * math.pi)))
+            fake = self.q * self.spurious_density
+            if fake / (real + fake) <= p.alpha:
+                return rho_k, t_k
         return None
 
     @property
@@ -1136,8 +1162,7 @@ def summarize(results: Iterable[TrialResult]) -> Summary:
 def wrong_tolerance(config: WinchConfig) -> float:
     """A declared length further than this from the truth is a wrong declaration: half the
     smallest step between event lengths (a wrong association is off by at least one)."""
-    t = tables_for(config)
-    return max(min(t.min_step, t.dc) / 2, 1e-3)
+    return tables_for(config).resolution
 
 
 def trial_rng(seed: int, index: int) -> np.random.Generator:
