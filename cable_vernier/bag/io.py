@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import functools
 import logging
 from pathlib import Path
-from typing import Any, Iterable, Iterator
+from typing import Any, Callable, Iterable, Iterator
 
 from rosbags.interfaces import (MessageDefinitionFormat, Qos, QosDurability, QosHistory,
                                 QosLiveliness, QosReliability, QosTime)
@@ -21,6 +21,7 @@ from rosbags.typesys.store import Typestore
 from cable_vernier.bag.errors import (BagCorruptError, BagError, BagNotFoundError,
                                       BagWriteError, MessageDecodeError, MissingTopicError,
                                       UnknownMessageTypeError, WrongMessageTypeError)
+from cable_vernier.bag.fast_cdr import fast_decoder
 
 log = logging.getLogger(__name__)
 
@@ -73,6 +74,16 @@ def definitions_in(connection: Any) -> dict:
             types.update(get_types_from_idl(msgdef.data))
         return types
     return {}
+
+
+def with_fallback(fast: Callable[[bytes], Any], generic: Callable[[bytes], Any]
+                  ) -> Callable[[bytes], Any]:
+    """``fast``'s message, or rosbags' value or error where ``fast`` does not recognise the
+    bytes exactly (it returns None)."""
+    def decode(data: bytes) -> Any:
+        msg = fast(data)
+        return generic(data) if msg is None else msg
+    return decode
 
 
 class BagReader:
@@ -230,7 +241,9 @@ class BagReader:
         if fn is None:
             if not self.known_type(msgtype):
                 raise UnknownMessageTypeError(self.name, topic, msgtype)
-            fn = functools.partial(self.typestore.deserialize_cdr, typename=msgtype)
+            generic = functools.partial(self.typestore.deserialize_cdr, typename=msgtype)
+            fast = fast_decoder(msgtype, self.typestore)
+            fn = generic if fast is None else with_fallback(fast, generic)
             self._decoders[msgtype] = fn
         return fn
 
