@@ -242,6 +242,61 @@ def test_warm_start_good_prior_and_wrong_prior():
         assert abs(filt.initial_length() - 30.0) > 1.0
 
 
+def dc2_dm16() -> WinchConfig:
+    return WinchConfig.from_geometry(SEQ, 2, Fraction('1.6'), sensors=6)
+
+
+def test_warm_start_trusted_prior_declares_at_the_first_event():
+    # Clean data and model, a prior at the truth (sigma 0.5) trusted (outlier 1e-9, no
+    # conditional check): when neither neighbour mark of the first event's mark has its
+    # colour, every other candidate is >= 2 dc = 8 sigma away and the first event
+    # identifies. The declared posterior must include the cluster's timing tail (with
+    # only the +-5 sigma gate, ~1e-5 of it was left out and 1e-6 was never reached).
+    cfg = dc2_dm16()
+    t = EventTable.from_config(cfg)
+    for start in np.arange(20.0, 40.0, 0.37):
+        stream = simulate_events(cfg, float(start))
+        first = stream.events[0]
+        index = int(np.nonzero((np.abs(t.rho / t.scale - first.true_length) < 1e-9)
+                               & (t.sensor == first.sensor))[0][0])
+        mark = int(t.mark[index])
+        if 1 < mark < len(SEQ) and colour(mark - 1) != colour(mark) != colour(mark + 1):
+            break
+    else:
+        pytest.fail('no such initial length')
+    trusted = dict(CLEAN, prior_outlier=1e-9, prior_confirm=None)
+    warm = make_filter('robust', cfg, **trusted, prior_length=float(start), prior_sigma=0.5)
+    cold = make_filter('robust', cfg, **CLEAN)
+    for filt in (warm, cold):
+        feed(filt, [(first.travel, first.sensor, first.colour)])
+    assert warm.identified and not cold.identified
+    assert warm.length() == pytest.approx(first.true_length, abs=1e-9)
+
+
+def test_warm_start_clean_within_about_one_event_and_never_a_wrong_prior():
+    # The mixture prior with outlier 1e-5 and no conditional check: most lengths are
+    # declared at the second detection (the first leaves the +-dc candidates of the same
+    # colour, 4 sigma away, e^-8 each), the prior's uniform part still keeps a 3 m-off
+    # prior (1 m from a candidate, the truth 6 sigma away) from declaring on its own.
+    cfg = dc2_dm16()
+    lengths = np.arange(10.0, 50.0, 0.37)
+    mixture = dict(CLEAN, prior_outlier=1e-5, prior_confirm=None)
+    cold = evaluate(cfg, 'robust', lengths, params=CLEAN)
+    good = evaluate(cfg, 'robust', lengths, params=mixture, prior_offset=0.0, prior_sigma=0.5)
+    assert all(r.identified and not r.wrong for r in good + cold)
+    quick = sum(r.events <= 2 for r in good) / len(good)
+    assert quick > 0.6 > sum(r.events <= 2 for r in cold) / len(cold)
+    assert summarize(good).distance['mean'] < 0.8 * summarize(cold).distance['mean']
+    for offset in (3.0, -3.0):
+        off = evaluate(cfg, 'robust', lengths, params=mixture, prior_offset=offset,
+                       prior_sigma=0.5)
+        assert not any(r.wrong for r in off)
+    # Trusting the prior more (outlier 1e-9) is what a 3 m-off prior punishes.
+    trusted = dict(CLEAN, prior_outlier=1e-9, prior_confirm=None)
+    off = evaluate(cfg, 'robust', lengths, params=trusted, prior_offset=3.0, prior_sigma=0.5)
+    assert any(r.wrong for r in off)
+
+
 def test_prior_alone_is_never_declared():
     cfg = load_config('paper29')
     event = [(-0.1, 3, 3)]
