@@ -63,23 +63,33 @@ class StampOrder:
         if stamp < last[stream]:
             self.counters['backwards'] += 1
             return [], 'backwards'
-        if (stamp, stream) < self.released:
+        released_stamp, released_stream = self.released
+        # (stamp, stream) < self.released, without building tuples (this runs per message)
+        if stamp < released_stamp or (stamp == released_stamp and stream < released_stream):
             self.counters['late'] += 1
             return [], 'late'
         last[stream] = stamp
         heap = self.heap
         heapq.heappush(heap, Input(stamp, stream, self.seq, value, extra))
         self.seq += 1
-        # Release what no input still to come can precede (see the module docstring).
+        # Release what no input still to come can precede (see the module docstring): an
+        # input at or below the horizon, or one that sorts before the other stream's newest,
+        # i.e. (s, ENCODER) < (last colour, COLOURS) <=> s <= last colour, and
+        # (s, COLOURS) < (last encoder, ENCODER) <=> s < last encoder.
+        last_encoder, last_colour = last
+        # max(last), the same pick with NaN
+        horizon = (last_colour if last_colour > last_encoder else last_encoder) - self.max_skew
         out = []
-        horizon = max(last) - self.max_skew
         while heap:
             item = heap[0]
-            other = 1 - item.stream
-            if not (item.stamp <= horizon or (item.stamp, item.stream) < (last[other], other)):
-                break
-            heapq.heappop(heap)
-            out.append(item)
+            item_stamp = item[0]
+            if not item_stamp <= horizon:
+                if item[1] == ENCODER:
+                    if not item_stamp <= last_colour:
+                        break
+                elif not item_stamp < last_encoder:
+                    break
+            out.append(heapq.heappop(heap))
         if out:
             last_out = out[-1]
             key = (last_out.stamp, last_out.stream)

@@ -56,6 +56,8 @@ def joint_state_to_angle(msg: Any, drum_joint: str) -> tuple[float, float] | str
 def image_bytes(data: Any) -> np.ndarray:
     """The data field as a flat uint8 array (array.array, bytes, list or numpy)."""
     if isinstance(data, np.ndarray):
+        if data.dtype == np.uint8 and data.ndim == 1:   # rosbags' messages: as they are
+            return data
         return data.reshape(-1).astype(np.uint8, copy=False)
     try:
         return np.frombuffer(data, dtype=np.uint8)

@@ -6,7 +6,6 @@ the lengths the node published. Messages may be rclpy's or rosbags' (same field 
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Any
 
 from cable_vernier.core.config import WinchConfig
@@ -27,17 +26,29 @@ def format_value(value: Any) -> str:
     return str(value)
 
 
-@dataclass
 class Output:
     """What one input released: lengths (each with the header of its joint_states message)
     and the matched sensor events."""
 
-    lengths: list[tuple[LengthSample, Any]] = field(default_factory=list)
-    events: list[VernierEvent] = field(default_factory=list)
+    __slots__ = ('lengths', 'events')
+
+    def __init__(self, lengths: list[tuple[LengthSample, Any]] | None = None,
+                 events: list[VernierEvent] | None = None) -> None:
+        # a plain slotted class: one is made per input message (replay runs at kHz rates)
+        self.lengths = [] if lengths is None else lengths
+        self.events = [] if events is None else events
 
     def extend(self, other: 'Output') -> None:
         self.lengths += other.lengths
         self.events += other.events
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Output):
+            return NotImplemented
+        return self.lengths == other.lengths and self.events == other.events
+
+    def __repr__(self) -> str:
+        return f'Output(lengths={self.lengths!r}, events={self.events!r})'
 
 
 class WinchPipeline:
@@ -92,16 +103,18 @@ class WinchPipeline:
     def run(self, items) -> Output:
         out = Output()
         est = self.estimator
+        lengths = out.lengths
+        events = out.events
         for item in items:
             if item.stream == ENCODER:
                 sample = est.on_encoder(item.stamp, item.value)
                 self.last_angle = item.value
                 self.last_stamp = item.stamp
                 if sample is not None:
-                    out.lengths.append((sample, item.extra))
+                    lengths.append((sample, item.extra))
             else:
                 est.on_colours(item.stamp, item.value)
-            out.events += est.pop_events()
+            events += est.pop_events()
         return out
 
     def reset(self) -> None:
