@@ -6,7 +6,10 @@ simulator: the drum coils at 12 rad/s for DURATION s, so the estimator initializ
 tracks. Timed on the same bag in the same run (best of REPEATS):
 
 - read_deserialize: every message read and deserialized with rosbags, nothing else (the
-  baseline: what any replay has to pay);
+  baseline: a bare rosbags loop);
+- read_only: every message read with rosbags, not deserialized (the floor of bag reading);
+- read_decode: read with rosbags and decoded with the decoders replay uses
+  (``BagReader.decoder``: the fast JointState / Image path, rosbags for anything else);
 - replay: ``cable_vernier.bag.replay`` without an output bag (conversions, StampOrder,
   estimator, error statistics);
 - replay_out: the same, writing cable_length, vernier_events and /diagnostics into a bag;
@@ -32,6 +35,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer  # noqa: E402
 from rosbags.typesys import get_typestore, Stores  # noqa: E402
 
+from cable_vernier.bag.io import BagReader  # noqa: E402
 from cable_vernier.bag.replay import replay_bag  # noqa: E402
 from cable_vernier.config_file import load_config  # noqa: E402
 from cable_vernier.core.estimator import LengthEstimator  # noqa: E402
@@ -92,6 +96,27 @@ def read_deserialize(path):
     return count
 
 
+def read_only(path):
+    count = 0
+    with Reader(path) as reader:
+        for _ in reader.messages():
+            count += 1
+    return count
+
+
+def read_decode(path):
+    count = 0
+    with BagReader(path) as bag:
+        decoders = {}
+        for topic, msgtype, _, data in bag.raw_messages():
+            decode = decoders.get(topic)
+            if decode is None:
+                decode = decoders[topic] = bag.decoder(topic, msgtype)
+            decode(data)
+            count += 1
+    return count
+
+
 def estimator_only(config, inputs):
     est = LengthEstimator(config)
     lengths = 0
@@ -147,6 +172,8 @@ def main():
             path = os.path.join(work, f'bag_{name}')
             build_bag(path, plugin, config)
             bare, count = best(lambda: read_deserialize(path))
+            raw_read, _ = best(lambda: read_only(path))
+            decoded, _ = best(lambda: read_decode(path))
             full, (report, _) = best(lambda: replay_bag(path, config=config))
             out = os.path.join(work, f'out_{name}')
 
@@ -158,6 +185,10 @@ def main():
             entry = {
                 'read_deserialize_s': round(bare, 4),
                 'read_deserialize_x_realtime': round(DURATION / bare, 1),
+                'read_only_s': round(raw_read, 4),
+                'read_only_x_realtime': round(DURATION / raw_read, 1),
+                'read_decode_s': round(decoded, 4),
+                'read_decode_x_realtime': round(DURATION / decoded, 1),
                 'replay_s': round(full, 4), 'replay_x_realtime': round(DURATION / full, 1),
                 'replay_out_s': round(full_out, 4),
                 'replay_out_x_realtime': round(DURATION / full_out, 1),
@@ -166,7 +197,8 @@ def main():
                 'initialized_at': winch['initialized_at'],
             }
             result['storages'][name] = entry
-            print(f'bench_replay {name}: bare {DURATION / bare:.1f}x, replay '
+            print(f'bench_replay {name}: bare {DURATION / bare:.1f}x, read+decode '
+                  f'{DURATION / decoded:.1f}x, replay '
                   f'{DURATION / full:.1f}x, with output {DURATION / full_out:.1f}x real time',
                   file=progress)
         messages = deserialized(os.path.join(work, 'bag_mcap'))
@@ -177,6 +209,8 @@ def main():
         core, lengths = best(lambda: estimator_only(config, inputs))
         result['estimator_only_s'] = round(core, 4)
         result['estimator_only_x_realtime'] = round(DURATION / core, 1)
+        for entry in result['storages'].values():
+            entry['replay_vs_estimator_time'] = round(entry['replay_s'] / core, 2)
         result['target_x_realtime'] = 100
         result['target_met'] = result['storages']['mcap']['replay_x_realtime'] >= 100
         print(json.dumps(result, indent=2))

@@ -10,7 +10,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 
 import cable_vernier.ros  # noqa: F401  (before rclpy: discovery confined to this host)
-from cable_vernier.bag.fast_cdr import fast_decoder, IMAGE, JOINT_STATE
+from cable_vernier.bag.fast_cdr import encode_joint_state, fast_decoder, IMAGE, JOINT_STATE
 from cable_vernier.bag.io import BagReader, with_fallback
 from rclpy.serialization import serialize_message  # noqa: I100
 from sensor_msgs.msg import Image as RclpyImage, JointState as RclpyJointState
@@ -226,3 +226,16 @@ def test_bag_reader_decodes_like_rosbags(tmp_path):
     assert [o[0] for o in want].count('error') == 1
     assert [o[0] for _, o in got] == [o[0] for o in want]
     assert [o for _, o in got if o[0] == 'ok'] == [o for o in want if o[0] == 'ok']
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.tuples(sec, nanosec), text, st.lists(text, max_size=4), doubles, doubles, doubles,
+       st.booleans())
+def test_joint_state_encoder_writes_rosbags_bytes(stamp, frame_id, names, position, velocity,
+                                                  effort, as_arrays):
+    """replay's cable_length bytes are rosbags' serialize_cdr bytes (tuples or arrays in)."""
+    want = bytes(STORE.serialize_cdr(rosbags_joint_state(stamp, frame_id, names, position,
+                                                         velocity, effort), JOINT_STATE))
+    values = [np.array(v, dtype=np.float64) if as_arrays else tuple(v)
+              for v in (position, velocity, effort)]
+    assert encode_joint_state(*stamp, frame_id, names, *values) == want

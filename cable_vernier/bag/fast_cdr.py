@@ -171,6 +171,39 @@ def make_image_decoder(classes: dict[str, Any], max_sequence: int = _DEFAULT_MAX
     return decode
 
 
+def encode_joint_state(sec: int, nanosec: int, frame_id: str, names: list[str],
+                       position: Any, velocity: Any, effort: Any) -> bytes:
+    """Little-endian CDR of a sensor_msgs/JointState, byte for byte what rosbags'
+    ``serialize_cdr`` writes (zero padding), for replay's cable_length output. Raises
+    (struct.error, UnicodeEncodeError, ...) where rosbags would too or could differ; callers
+    fall back to rosbags."""
+    out = bytearray(b'\x00\x01\x00\x00')
+    out += _STAMP_STRING.pack(sec, nanosec, len(frame_id.encode()) + 1)
+    out += frame_id.encode()
+    out += b'\x00'
+    out += bytes(-len(out) & 3)
+    out += _UINT32.pack(len(names))
+    for name in names:
+        out += bytes(-len(out) & 3)
+        data = name.encode()
+        out += _UINT32.pack(len(data) + 1)
+        out += data
+        out += b'\x00'
+    for values in (position, velocity, effort):
+        if isinstance(values, np.ndarray):
+            if values.ndim != 1:
+                raise ValueError('not a sequence')
+            packed = values.astype('<f8', copy=False).tobytes()
+        else:   # a short tuple or list of floats (replay's one length)
+            packed = struct.pack(f'<{len(values)}d', *values)
+        out += bytes(-len(out) & 3)
+        out += _UINT32.pack(len(packed) // 8)
+        if packed:
+            out += bytes(-(len(out) - 4) & 7)
+            out += packed
+    return bytes(out)
+
+
 def fast_decoder(msgtype: str, typestore: Any) -> Callable[[bytes], Any] | None:
     """The fast decoder for ``msgtype`` with ``typestore``'s classes, or None (no fast path:
     another type, a big-endian host, or a typestore whose definition of the type differs from

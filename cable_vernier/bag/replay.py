@@ -29,6 +29,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from cable_vernier.bag.errors import MissingTopicError
+from cable_vernier.bag.fast_cdr import encode_joint_state
 from cable_vernier.bag.io import BagReader, BagWriter, message_class
 from cable_vernier.core.config import WinchConfig
 from cable_vernier.core.errors import ConfigError
@@ -387,6 +388,16 @@ class Replay:
         return self.Time(sec=int(sec), nanosec=int(nanosec))
 
     def write_length(self, w: WinchRun, timestamp: int, header: Any, sample: Any) -> None:
+        topic = topic_in(w.namespace, 'cable_length')
+        try:  # rosbags' bytes, built directly (serializing a message object is the slow part)
+            data = encode_joint_state(int(header.stamp.sec), int(header.stamp.nanosec),
+                                      header.frame_id, [w.setup.cable_name],
+                                      (float(sample.length),), (float(sample.velocity),), ())
+        except Exception:  # anything odd: rosbags serializes it (or says why it cannot)
+            data = None
+        if data is not None:
+            self.writer.write_raw(topic, timestamp, data)
+            return
         msg = self.JointState(
             header=self.Header(stamp=self.stamp_msg(header.stamp.sec, header.stamp.nanosec),
                                frame_id=header.frame_id),
