@@ -511,9 +511,11 @@ class RobustParams:
     declared when the posterior of the best hypothesis is at least 1 - alpha.
     prior_length / prior_sigma: warm start (length at travel 0 saved before a restart);
     prior_outlier is the probability that this prior is wrong (the cable moved while
-    off), so the prior is a Gaussian mixed with a uniform and is only ever confirmed by
-    events, never declared on its own: at least ``prior_min_matches`` matched events, and
-    the events alone (flat prior) must give the hypothesis 1 - ``prior_confirm``.
+    off), so the prior is a Gaussian mixed with a uniform: it can favour a length by a
+    bounded ratio only, the events must fit it and bring the rest. Given a wrong prior the
+    wrong declarations are bounded by ``prior_confirm`` (None: not checked): the events alone
+    (flat prior) must give the hypothesis 1 - prior_confirm. At least
+    ``prior_min_matches`` detections must be matched with their colour.
     grid_step: spacing of the initial-length grid, m. prune: hypotheses more than this
     many nats below the best are dropped. length_min / length_max: what is known of the
     initial length (default the physical range 0..rho_max). fail_p: the data are declared
@@ -810,8 +812,9 @@ class RobustFilter(InitFilter):
         total = float(weights.sum()) + self.pruned_mass
         # The declared hypothesis is "the initial length is within the resolution of the
         # declared one" (any other association is at least one event step away): its
-        # posterior includes the whole timing spread of the cluster, not only the gate.
-        radius = self.tables.resolution
+        # posterior includes the cluster's timing spread to 8 sigma (past the 5 sigma gate,
+        # ~1e-5 of it after one event), never another association's tail.
+        radius = min(self.tables.resolution, 8.0 * self.sigma_now())
         near = np.abs(self.L0 - self.L0[b]) <= radius
         self._posterior = float(weights[near].sum()) / total
         if self._posterior < 1.0 - self.params.alpha:
