@@ -52,3 +52,15 @@ def test_the_check_sees_a_length_off_by_40_cm():
     assert row['declarations'] >= 1
     assert row['wrong_declarations'] == row['declarations']
     assert row['wrong_samples'] == row['published']
+
+
+@pytest.mark.parametrize('offset', [0.3, 2.0])
+def test_a_stale_warm_start_prior_is_never_published(offset):
+    # Regression: the node's warm start (state file, warm_start_sigma 5 cm) tracked at once;
+    # a prior 0.3 m off (the drum turned, or the encoder restarted, while the node was down)
+    # was published for ~4 s at 35 m before the length was lost, and one 2 m (= dc) off
+    # passed a 2-event confirmation. Priors now go to the identification filter.
+    row = bench_safety.run_case(35.0, 1, 'unknown', 200.0, 'paper29_60m', prior=offset)
+    assert row['declarations'] >= 1, describe(row)
+    assert row['wrong_declarations'] == 0, describe(row)
+    assert row['wrong_samples'] == 0, describe(row)

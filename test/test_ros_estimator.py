@@ -242,10 +242,13 @@ def test_warm_start_after_a_restart(tmp_path):
         probe.lengths.clear()
         est2 = EstimatorNode(context=ros.context, node_name='winch_estimator',
                              parameter_overrides=params({**FAST, 'state_file': str(state)}))
-        assert est2.estimator.state.value == 'tracking'     # a 5 cm prior tracks at once
+        # The prior is not published as such (a stale state file would be a wrong length):
+        # it goes to the identification filter, and the events confirm it while moving.
+        assert est2.known_length() is None
         ros.executor.add_node(est2)
-        assert probe.spin(lambda: len(probe.lengths) > 20)
-        assert abs(probe.lengths[0].position[0] - saved['length']) < 1e-3
+        assert not probe.spin(lambda: probe.lengths, 0.5)
+        assert probe.spin(lambda: mover.publish(Float64(data=-8.0)) or
+                          len(probe.lengths) > 20, 30.0)
         assert max(probe.errors()) < 0.05
 
 

@@ -116,7 +116,10 @@ class EstimatorParams:
     jump_tolerance: float = 0.5       # rad allowed beyond max_velocity * dt
     encoder_buffer: int = 4000        # encoder samples kept for time alignment
     colour_buffer: int = 4000         # colour readings waiting for the encoder
-    prior_track_sigma: float = 0.05   # a prior at least this good starts tracking directly
+    # A prior at least this good starts tracking (published once confirmed by events), a
+    # worse one goes to the identification filter. 0: every prior goes to the filter,
+    # because a stale prior one mark (dc) off passed a 2-event confirmation.
+    prior_track_sigma: float = 0.0
     blend_min: float = 0.03           # m; a layer change known worse is crossed in 3 steps
     confirm_events: int = 2           # events that must fit an identified length before use
     # An identified length is published only once the strain model knows it to this, m: a
@@ -478,6 +481,7 @@ class LengthEstimator:
         self._confirm_left = 0
         self._confirm_reason = ''
         self._settling = False        # confirmed; waiting for the strain to be known
+        self._settle_strain = True    # whether to wait for it (not after a tracked prior)
         self._events_tracked = 0
         self._tracks = [_Track('no strain', False), _Track('strain', True)]
         self._active = self._tracks[0]
@@ -605,7 +609,11 @@ class LengthEstimator:
             t = self._times[-1] if self._times else 0.0
             r, _ = self._layer_prior(self._layer_of(length))
             theta = self._angles[-1] if self._angles else angle
-            self._start_tracking(length + r * (theta - angle), sigma, theta, t, 'prior')
+            # Tracked from the prior but published only once events fit it: a state file
+            # goes stale when the drum turned while the node was down (0.3 m off was
+            # published for seconds before the length was lost).
+            self._start_tracking(length + r * (theta - angle), sigma, theta, t, 'prior',
+                                 confirm=True, settle_strain=False)
             return
         self._prior = (length, sigma, angle)
         if self._angles:
@@ -667,7 +675,8 @@ class LengthEstimator:
         return _SimpleInitFilter(self.config, self._by_key, p.odometry_sigma_rel)
 
     def _start_tracking(self, length: float, sigma: float, theta: float, stamp: float,
-                        reason: str, lever: float = 0.0, confirm: bool = False) -> None:
+                        reason: str, lever: float = 0.0, confirm: bool = False,
+                        settle_strain: bool = True) -> None:
         p = self.params
         self._clear_tracking()
         self._tracking = True
@@ -690,6 +699,7 @@ class LengthEstimator:
             # a strain that moved every event, shows there, not in the published length).
             self._confirm_left = p.confirm_events
             self._confirm_reason = reason
+            self._settle_strain = settle_strain
             LOG.info('length identified at t=%.3f (%s): confirming', stamp, reason)
             return
         self._transition(EstimatorState.TRACKING, reason, stamp)
@@ -1213,6 +1223,8 @@ class LengthEstimator:
         """
         p = self.params
         plain, strained = self._tracks
+        if not self._settle_strain:
+            return False
         var_strained = strained.variance(theta, self._travel, p.length_noise)
         self._settling = True
         if var_strained > p.declare_sigma ** 2:
