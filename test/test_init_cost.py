@@ -75,3 +75,17 @@ def test_alpha_curve(tmp_path, capsys):
     assert rows[1]['distance']['mean'] >= rows[0]['distance']['mean']
     assert path.read_bytes()[:4] == b'\x89PNG'
     assert main(['init-cost', '--config', 'paper29', '--alphas', '1e-3']) == 2
+
+
+def test_warm_start_rule_flags(capsys):
+    # Clean data: the default conditional check leaves a correct prior no say; turning it
+    # off (--prior-confirm 1) with a more trusted prior makes the same streams faster.
+    argv = [*GEOMETRY, '--rho-min', '20', '--rho-max', '30', '--step', '0.25', '--method',
+            'robust', '--prior-offset', '0', '--prior-sigma', '0.5']
+    cold = run_json(capsys, *GEOMETRY, '--rho-min', '20', '--rho-max', '30', '--step', '0.25',
+                    '--method', 'robust')
+    default = run_json(capsys, *argv)
+    mixture = run_json(capsys, *argv, '--prior-confirm', '1', '--prior-outlier', '1e-5')
+    assert default['distance'] == cold['distance']
+    assert mixture['wrong'] == 0 and mixture['identified'] == mixture['trials']
+    assert mixture['distance']['mean'] < 0.8 * cold['distance']['mean']
