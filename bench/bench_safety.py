@@ -266,6 +266,26 @@ def grid(quick: bool = False, seeds: int = 2) -> list[dict[str, Any]]:
             ('unknown', 'known'), ('clean', 'paper29_60m'), (2.0, 8.0)):
         cases.append({'length': length, 'seed': seed, 'geometry': geometry, 'rate': 200.0,
                       'noise': noise, 'auto_velocity': velocity, 'drum': 'sim_default'})
+    # Beyond the node's defaults: cable strain, a stale warm-start prior (the state file),
+    # deeper drums (more layers than the radius guess), a wrong coiled_at_zero, and back and
+    # forth motion from power-up instead of auto-init.
+    for length in (12.0, 22.0, 35.0, 45.0, 58.0):
+        for strain, geometry in itertools.product((0.003, 0.01, -0.005), ('unknown', 'known')):
+            cases.append({'length': length, 'seed': 1, 'geometry': geometry, 'rate': 200.0,
+                          'noise': 'paper29_60m', 'strain': strain})
+        for prior in (0.03, 0.3, 2.0, 4.0):
+            cases.append({'length': length, 'seed': 1, 'geometry': 'unknown', 'rate': 200.0,
+                          'noise': 'paper29_60m', 'prior': prior})
+        for coiled in (95.0, 130.0):
+            cases.append({'length': length, 'seed': 1, 'geometry': 'unknown', 'rate': 200.0,
+                          'noise': 'paper29_60m', 'drum_overrides': {'coiled_at_zero': coiled}})
+        for error in (3.0, -3.0, 10.0):
+            cases.append({'length': length, 'seed': 1, 'geometry': 'known', 'rate': 200.0,
+                          'noise': 'paper29_60m', 'coiled_error': error})
+        for geometry, noise in itertools.product(('unknown', 'known'),
+                                                 ('paper29_60m', 'misreads5')):
+            cases.append({'length': length, 'seed': 2, 'geometry': geometry, 'rate': 200.0,
+                          'noise': noise, 'motion': 'oscillate'})
     return cases
 
 
@@ -273,7 +293,8 @@ def _run(case: dict[str, Any]) -> dict[str, Any]:
     return run_case(**case)
 
 
-KEYS = ('length', 'seed', 'geometry', 'rate', 'noise', 'auto_velocity', 'drum')
+KEYS = ('length', 'seed', 'geometry', 'rate', 'noise', 'auto_velocity', 'drum', 'strain',
+        'prior', 'drum_overrides', 'coiled_error', 'motion')
 
 
 def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -285,7 +306,8 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
         'declarations': sum(r['declarations'] for r in rows),
         'wrong_declarations': sum(r['wrong_declarations'] for r in rows),
         'never_identified': sum(1 for r in rows if r['declarations'] == 0),
-        'auto_init_failed': sum(1 for r in rows if r['auto_init'] != 'identified'),
+        'auto_init_failed': sum(1 for r in rows if r['auto_init'] not in ('identified',
+                                                                          'none')),
         'lost': sum(r['lost'] for r in rows),
         'worst_error': worst['worst_error'],
         'worst_case': {k: worst[k] for k in KEYS},
