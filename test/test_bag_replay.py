@@ -26,7 +26,7 @@ IMAGE = 'sensor_msgs/msg/Image'
 PLUGINS = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 CONFIG = load_config('paper29')
 RATE = 500.0
-SECONDS = 5.0
+SECONDS = 8.0   # the estimator needs ~3.5 s of coiling at 12 rad/s to publish a length
 
 
 def stamp(t):
