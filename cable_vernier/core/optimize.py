@@ -82,6 +82,7 @@ def grid_count(low: Fraction, high: Fraction, step: Fraction) -> int:
     return int((high - low) // step) + 1
 
 
+@dataclass(eq=False)
 class Sweep:
     """The statistics of eq. (4) for many dm at one dc (aligned numpy arrays).
 
@@ -90,23 +91,19 @@ class Sweep:
     events).
     """
 
-    def __init__(self, dc: Fraction, marks: int, height: Fraction, scale: int,
-                 dm: np.ndarray, sensors: np.ndarray, rho_max: np.ndarray,
-                 distinct: np.ndarray, min_delta: np.ndarray, min_count: np.ndarray,
-                 mean: np.ndarray, variance: np.ndarray, travel: np.ndarray) -> None:
-        self.dc = dc
-        self.marks = marks
-        self.height = height
-        self.scale = scale
-        self.dm = dm
-        self.sensors = sensors
-        self.rho_max = rho_max
-        self.distinct = distinct
-        self.min_delta = min_delta
-        self.min_count = min_count
-        self.mean = mean
-        self.variance = variance
-        self.travel = travel
+    dc: Fraction
+    marks: int
+    height: Fraction
+    scale: int
+    dm: np.ndarray
+    sensors: np.ndarray
+    rho_max: np.ndarray
+    distinct: np.ndarray
+    min_delta: np.ndarray
+    min_count: np.ndarray
+    mean: np.ndarray
+    variance: np.ndarray
+    travel: np.ndarray
 
     def __len__(self) -> int:
         return int(self.dm.size)
