@@ -33,6 +33,7 @@ shows a mark over too long a travel or without drum motion is 'stuck'; both are 
 """
 from __future__ import annotations
 
+from bisect import bisect_left
 from collections import deque
 from dataclasses import dataclass, field, replace
 from enum import Enum
@@ -65,6 +66,29 @@ class LengthSample(NamedTuple):
     length: float                     # m
     velocity: float                   # m/s (positive when paying out)
     sigma: float                      # m, standard deviation of length
+
+
+class FeedResult:
+    """What :meth:`LengthEstimator.feed` gave for a batch of inputs: the length samples as
+    arrays (``index``: the input that gave each) and the events with their input's index."""
+
+    __slots__ = ('index', 'stamp', 'length', 'velocity', 'sigma', 'events')
+
+    def __init__(self, index: np.ndarray, stamp: np.ndarray, length: np.ndarray,
+                 velocity: np.ndarray, sigma: np.ndarray,
+                 events: list[tuple[int, list['VernierEvent']]]) -> None:
+        self.index = index
+        self.stamp = stamp
+        self.length = length
+        self.velocity = velocity
+        self.sigma = sigma
+        self.events = events
+
+    def samples(self) -> list[tuple[int, LengthSample]]:
+        """(input index, LengthSample) pairs, as the per-input calls return them."""
+        return [(int(i), LengthSample(t, x, v, s)) for i, t, x, v, s in zip(
+            self.index.tolist(), self.stamp.tolist(), self.length.tolist(),
+            self.velocity.tolist(), self.sigma.tolist())]
 
 
 @dataclass(frozen=True)
@@ -385,6 +409,8 @@ class LengthEstimator:
         self._gate_max = p.gate_max_fraction * self.dc
         self.transitions: list[tuple[float, str, str, str]] = []
         self.counters: dict[str, int] = {}
+        # Inputs feed() did as arrays (not a counter of the estimator's: never published).
+        self.fed_as_arrays = 0
         self.reset()
 
     # Layers ------------------------------------------------------------------------------
@@ -1383,3 +1409,220 @@ class LengthEstimator:
             self._track_bounds(track)
         LOG.debug('layer change %d learned at %.4f m (+- %.4f)', index, self._bounds[index],
                   math.sqrt(var))
+
+    # Batch input -------------------------------------------------------------------------
+    def feed(self, kinds: Any, stamps: Any, refs: Any, angles: Any, rows: Any) -> FeedResult:
+        """Inputs in their processing order, exactly as ``on_encoder`` / ``on_colours``
+        called one by one (then ``pop_events`` after each), but cheaper.
+
+        Input ``i`` is an encoder sample when ``kinds[i] == 0`` (angle ``angles[refs[i]]``),
+        else a colour reading (``rows[refs[i]]``: one (sensors, 3) RGB or (sensors,) id row;
+        ``rows`` an array of rows, or a list when they differ).
+        While tracking, a stretch of encoder samples that cross nothing (no layer threshold,
+        no sensor-health limit, no jump) with colour readings that show no mark is done with
+        array arithmetic: the same float operations in the same order as the per-input
+        code, so every length, velocity and sigma is the same float. Anything else (events,
+        marks in view, identification, bad inputs) goes through the per-input calls.
+        """
+        kinds = np.asarray(kinds)
+        stamps = np.asarray(stamps, dtype=np.float64)
+        refs = np.asarray(refs, dtype=np.int64)
+        n = int(kinds.shape[0])
+        p = self.params
+        enc_pos = np.flatnonzero(kinds == 0)
+        col_pos = np.flatnonzero(kinds != 0)
+        e_t = stamps[enc_pos]
+        e_a = np.asarray(angles, dtype=np.float64)[refs[enc_pos]] if enc_pos.size \
+            else np.zeros(0)
+        c_t = stamps[col_pos] - p.colour_latency
+        if self._times:
+            t0, a0 = float(self._times[-1]), float(self._angles[-1])
+        else:
+            t0 = a0 = math.nan
+        prev_t = np.concatenate(([t0], e_t[:-1]))
+        prev_a = np.concatenate(([a0], e_a[:-1]))
+        dt = e_t - prev_t
+        dtheta = e_a - prev_a
+        with np.errstate(invalid='ignore', divide='ignore'):
+            e_ok = ((e_t > prev_t) & np.isfinite(e_t) & np.isfinite(e_a)
+                    & ~(np.abs(dtheta) > p.max_velocity * dt + p.jump_tolerance))
+            rate = 0.2 * dtheta / dt          # the velocity filter's input (on_encoder)
+        step = np.abs(dtheta)
+        c0 = self._last_colour_stamp
+        prev_c = np.concatenate(([c0], c_t[:-1]))
+        # The newest encoder stamp before each reading: it is processed at once (not held)
+        # when not newer than that.
+        before = np.searchsorted(enc_pos, col_pos) - 1
+        enc_before = np.where(before >= 0, e_t[np.maximum(before, 0)] if e_t.size else t0, t0)
+        c_ok = np.isfinite(c_t) & (c_t > prev_c) & (c_t <= enc_before)
+        if col_pos.size:
+            c_ok &= self._quiet_rows(rows, refs[col_pos])
+        plain = np.zeros(n, dtype=bool)
+        plain[enc_pos] = e_ok
+        plain[col_pos] = c_ok
+        enc_list = enc_pos.tolist()
+        col_list = col_pos.tolist()
+        kind_list = kinds.tolist()
+        stamp_list = stamps.tolist()
+        ref_list = refs.tolist()
+        index_parts: list[Any] = []
+        stamp_parts: list[Any] = []
+        length_parts: list[Any] = []
+        velocity_parts: list[Any] = []
+        sigma_parts: list[Any] = []
+        single: list[tuple[int, LengthSample]] = []
+        events: list[tuple[int, list[VernierEvent]]] = []
+
+        def flush_single() -> None:
+            if single:
+                index_parts.append(np.array([i for i, _ in single], dtype=np.int64))
+                columns = np.array([s for _, s in single], dtype=np.float64).reshape(-1, 4)
+                stamp_parts.append(columns[:, 0])
+                length_parts.append(columns[:, 1])
+                velocity_parts.append(columns[:, 2])
+                sigma_parts.append(columns[:, 3])
+                single.clear()
+
+        i = 0
+        while i < n:
+            end = i
+            if plain[i] and self._quiet_state():
+                ek = bisect_left(enc_list, i)
+                ck = bisect_left(col_list, i)
+                last_t = float(e_t[ek - 1]) if ek else t0
+                last_a = float(e_a[ek - 1]) if ek else a0
+                last_c = float(c_t[ck - 1]) if ck else c0
+                if (last_t == self._times[-1] and last_a == self._angles[-1]
+                        and last_c == self._last_colour_stamp):
+                    end = self._plain_end(i, n, plain, enc_pos, ek, e_a)
+            if end > i:
+                ek = bisect_left(enc_list, i)
+                ej = bisect_left(enc_list, end)
+                ck = bisect_left(col_list, i)
+                cj = bisect_left(col_list, end)
+                if ej > ek:
+                    flush_single()
+                    self._plain_encoder(e_t[ek:ej], e_a[ek:ej], step[ek:ej], rate[ek:ej],
+                                        enc_pos[ek:ej], index_parts, stamp_parts,
+                                        length_parts, velocity_parts, sigma_parts)
+                if cj > ck:
+                    self._last_colour_stamp = float(c_t[cj - 1])
+                    self.counters['colour_readings'] += cj - ck
+                self.fed_as_arrays += end - i
+                i = end
+                continue
+            if kind_list[i] == 0:
+                sample = self.on_encoder(stamp_list[i], angles[ref_list[i]])
+                if sample is not None:
+                    single.append((i, sample))
+            else:
+                self.on_colours(stamp_list[i], rows[ref_list[i]])
+            if self._events_out:
+                events.append((i, self._events_out))
+                self._events_out = []
+            i += 1
+        flush_single()
+        if index_parts:
+            result = FeedResult(np.concatenate(index_parts), np.concatenate(stamp_parts),
+                                np.concatenate(length_parts), np.concatenate(velocity_parts),
+                                np.concatenate(sigma_parts), events)
+        else:
+            empty = np.zeros(0)
+            result = FeedResult(np.zeros(0, dtype=np.int64), empty, empty, empty, empty,
+                                events)
+        return result
+
+    def _quiet_state(self) -> bool:
+        """Tracking a published length with nothing open: no mark in view, nothing held."""
+        return (self._tracking and not self._confirm_left
+                and self.state is EstimatorState.TRACKING and not self._pending
+                and not self._pulses_on and not self._anchor_at_first_sample
+                and bool(self._times) and not any(self.classifier.state))
+
+    def _quiet_rows(self, rows: Any, refs: np.ndarray) -> np.ndarray:
+        """Colour rows that classify as no mark from the no-mark state (background only)."""
+        quiet = np.zeros(refs.shape[0], dtype=bool)
+        if not isinstance(rows, np.ndarray):
+            # Rows of several shapes (a list): one at a time, only the plain uint8 ones.
+            for j, ref in enumerate(refs.tolist()):
+                row = rows[ref]
+                if isinstance(row, np.ndarray) and row.dtype == np.uint8:
+                    quiet[j] = bool(self._quiet_rows(row[np.newaxis], np.zeros(1, np.int64))[0])
+            return quiet
+        if rows.dtype != np.uint8 or rows.shape[0] == 0:
+            return quiet
+        picked = rows[refs]
+        if rows.ndim == 3 and rows.shape[1:] == (self.sensors, 3):
+            diff = picked.astype(np.int64) - np.array(self.classifier.background, np.int64)
+            distance = (diff * diff).sum(axis=2)
+            return (distance <= self.classifier.enter2).all(axis=1)
+        if rows.ndim == 2 and rows.shape[1] == self.sensors:
+            return (picked == 0).all(axis=1)
+        return quiet
+
+    def _plain_end(self, i: int, n: int, plain: np.ndarray, enc_pos: np.ndarray, ek: int,
+                   e_a: np.ndarray) -> int:
+        """End of the stretch from input ``i`` that changes nothing but the odometry: plain
+        inputs whose encoder samples stay inside the health limits and cross no layer
+        threshold of either track (looked at in growing windows)."""
+        track = self._active
+        lo, hi = self._health_lo, self._health_hi
+        width = 64
+        start = i
+        while True:
+            stop = min(n, start + width)
+            ok = plain[start:stop].copy()
+            ej = int(np.searchsorted(enc_pos, stop))
+            if ej > ek:
+                angle = e_a[ek:ej]
+                rho = track.rho_a + track.r * (angle - track.theta_a)
+                good = (lo <= rho) & (rho <= hi)
+                if self._bounds:
+                    for other in self._tracks:
+                        bounds = other.bounds
+                        pos = other.pos
+                        there = other.rho_a + other.r * (angle - other.theta_a)
+                        if pos < len(bounds):
+                            good &= ~(there < bounds[pos])
+                        if pos > 0:
+                            good &= ~(there > bounds[pos - 1])
+                ok[enc_pos[ek:ej] - start] &= good
+            bad = np.flatnonzero(~ok)
+            if bad.size:
+                return start + int(bad[0])
+            if stop == n:
+                return n
+            start = stop
+            ek = ej
+            width *= 4
+
+    def _plain_encoder(self, stamps: np.ndarray, angles: np.ndarray, step: np.ndarray,
+                       rate: np.ndarray, index: np.ndarray, index_parts: list,
+                       stamp_parts: list, length_parts: list, velocity_parts: list,
+                       sigma_parts: list) -> None:
+        """Encoder samples of a plain stretch: on_encoder's tracking path, as arrays."""
+        track = self._active
+        r = track.r
+        travel = np.cumsum(np.concatenate(([self._travel], step * r)))[1:]
+        self._travel = float(travel[-1])
+        velocity = self._velocity
+        velocities = []
+        for x in rate.tolist():
+            velocity = 0.8 * velocity + x
+            velocities.append(velocity)
+        self._velocity = velocity
+        self._times.extend(stamps.tolist())
+        self._angles.extend(angles.tolist())
+        self.counters['encoder_samples'] += int(stamps.shape[0])
+        d = angles - track.theta_a
+        rho = track.rho_a + track.r * d
+        p00, p01, _, p11, _, _ = track.P
+        var = (p00 + 2.0 * d * p01 + d * d * p11
+               + self.params.length_noise * (travel - track.travel_a))
+        positive = var > 0.0
+        sigma = np.where(positive, np.sqrt(np.where(positive, var, 0.0)), 0.0)
+        index_parts.append(index)
+        stamp_parts.append(stamps)
+        length_parts.append(rho)
+        velocity_parts.append(track.r * np.array(velocities))
+        sigma_parts.append(sigma)
