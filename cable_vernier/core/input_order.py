@@ -116,3 +116,130 @@ class StampOrder:
     @property
     def pending(self) -> int:
         return len(self.heap)
+
+
+class BatchOrder:
+    """:class:`StampOrder` for many inputs at once (offline replay): the same rule, the same
+    releases and rejections, on plain numbers instead of :class:`Input` tuples.
+
+    Inputs are named by their push number (0, 1, ... over the object's life, rejected ones
+    included): ``push_many`` returns, per push, 0 (taken), 1 (backwards) or 2 (late) and how
+    many inputs had been released after it, and the push numbers in release order. Held
+    inputs stay between calls (each stream's held inputs are in push order, so the heap is
+    a merge of two queues).
+    """
+
+    TAKEN, BACKWARDS, LATE = 0, 1, 2
+
+    def __init__(self, max_skew: float = 0.1) -> None:
+        if not max_skew > 0:
+            raise ValueError(f'max_skew must be positive: {max_skew}')
+        self.max_skew = float(max_skew)
+        self.last = [-math.inf, -math.inf]
+        self.released: tuple[float, int] = (-math.inf, -1)
+        self.pushes = 0
+        self.held: tuple[list[tuple[float, int]], list[tuple[float, int]]] = ([], [])
+
+    def push_many(self, streams: list[int], stamps: list[float]
+                  ) -> tuple[list[int], list[int], list[int]]:
+        status: list[int] = []
+        counts: list[int] = []
+        out: list[int] = []
+        last_encoder, last_colour = self.last
+        released_stamp, released_stream = self.released
+        held_e, held_c = self.held
+        # Queues as lists with a read position (the heads are what the heap's top sees).
+        ie = ic = 0
+        number = self.pushes
+        skew = self.max_skew
+        add_status = status.append
+        add_count = counts.append
+        add_out = out.append
+        for stream, stamp in zip(streams, stamps):
+            if stream == ENCODER:
+                if stamp < last_encoder:
+                    add_status(1)
+                    add_count(len(out))
+                    number += 1
+                    continue
+            elif stream == COLOURS:
+                if stamp < last_colour:
+                    add_status(1)
+                    add_count(len(out))
+                    number += 1
+                    continue
+            else:
+                raise ValueError(f'unknown stream {stream}')
+            if stamp < released_stamp or (stamp == released_stamp
+                                          and stream < released_stream):
+                add_status(2)
+                add_count(len(out))
+                number += 1
+                continue
+            if stream == ENCODER:
+                last_encoder = stamp
+                held_e.append((stamp, number))
+            else:
+                last_colour = stamp
+                held_c.append((stamp, number))
+            number += 1
+            add_status(0)
+            horizon = (last_colour if last_colour > last_encoder else last_encoder) - skew
+            ne = len(held_e)
+            nc = len(held_c)
+            while True:
+                # The heap's top: the smaller (stamp, stream, push) of the two heads.
+                if ie < ne:
+                    te, pe = held_e[ie]
+                    if ic < nc:
+                        tc, pc = held_c[ic]
+                        take_encoder = te <= tc
+                    else:
+                        take_encoder = True
+                elif ic < nc:
+                    tc, pc = held_c[ic]
+                    take_encoder = False
+                else:
+                    break
+                if take_encoder:
+                    if not te <= horizon and not te <= last_colour:
+                        break
+                    add_out(pe)
+                    ie += 1
+                    if te > released_stamp or (te == released_stamp and released_stream < 0):
+                        released_stamp, released_stream = te, ENCODER
+                else:
+                    if not tc <= horizon and not tc < last_encoder:
+                        break
+                    add_out(pc)
+                    ic += 1
+                    if tc > released_stamp or (tc == released_stamp and released_stream < 1):
+                        released_stamp, released_stream = tc, COLOURS
+            add_count(len(out))
+            if ie > 256:
+                del held_e[:ie]
+                ie = 0
+            if ic > 256:
+                del held_c[:ic]
+                ic = 0
+        del held_e[:ie]
+        del held_c[:ic]
+        self.pushes = number
+        self.last = [last_encoder, last_colour]
+        self.released = (released_stamp, released_stream)
+        return status, counts, out
+
+    def flush(self) -> list[int]:
+        """Release everything held, in order."""
+        held_e, held_c = self.held
+        merged = sorted([(t, ENCODER, n) for t, n in held_e]
+                        + [(t, COLOURS, n) for t, n in held_c])
+        held_e.clear()
+        held_c.clear()
+        if merged:
+            self.released = max(self.released, merged[-1][:2])
+        return [n for _, _, n in merged]
+
+    def holding(self) -> list[int]:
+        """Push numbers of the inputs held back."""
+        return [n for _, n in self.held[0]] + [n for _, n in self.held[1]]
