@@ -47,76 +47,124 @@ def _header(raw: bytes, n: int) -> tuple[int, int, str, int] | None:
     return sec, nanosec, raw[16:end - 1].decode(), end
 
 
+def _doubles(raw: bytes, n: int, pos: int, max_sequence: int) -> tuple[int, int] | None:
+    """(offset, count) of a float64 sequence at ``pos``, or None."""
+    pos = (pos + 3) & -4
+    if pos + 4 > n:
+        return None
+    (count,) = _UINT32.unpack_from(raw, pos)
+    pos += 4
+    if pos + 8 * count > n or count > max_sequence:   # rosbags' check_sequence
+        return None
+    if count:
+        pos = ((pos + 3) & -8) + 4
+        if pos + 8 * count > n:
+            return None
+    return pos, count
+
+
+def parse_joint_state(raw: bytes, max_sequence: int = _DEFAULT_MAX_SEQUENCE
+                      ) -> tuple[int, int, str, list[str], tuple[tuple[int, int], ...]] | None:
+    """(sec, nanosec, frame_id, names, ((offset, count) of position, velocity, effort)) of
+    a JointState's CDR bytes, or None when not recognised exactly (see the module doc)."""
+    n = len(raw)
+    unpack_uint32 = _UINT32.unpack_from
+    try:
+        head = _header(raw, n)
+        if head is None:
+            return None
+        sec, nanosec, frame_id, pos = head
+        pos = (pos + 3) & -4
+        if pos + 4 > n:
+            return None
+        (count,) = unpack_uint32(raw, pos)
+        pos += 4
+        if pos + 5 * count > n or count > max_sequence:
+            return None
+        names = []
+        for _ in range(count):
+            pos = (pos + 3) & -4
+            if pos + 4 > n:
+                return None
+            (size,) = unpack_uint32(raw, pos)
+            end = pos + 4 + size
+            if size < 1 or end > n or raw[end - 1] != 0:
+                return None
+            names.append(raw[pos + 4:end - 1].decode())
+            pos = end
+        arrays = []
+        for _ in range(3):
+            found = _doubles(raw, n, pos, max_sequence)
+            if found is None:
+                return None
+            arrays.append(found)
+            pos = found[0] + 8 * found[1]
+    except (UnicodeDecodeError, struct.error, ValueError):
+        return None
+    if pos + 3 < n:   # rosbags: 'CDR message size mismatch'
+        return None
+    return sec, nanosec, frame_id, names, tuple(arrays)
+
+
 def make_joint_state_decoder(classes: dict[str, Any], max_sequence: int = _DEFAULT_MAX_SEQUENCE
                              ) -> Callable[[bytes], Any]:
     """bytes -> rosbags sensor_msgs/JointState, or None when not recognised exactly."""
     joint_state = classes[JOINT_STATE]
     header_cls = classes['std_msgs/msg/Header']
     time_cls = classes['builtin_interfaces/msg/Time']
-    unpack_uint32 = _UINT32.unpack_from
     frombuffer = np.frombuffer
-
-    def doubles(raw: bytes, n: int, pos: int) -> tuple[Any, int] | None:
-        pos = (pos + 3) & -4
-        if pos + 4 > n:
-            return None
-        (count,) = unpack_uint32(raw, pos)
-        pos += 4
-        if pos + 8 * count > n or count > max_sequence:   # rosbags' check_sequence
-            return None
-        if count:
-            pos = ((pos + 3) & -8) + 4
-            if pos + 8 * count > n:
-                return None
-        return frombuffer(raw, _FLOAT64, count, pos), pos + 8 * count
 
     def decode(raw: bytes) -> Any:
         if type(raw) is not bytes:
             raw = bytes(raw)
-        n = len(raw)
-        try:
-            head = _header(raw, n)
-            if head is None:
-                return None
-            sec, nanosec, frame_id, pos = head
-            pos = (pos + 3) & -4
-            if pos + 4 > n:
-                return None
-            (count,) = unpack_uint32(raw, pos)
-            pos += 4
-            if pos + 5 * count > n or count > max_sequence:
-                return None
-            names = []
-            for _ in range(count):
-                pos = (pos + 3) & -4
-                if pos + 4 > n:
-                    return None
-                (size,) = unpack_uint32(raw, pos)
-                end = pos + 4 + size
-                if size < 1 or end > n or raw[end - 1] != 0:
-                    return None
-                names.append(raw[pos + 4:end - 1].decode())
-                pos = end
-            found = doubles(raw, n, pos)
-            if found is None:
-                return None
-            position, pos = found
-            found = doubles(raw, n, pos)
-            if found is None:
-                return None
-            velocity, pos = found
-            found = doubles(raw, n, pos)
-            if found is None:
-                return None
-            effort, pos = found
-        except (UnicodeDecodeError, struct.error, ValueError):
+        parsed = parse_joint_state(raw, max_sequence)
+        if parsed is None:
             return None
-        if pos + 3 < n:   # rosbags: 'CDR message size mismatch'
-            return None
+        sec, nanosec, frame_id, names, arrays = parsed
+        position, velocity, effort = (frombuffer(raw, _FLOAT64, count, offset)
+                                      for offset, count in arrays)
         return joint_state(header_cls(time_cls(sec, nanosec), frame_id), names, position,
                            velocity, effort)
 
     return decode
+
+
+def parse_image(raw: bytes, max_sequence: int = _DEFAULT_MAX_SEQUENCE
+                ) -> tuple[int, int, str, int, int, str, int, int, int, int] | None:
+    """(sec, nanosec, frame_id, height, width, encoding, is_bigendian, step, data offset,
+    data size) of an Image's CDR bytes, or None when not recognised exactly."""
+    n = len(raw)
+    try:
+        head = _header(raw, n)
+        if head is None:
+            return None
+        sec, nanosec, frame_id, pos = head
+        pos = (pos + 3) & -4
+        if pos + 12 > n:
+            return None
+        height, width = _IMAGE_SIZE.unpack_from(raw, pos)
+        (size,) = _UINT32.unpack_from(raw, pos + 8)
+        pos += 8
+        end = pos + 4 + size
+        if size < 1 or end > n or raw[end - 1] != 0:
+            return None
+        encoding = raw[pos + 4:end - 1].decode()
+        if end + 1 > n:
+            return None
+        is_bigendian = raw[end]
+        pos = (end + 1 + 3) & -4
+        if pos + 8 > n:
+            return None
+        (step,) = _UINT32.unpack_from(raw, pos)
+        (count,) = _UINT32.unpack_from(raw, pos + 4)
+        pos += 8
+        if pos + count > n or count > max_sequence:
+            return None
+    except (UnicodeDecodeError, struct.error, ValueError):
+        return None
+    if pos + count + 3 < n:
+        return None
+    return sec, nanosec, frame_id, height, width, encoding, is_bigendian, step, pos, count
 
 
 def make_image_decoder(classes: dict[str, Any], max_sequence: int = _DEFAULT_MAX_SEQUENCE
@@ -125,50 +173,121 @@ def make_image_decoder(classes: dict[str, Any], max_sequence: int = _DEFAULT_MAX
     image = classes[IMAGE]
     header_cls = classes['std_msgs/msg/Header']
     time_cls = classes['builtin_interfaces/msg/Time']
-    unpack_uint32 = _UINT32.unpack_from
-    unpack_size = _IMAGE_SIZE.unpack_from
     frombuffer = np.frombuffer
 
     def decode(raw: bytes) -> Any:
         if type(raw) is not bytes:
             raw = bytes(raw)
-        n = len(raw)
-        try:
-            head = _header(raw, n)
-            if head is None:
-                return None
-            sec, nanosec, frame_id, pos = head
-            pos = (pos + 3) & -4
-            if pos + 12 > n:
-                return None
-            height, width = unpack_size(raw, pos)
-            (size,) = unpack_uint32(raw, pos + 8)
-            pos += 8
-            end = pos + 4 + size
-            if size < 1 or end > n or raw[end - 1] != 0:
-                return None
-            encoding = raw[pos + 4:end - 1].decode()
-            if end + 1 > n:
-                return None
-            is_bigendian = raw[end]
-            pos = (end + 1 + 3) & -4
-            if pos + 8 > n:
-                return None
-            (step,) = unpack_uint32(raw, pos)
-            (count,) = unpack_uint32(raw, pos + 4)
-            pos += 8
-            if pos + count > n or count > max_sequence:
-                return None
-            data = frombuffer(raw, _UINT8, count, pos)
-            pos += count
-        except (UnicodeDecodeError, struct.error, ValueError):
+        parsed = parse_image(raw, max_sequence)
+        if parsed is None:
             return None
-        if pos + 3 < n:
-            return None
+        sec, nanosec, frame_id, height, width, encoding, is_bigendian, step, pos, count = \
+            parsed
         return image(header_cls(time_cls(sec, nanosec), frame_id), height, width, encoding,
-                     is_bigendian, step, data)
+                     is_bigendian, step, frombuffer(raw, _UINT8, count, pos))
 
     return decode
+
+
+class Layout:
+    """Messages of one connection that share every byte but their stamp and numbers (same
+    length, names, sizes, encoding...), decoded together as arrays.
+
+    ``index``: their positions in the list given; ``sec``/``nanosec``: header stamps;
+    ``fields``: what the parser gave for the first of them (the same for all: only stamp
+    and number bytes may differ); ``payload``: (messages, bytes) uint8 rows of the numbers.
+    """
+
+    __slots__ = ('index', 'sec', 'nanosec', 'fields', 'rows')
+
+    def __init__(self, index: np.ndarray, sec: np.ndarray, nanosec: np.ndarray,
+                 fields: tuple, rows: np.ndarray) -> None:
+        self.index = index
+        self.sec = sec
+        self.nanosec = nanosec
+        self.fields = fields
+        self.rows = rows
+
+    def float64(self, offset: int, count: int) -> np.ndarray:
+        """(messages, count) float64 at ``offset`` of every message."""
+        return self.rows[:, offset:offset + 8 * count].copy().view('<f8')
+
+    def uint8(self, offset: int, count: int) -> np.ndarray:
+        return self.rows[:, offset:offset + count]
+
+
+def _varying(n: int, spans: list[tuple[int, int]]) -> np.ndarray:
+    """Byte mask of a message of ``n`` bytes: True where messages of one layout may differ
+    (the stamp, and the given (offset, size) spans of numbers)."""
+    mask = np.zeros(n, dtype=bool)
+    mask[4:12] = True
+    for offset, size in spans:
+        mask[offset:offset + size] = True
+    return mask
+
+
+def group_layouts(data: list[bytes], parse: Callable[[bytes], Any],
+                  spans: Callable[[Any], list[tuple[int, int]]], max_layouts: int = 4
+                  ) -> tuple[list[Layout], list[int]]:
+    """Split messages into layouts (see :class:`Layout`) and the rest, which the caller
+    decodes one by one. A message joins a layout only when every byte outside the stamp and
+    the numbers equals the first message's, so parsing it would give the same fields."""
+    layouts: list[Layout] = []
+    rest: list[int] = []
+    if not data:
+        return layouts, rest
+    sizes = np.fromiter(map(len, data), dtype=np.int64, count=len(data))
+    for size in np.unique(sizes).tolist():
+        members = np.flatnonzero(sizes == size)
+        if members.size == len(data):
+            rows = np.frombuffer(b''.join(data), dtype=np.uint8).reshape(len(data), size)
+        else:
+            rows = np.frombuffer(b''.join([data[i] for i in members.tolist()]),
+                                 dtype=np.uint8).reshape(members.size, size)
+        tries = 0
+        while members.size:
+            first = data[int(members[0])]
+            parsed = parse(first if type(first) is bytes else bytes(first)) \
+                if tries < max_layouts else None
+            tries += 1
+            if parsed is None:
+                if tries > max_layouts:
+                    rest += members.tolist()
+                    break
+                rest.append(int(members[0]))
+                members = members[1:]
+                rows = rows[1:]
+                continue
+            fixed = ~_varying(size, spans(parsed))
+            same = (rows[:, fixed] == rows[0, fixed]).all(axis=1)
+            mine = rows[same]
+            stamp = mine[:, 4:12].copy()
+            layouts.append(Layout(members[same], stamp[:, :4].copy().view('<i4')[:, 0]
+                                  .astype(np.int64),
+                                  stamp[:, 4:].copy().view('<u4')[:, 0].astype(np.int64),
+                                  parsed, mine))
+            members = members[~same]
+            rows = rows[~same]
+    rest.sort()
+    return layouts, rest
+
+
+def joint_state_layouts(data: list[bytes], max_sequence: int = _DEFAULT_MAX_SEQUENCE
+                        ) -> tuple[list[Layout], list[int]]:
+    """JointState messages by layout (fields: parse_joint_state's) and the rest."""
+    if sys.byteorder != 'little':
+        return [], list(range(len(data)))
+    return group_layouts(data, lambda raw: parse_joint_state(raw, max_sequence),
+                         lambda f: [(offset, 8 * count) for offset, count in f[4]])
+
+
+def image_layouts(data: list[bytes], max_sequence: int = _DEFAULT_MAX_SEQUENCE
+                  ) -> tuple[list[Layout], list[int]]:
+    """Image messages by layout (fields: parse_image's) and the rest."""
+    if sys.byteorder != 'little':
+        return [], list(range(len(data)))
+    return group_layouts(data, lambda raw: parse_image(raw, max_sequence),
+                         lambda f: [(f[8], f[9])])
 
 
 def encode_joint_state(sec: int, nanosec: int, frame_id: str, names: list[str],

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import functools
+import itertools
 import logging
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator
@@ -234,6 +235,37 @@ class BagReader:
         except Exception as exc:  # storage bytes damaged: struct, seek, apsw, zstd errors...
             raise BagCorruptError(self.name, f'unreadable (truncated or corrupt?): '
                                   f'{type(exc).__name__}: {exc}') from None
+
+    def raw_blocks(self, topics: Iterable[str], size: int
+                   ) -> Iterator[list[tuple[Any, int, bytes]]]:
+        """Lists of up to ``size`` (connection, receive time ns, CDR bytes) in storage order
+        (``connection.topic``, ``connection.msgtype``): ``raw_messages`` in bulk, with the
+        same errors."""
+        wanted = set(topics)
+        for topic in wanted:
+            self.require(topic)
+        connections = [c for c in self.reader.connections if c.topic in wanted]
+        if not connections:
+            return
+        try:
+            messages = self.reader.messages(connections)
+            while True:
+                block = list(itertools.islice(messages, size))
+                if not block:
+                    return
+                yield block
+        except ReaderError as exc:
+            raise BagCorruptError(self.name, f'unreadable (truncated or corrupt?): {exc}') \
+                from None
+        except BagError:
+            raise
+        except Exception as exc:  # storage bytes damaged: struct, seek, apsw, zstd errors...
+            raise BagCorruptError(self.name, f'unreadable (truncated or corrupt?): '
+                                  f'{type(exc).__name__}: {exc}') from None
+
+    def has_fast_decoder(self, msgtype: str) -> bool:
+        """Whether ``msgtype`` decodes through fast_cdr here (Jazzy's definition)."""
+        return fast_decoder(msgtype, self.typestore) is not None
 
     def decoder(self, topic: str, msgtype: str) -> Any:
         """A function bytes -> message for that type, or UnknownMessageTypeError naming it."""

@@ -255,8 +255,10 @@ class Replay:
     outputs."""
 
     def __init__(self, bag: BagReader, setups: Iterable[WinchSetup],
-                 writer: BagWriter | None = None, diagnostics_period: float = 1.0) -> None:
+                 writer: BagWriter | None = None, diagnostics_period: float = 1.0,
+                 per_message: bool = False) -> None:
         self.bag = bag
+        self.per_message = per_message
         self.writer = writer
         self.diagnostics_period = diagnostics_period
         topics = bag.topics
@@ -314,6 +316,14 @@ class Replay:
     # --- the pass ---------------------------------------------------------------------
 
     def run(self) -> dict:
+        """The pass: in blocks of messages with arrays (``replay_blocks``), or, with
+        ``per_message``, one message at a time like the node (the reference)."""
+        if self.per_message:
+            return self.run_per_message()
+        from cable_vernier.bag.replay_blocks import BlockReplay
+        return BlockReplay(self).run()
+
+    def run_per_message(self) -> dict:
         bag = self.bag
         decode = {}
         routes = self.routes
@@ -370,7 +380,8 @@ class Replay:
             w.lengths.append(sample.length)
             w.length_ns.append(header.stamp.sec * 1_000_000_000 + header.stamp.nanosec)
             if writer is not None:
-                self.write_length(w, timestamp, header, sample)
+                self.write_length(w, timestamp, header.stamp.sec, header.stamp.nanosec,
+                                  header.frame_id, sample.length, sample.velocity)
         if out.events:
             w.events += len(out.events)
             if writer is not None:
@@ -387,25 +398,24 @@ class Replay:
     def stamp_msg(self, sec: int, nanosec: int) -> Any:
         return self.Time(sec=int(sec), nanosec=int(nanosec))
 
-    def write_length(self, w: WinchRun, timestamp: int, header: Any, sample: Any) -> None:
+    def write_length(self, w: WinchRun, timestamp: int, sec: int, nanosec: int,
+                     frame_id: str, length: float, velocity: float) -> None:
         topic = topic_in(w.namespace, 'cable_length')
         try:  # rosbags' bytes, built directly (serializing a message object is the slow part)
-            data = encode_joint_state(int(header.stamp.sec), int(header.stamp.nanosec),
-                                      header.frame_id, [w.setup.cable_name],
-                                      (float(sample.length),), (float(sample.velocity),), ())
+            data = encode_joint_state(int(sec), int(nanosec), frame_id, [w.setup.cable_name],
+                                      (float(length),), (float(velocity),), ())
         except Exception:  # anything odd: rosbags serializes it (or says why it cannot)
             data = None
         if data is not None:
             self.writer.write_raw(topic, timestamp, data)
             return
         msg = self.JointState(
-            header=self.Header(stamp=self.stamp_msg(header.stamp.sec, header.stamp.nanosec),
-                               frame_id=header.frame_id),
-            name=[w.setup.cable_name], position=np.array([float(sample.length)]),
-            velocity=np.array([float(sample.velocity)]), effort=np.zeros(0))
-        self.writer.write(topic_in(w.namespace, 'cable_length'), timestamp, msg)
+            header=self.Header(stamp=self.stamp_msg(sec, nanosec), frame_id=frame_id),
+            name=[w.setup.cable_name], position=np.array([float(length)]),
+            velocity=np.array([float(velocity)]), effort=np.zeros(0))
+        self.writer.write(topic, timestamp, msg)
 
-    def write_events(self, w: WinchRun, timestamp: int, events: list) -> None:
+    def events_message(self, events: list) -> Any:
         width = len(EVENT_FIELDS)
         data = np.array([[float(e.stamp), float(e.sensor), float(e.mark), float(e.colour),
                           float(e.rho), float(e.residual), 1.0 if e.accepted else 0.0]
@@ -415,10 +425,13 @@ class Replay:
                                      stride=len(events) * width),
             self.MultiArrayDimension(label=','.join(EVENT_FIELDS), size=width, stride=width)],
             data_offset=0)
-        self.writer.write(topic_in(w.namespace, 'vernier_events'), timestamp,
-                          self.Float64MultiArray(layout=layout, data=data))
+        return self.Float64MultiArray(layout=layout, data=data)
 
-    def write_diagnostics(self, w: WinchRun, timestamp: int, stamp: float) -> None:
+    def write_events(self, w: WinchRun, timestamp: int, events: list) -> None:
+        self.writer.write(topic_in(w.namespace, 'vernier_events'), timestamp,
+                          self.events_message(events))
+
+    def diagnostics_message(self, w: WinchRun, stamp: float) -> Any:
         level, message, values = w.pipeline.diagnostic(w.counters)
         name = topic_in(w.namespace, 'winch_estimator').lstrip('/')
         status = self.DiagnosticStatus(
@@ -428,8 +441,10 @@ class Replay:
         ns = int(round(stamp * 1e9))
         header = self.Header(stamp=self.stamp_msg(ns // 1_000_000_000, ns % 1_000_000_000),
                              frame_id='')
-        self.writer.write('/diagnostics', timestamp,
-                          self.DiagnosticArray(header=header, status=[status]))
+        return self.DiagnosticArray(header=header, status=[status])
+
+    def write_diagnostics(self, w: WinchRun, timestamp: int, stamp: float) -> None:
+        self.writer.write('/diagnostics', timestamp, self.diagnostics_message(w, stamp))
 
     # --- report -----------------------------------------------------------------------
 
@@ -454,9 +469,11 @@ class Replay:
 
 def replay_bag(path: str | Path, setups: Iterable[WinchSetup] | None = None,
                config: WinchConfig | None = None, out: str | Path | None = None,
-               out_storage: str = 'mcap') -> tuple[dict, list[WinchRun]]:
+               out_storage: str = 'mcap', per_message: bool = False
+               ) -> tuple[dict, list[WinchRun]]:
     """Replay a bag: every winch found (or the given setups); outputs into ``out`` if given.
-    Returns the report and the per-winch runs (lengths in ``run.lengths``)."""
+    Returns the report and the per-winch runs (lengths in ``run.lengths``). ``per_message``:
+    the node's one-message-at-a-time path (the reference the block path must equal)."""
     with BagReader(path) as bag:
         if setups is None:
             if config is None:
@@ -464,7 +481,7 @@ def replay_bag(path: str | Path, setups: Iterable[WinchSetup] | None = None,
             setups = [WinchSetup(ns, config) for ns in find_winches(bag)]
         writer = BagWriter(out, out_storage).open() if out is not None else None
         try:
-            replay = Replay(bag, setups, writer)
+            replay = Replay(bag, setups, writer, per_message=per_message)
             report = replay.run()
         finally:
             if writer is not None:
