@@ -18,7 +18,8 @@ RATE = 500.0
 
 
 def sim_inputs(seed: int, seconds: float, colour_offset: float = 0.0,
-               bad: bool = True) -> tuple[list[tuple[int, float, object]], object]:
+               bad: bool = True, speed: float = 12.0
+               ) -> tuple[list[tuple[int, float, object]], object]:
     """(kind, stamp, value) in processing order (encoder first at equal stamps): coiling
     with two reversals, noisy sensors, sensor 3 dead for a while, and bad inputs."""
     sc = SimScenario.from_mapping({
@@ -32,7 +33,7 @@ def sim_inputs(seed: int, seconds: float, colour_offset: float = 0.0,
     steps = int(seconds * RATE)
     for n in range(steps):
         t = n / RATE
-        velocity = 12.0 if (0.45 < t / seconds < 0.5 or 0.8 < t / seconds < 0.83) else -12.0
+        velocity = speed if (0.45 < t / seconds < 0.5 or 0.8 < t / seconds < 0.83) else -speed
         s = sim.step(1.0 / RATE, velocity)
         stamp = 100.0 + s.stamp
         items.append((0, stamp, s.angle))
@@ -57,6 +58,35 @@ def sim_inputs(seed: int, seconds: float, colour_offset: float = 0.0,
         items.insert(at + 1, (0, items[at][1] + 1e-4, items[at][2] + 50.0))
     items.sort(key=lambda item: (item[1], item[0]))
     return items, sc
+
+
+class Recorded:
+    """The identification filter, with every odometry and event call logged (its inputs
+    must be the same floats on both paths, not only what it decides)."""
+
+    def __init__(self, inner, log: list) -> None:
+        self._inner = inner
+        self._log = log
+
+    def on_odometry(self, travel):
+        self._log.append(('odometry', travel))
+        return self._inner.on_odometry(travel)
+
+    def on_event(self, travel, sensor, colour):
+        self._log.append(('event', travel, sensor, colour))
+        return self._inner.on_event(travel, sensor, colour)
+
+    def __getattr__(self, name):
+        return getattr(self._inner, name)
+
+
+class RecordingEstimator(LengthEstimator):
+    def __init__(self, *args, **kwargs) -> None:
+        self.filter_calls: list = []
+        super().__init__(*args, **kwargs)
+
+    def _make_filter(self):
+        return Recorded(super()._make_filter(), self.filter_calls)
 
 
 def per_input(est: LengthEstimator, items) -> tuple[list, list]:
@@ -100,18 +130,21 @@ def batched(est: LengthEstimator, items, cuts: list[int]) -> tuple[list, list]:
     return samples, events
 
 
-def same(items, params: EstimatorParams, cuts: list[int], set_length: float | None = None):
-    reference = LengthEstimator(CONFIG, params)
-    fast = LengthEstimator(CONFIG, params)
+def same(items, params: EstimatorParams, cuts: list[int], set_length: float | None = None,
+         min_samples: int = 1000):
+    reference = RecordingEstimator(CONFIG, params)
+    fast = RecordingEstimator(CONFIG, params)
     if set_length is not None:
         reference.set_length(set_length)
         fast.set_length(set_length)
     expected = per_input(reference, items)
     got = batched(fast, items, cuts)
-    assert len(expected[0]) > 1000         # it tracked
+    assert len(expected[0]) > min_samples  # it tracked
     assert got[0] == expected[0]           # LengthSample: float == on every field
     assert got[1] == expected[1]
     assert fast.counters == reference.counters
+    assert fast.filter_calls == reference.filter_calls
+    assert reference.filter_calls or set_length is not None
     assert fast.transitions == reference.transitions
     assert fast.status() == pytest.approx(reference.status(), nan_ok=True)
     assert repr(fast.status()) == repr(reference.status())
@@ -138,6 +171,15 @@ def test_feed_without_layer_geometry_and_colour_readings_between_encoder_samples
     # Colour stamps 0.3 ms after their encoder sample: every reading waits for the next one.
     items, _ = sim_inputs(3, 10.0, colour_offset=3e-4, bad=False)
     same(items, EstimatorParams(), [len(items) // 3])
+
+
+def test_feed_with_colour_latency_slowly():
+    """Colour latency: readings are placed between encoder samples (interpolated angles),
+    and at 4 rad/s the identification filter is fed every few samples, not every one."""
+    items, sc = sim_inputs(6, 16.0, bad=False, speed=4.0)
+    params = EstimatorParams(colour_latency=0.0013, coiled_at_zero=62.0, path_length=16.0)
+    reference, fast = same(items, params, [len(items) // 4], min_samples=200)
+    assert fast.fed_as_arrays > 0.5 * len(items)
 
 
 def test_feed_from_a_length_set_by_hand_one_batch():

@@ -1486,7 +1486,8 @@ class LengthEstimator:
         i = 0
         while i < n:
             end = i
-            if plain[i] and self._quiet_state():
+            mode = self._plain_mode() if plain[i] else None
+            if mode is not None:
                 ek = bisect_left(enc_list, i)
                 ck = bisect_left(col_list, i)
                 last_t = float(e_t[ek - 1]) if ek else t0
@@ -1494,17 +1495,24 @@ class LengthEstimator:
                 last_c = float(c_t[ck - 1]) if ck else c0
                 if (last_t == self._times[-1] and last_a == self._angles[-1]
                         and last_c == self._last_colour_stamp):
-                    end = self._plain_end(i, n, plain, enc_pos, ek, e_a)
+                    end = self._plain_end(i, n, plain, enc_pos, ek, e_a, mode)
             if end > i:
                 ek = bisect_left(enc_list, i)
                 ej = bisect_left(enc_list, end)
                 ck = bisect_left(col_list, i)
+                if mode == 'init' and ej > ek:
+                    # Odometry for the identification filter; a filter failure ends the
+                    # stretch at that sample (what follows sees the new filter).
+                    ej = self._plain_init(e_t, e_a, rate, enc_pos, c_t, col_pos, ek, ej)
+                    end = min(end, int(enc_pos[ej - 1]) + 1 if ej < bisect_left(
+                        enc_list, end) else end)
                 cj = bisect_left(col_list, end)
-                if ej > ek:
+                if ej > ek and mode != 'init':
                     flush_single()
                     self._plain_encoder(e_t[ek:ej], e_a[ek:ej], step[ek:ej], rate[ek:ej],
                                         enc_pos[ek:ej], index_parts, stamp_parts,
-                                        length_parts, velocity_parts, sigma_parts)
+                                        length_parts, velocity_parts, sigma_parts,
+                                        mode == 'track')
                 if cj > ck:
                     self._last_colour_stamp = float(c_t[cj - 1])
                     self.counters['colour_readings'] += cj - ck
@@ -1532,12 +1540,21 @@ class LengthEstimator:
                                 events)
         return result
 
-    def _quiet_state(self) -> bool:
-        """Tracking a published length with nothing open: no mark in view, nothing held."""
-        return (self._tracking and not self._confirm_left
-                and self.state is EstimatorState.TRACKING and not self._pending
-                and not self._pulses_on and not self._anchor_at_first_sample
-                and bool(self._times) and not any(self.classifier.state))
+    def _plain_mode(self) -> str | None:
+        """What a stretch of plain inputs would do now: 'track' (lengths published),
+        'confirm' (tracked, not yet published), 'init' (odometry for the identification
+        filter), or None (a mark in view, something held: one input at a time)."""
+        if (self._pending or self._pulses_on or self._anchor_at_first_sample
+                or not self._times or any(self.classifier.state)):
+            return None
+        if self._tracking:
+            if self._confirm_left:
+                return 'confirm'
+            return 'track' if self.state is EstimatorState.TRACKING else None
+        if self._filter is not None and self.state in (EstimatorState.INITIALIZING,
+                                                       EstimatorState.LOST):
+            return 'init'
+        return None
 
     def _quiet_rows(self, rows: Any, refs: np.ndarray) -> np.ndarray:
         """Colour rows that classify as no mark from the no-mark state (background only)."""
@@ -1561,12 +1578,18 @@ class LengthEstimator:
         return quiet
 
     def _plain_end(self, i: int, n: int, plain: np.ndarray, enc_pos: np.ndarray, ek: int,
-                   e_a: np.ndarray) -> int:
+                   e_a: np.ndarray, mode: str) -> int:
         """End of the stretch from input ``i`` that changes nothing but the odometry: plain
-        inputs whose encoder samples stay inside the health limits and cross no layer
-        threshold of either track (looked at in growing windows)."""
+        inputs whose encoder samples (when tracking) stay inside the health limits (once
+        published) and cross no layer threshold of either track (in growing windows)."""
+        if mode == 'init':
+            bad = np.flatnonzero(~plain[i:])
+            return i + int(bad[0]) if bad.size else n
         track = self._active
-        lo, hi = self._health_lo, self._health_hi
+        if mode == 'track':
+            lo, hi = self._health_lo, self._health_hi
+        else:
+            lo, hi = -math.inf, math.inf
         width = 64
         start = i
         while True:
@@ -1599,21 +1622,15 @@ class LengthEstimator:
     def _plain_encoder(self, stamps: np.ndarray, angles: np.ndarray, step: np.ndarray,
                        rate: np.ndarray, index: np.ndarray, index_parts: list,
                        stamp_parts: list, length_parts: list, velocity_parts: list,
-                       sigma_parts: list) -> None:
+                       sigma_parts: list, publish: bool) -> None:
         """Encoder samples of a plain stretch: on_encoder's tracking path, as arrays."""
         track = self._active
         r = track.r
         travel = np.cumsum(np.concatenate(([self._travel], step * r)))[1:]
         self._travel = float(travel[-1])
-        velocity = self._velocity
-        velocities = []
-        for x in rate.tolist():
-            velocity = 0.8 * velocity + x
-            velocities.append(velocity)
-        self._velocity = velocity
-        self._times.extend(stamps.tolist())
-        self._angles.extend(angles.tolist())
-        self.counters['encoder_samples'] += int(stamps.shape[0])
+        velocities = self._plain_odometry(stamps, angles, rate)
+        if not publish:
+            return
         d = angles - track.theta_a
         rho = track.rho_a + track.r * d
         p00, p01, _, p11, _, _ = track.P
@@ -1626,3 +1643,79 @@ class LengthEstimator:
         length_parts.append(rho)
         velocity_parts.append(track.r * np.array(velocities))
         sigma_parts.append(sigma)
+
+    def _plain_odometry(self, stamps: np.ndarray, angles: np.ndarray, rate: np.ndarray
+                        ) -> list[float]:
+        """What every accepted encoder sample does: the angle buffers, the velocity filter,
+        the sample counter. Returns the velocities after each sample."""
+        velocity = self._velocity
+        velocities = []
+        for x in rate.tolist():
+            velocity = 0.8 * velocity + x
+            velocities.append(velocity)
+        self._velocity = velocity
+        self._times.extend(stamps.tolist())
+        self._angles.extend(angles.tolist())
+        self.counters['encoder_samples'] += int(stamps.shape[0])
+        return velocities
+
+    def _plain_init(self, e_t: np.ndarray, e_a: np.ndarray, rate: np.ndarray,
+                    enc_pos: np.ndarray, c_t: np.ndarray, col_pos: np.ndarray, ek: int,
+                    ej: int) -> int:
+        """Encoder samples ek..ej of a plain stretch while identifying: on_encoder's
+        odometry path (angle at the colour stream's time, travel, the filter fed every
+        2 mm), as arrays. Returns where the stretch ends (after a filter failure, at that
+        sample)."""
+        stamps = e_t[ek:ej]
+        angles = e_a[ek:ej]
+        m = ej - ek
+        # The newest colour stamp before each sample (the stretch's own colours included).
+        before = np.searchsorted(col_pos, enc_pos[ek:ej]) - 1
+        colour = np.where(before >= 0, c_t[np.maximum(before, 0)] if c_t.size else 0.0,
+                          self._last_colour_stamp)
+        # _angle_at(colour) over the angle buffer as it is at each sample (bounded deque).
+        old_t = np.array(self._times, dtype=np.float64)
+        old_a = np.array(self._angles, dtype=np.float64)
+        times = np.concatenate((old_t, stamps))
+        values = np.concatenate((old_a, angles))
+        maxlen = self._times.maxlen or len(times)
+        end = old_t.size + 1 + np.arange(m)                  # buffer end after each sample
+        first = np.maximum(0, end - maxlen)
+        count = end - first
+        found = np.searchsorted(times, colour, side='right')
+        where = np.minimum(found - first, count - 1)         # _angle_at's i
+        usable = found - first > 0                           # not before the buffer
+        safe = np.maximum(first + where, 0)
+        i_prev = np.maximum(safe - 1, 0)
+        t0 = times[i_prev]
+        t1 = times[safe]
+        with np.errstate(invalid='ignore', divide='ignore'):
+            weight = (colour - t0) / (t1 - t0)
+            inside = values[i_prev] + weight * (values[safe] - values[i_prev])
+        at = np.where(where == 0, values[first], np.where(colour >= t1, values[safe], inside))
+        own = ~(colour < stamps)                             # no need to look back
+        angle = np.where(own, angles, at)
+        valid = own | usable
+        travel = (angle - self._filter_origin) * self._odometry_radius()
+        fed = self._filter_fed
+        calls = []
+        for k, (ok, value) in enumerate(zip(valid.tolist(), travel.tolist())):
+            if ok and abs(value - fed) > 0.002:
+                fed = value
+                calls.append((k, value))
+        velocities_from = 0
+        for k, value in calls:
+            try:
+                self._filter.on_odometry(value)
+            except Exception as exc:  # noqa: BLE001 - foreign filter: never crash
+                # As on_encoder: the samples up to this one are in, then a new filter.
+                self._plain_odometry(stamps[velocities_from:k + 1], angles[velocities_from:k + 1],
+                                     rate[ek + velocities_from:ek + k + 1])
+                self._filter_fed = value
+                LOG.warning('initialization filter failed on odometry: %s', exc)
+                self._filter = self._make_filter()
+                self._filter_origin = float(angle[k])
+                return ek + k + 1
+            self._filter_fed = value
+        self._plain_odometry(stamps, angles, rate[ek:ej])
+        return ej
