@@ -393,10 +393,7 @@ class BlockReplay:
         push_streams = streams[pushed]
         push_stamps = stamps[pushed]
         base = state.order.pushes
-        taken, counts, released = state.order.push_many(push_streams.tolist(),
-                                                        push_stamps.tolist())
-        taken = np.asarray(taken, dtype=np.int8)
-        counts = np.asarray(counts, dtype=np.int64)
+        taken, counts, released = state.order.push_many(push_streams, push_stamps)
         # Counters and the last bad input's reason, as the per-message pipeline keeps them.
         decodable = status != UNDECODABLE
         c = pipeline.counters

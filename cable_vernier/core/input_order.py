@@ -20,6 +20,8 @@ import heapq
 import math
 from typing import Any, NamedTuple
 
+import numpy as np
+
 ENCODER = 0
 COLOURS = 1
 STREAMS = (ENCODER, COLOURS)
@@ -139,9 +141,122 @@ class BatchOrder:
         self.released: tuple[float, int] = (-math.inf, -1)
         self.pushes = 0
         self.held: tuple[list[tuple[float, int]], list[tuple[float, int]]] = ([], [])
+        self.fast_batches = 0     # push_many calls done with arrays (for tests)
 
-    def push_many(self, streams: list[int], stamps: list[float]
-                  ) -> tuple[list[int], list[int], list[int]]:
+    def push_many(self, streams: Any, stamps: Any
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Push every input in turn (finite stamps: the replay's conversions refuse others).
+        Returns int64 arrays: status per push, inputs released after each push, push numbers
+        released in order."""
+        streams = np.asarray(streams, dtype=np.int64).reshape(-1)
+        stamps = np.asarray(stamps, dtype=np.float64).reshape(-1)
+        fast = self._push_arrays(streams, stamps)
+        if fast is not None:
+            self.fast_batches += 1
+            return fast
+        status, counts, out = self._push_loop(streams.tolist(), stamps.tolist())
+        return (np.asarray(status, dtype=np.int64), np.asarray(counts, dtype=np.int64),
+                np.asarray(out, dtype=np.int64))
+
+    def _push_arrays(self, kinds: np.ndarray, times: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """push_many with arrays when nothing is rejected (checked), else None.
+
+        Without rejections the inputs released after a push are exactly those that sort
+        before the other stream's newest input or lie at or below the horizon (a set closed
+        downwards in the release order), so each push's release count is two binary
+        searches in the per-stream stamps.
+        """
+        n = len(kinds)
+        if n == 0:
+            empty = np.zeros(0, dtype=np.int64)
+            return empty, empty, empty
+        is_e = kinds == ENCODER
+        is_c = kinds == COLOURS
+        if not (is_e | is_c).all() or not np.isfinite(times).all():
+            return None
+        held_e, held_c = self.held
+        old_e = np.array([t for t, _ in held_e], dtype=np.float64)
+        old_c = np.array([t for t, _ in held_c], dtype=np.float64)
+        last_encoder, last_colour = self.last
+        new_e = times[is_e]
+        new_c = times[is_c]
+        # Nothing goes backwards within a stream.
+        for new, last in ((new_e, last_encoder), (new_c, last_colour)):
+            if new.size and (new[0] < last or (np.diff(new) < 0).any()):
+                return None
+        all_e = np.concatenate((old_e, new_e))
+        all_c = np.concatenate((old_c, new_c))
+        # Newest stamp per stream after each push (stamps only grow within a stream).
+        count_e = np.cumsum(is_e)
+        count_c = np.cumsum(is_c)
+        with np.errstate(invalid='ignore'):
+            le = np.where(count_e > 0, new_e[np.maximum(count_e - 1, 0)] if new_e.size
+                          else last_encoder, last_encoder)
+            lc = np.where(count_c > 0, new_c[np.maximum(count_c - 1, 0)] if new_c.size
+                          else last_colour, last_colour)
+            horizon = np.maximum(le, lc) - self.max_skew
+        pushed_e = old_e.size + count_e
+        pushed_c = old_c.size + count_c
+        released_e = np.minimum(pushed_e, np.searchsorted(all_e, np.maximum(horizon, lc),
+                                                          side='right'))
+        released_c = np.minimum(pushed_c, np.maximum(
+            np.searchsorted(all_c, horizon, side='right'),
+            np.searchsorted(all_c, le, side='left')))
+        released = released_e + released_c
+        # The release order: held and new inputs by (stamp, stream, push number).
+        base = self.pushes
+        numbers_e = np.concatenate((np.array([m for _, m in held_e], dtype=np.int64),
+                                    base + np.flatnonzero(is_e)))
+        numbers_c = np.concatenate((np.array([m for _, m in held_c], dtype=np.int64),
+                                    base + np.flatnonzero(is_c)))
+        # Each stream is in (stamp, push number) order already: merge the two (an encoder
+        # input goes first at equal stamps).
+        slot_e = np.arange(all_e.size) + np.searchsorted(all_c, all_e, side='left')
+        slot_c = np.arange(all_c.size) + np.searchsorted(all_e, all_c, side='right')
+        size = all_e.size + all_c.size
+        merged_t = np.empty(size)
+        merged_s = np.empty(size, dtype=np.int8)
+        merged_n = np.empty(size, dtype=np.int64)
+        merged_t[slot_e] = all_e
+        merged_t[slot_c] = all_c
+        merged_s[slot_e] = ENCODER
+        merged_s[slot_c] = COLOURS
+        merged_n[slot_e] = numbers_e
+        merged_n[slot_c] = numbers_c
+        # Releases are prefixes of that order only if no push is late: a push is late when
+        # it sorts before the newest input released before it.
+        before = np.concatenate(([0], released[:-1]))
+        key_t = np.where(before > 0, merged_t[np.maximum(before - 1, 0)], self.released[0])
+        key_s = np.where(before > 0, merged_s[np.maximum(before - 1, 0)], self.released[1])
+        before_t, before_s = self.released
+        if ((times < key_t) | ((times == key_t) & (kinds < key_s)) | (times < before_t)
+                | ((times == before_t) & (kinds < before_s))).any():
+            return None
+        # And each release count must be a prefix of the order (the same inputs).
+        total = int(released[-1])
+        if (np.diff(released) < 0).any():
+            return None
+        if total:
+            # every push's releases: as many encoder inputs as counted, in the prefix
+            prefix_e = np.cumsum(merged_s == ENCODER)
+            some = released > 0
+            if (prefix_e[released[some] - 1] != released_e[some]).any():
+                return None
+            self.released = max(self.released, (float(merged_t[total - 1]),
+                                                int(merged_s[total - 1])))
+        self.last = [float(all_e[-1]) if all_e.size else last_encoder,
+                     float(all_c[-1]) if all_c.size else last_colour]
+        keep = merged_n[total:].tolist()
+        keep_t = merged_t[total:].tolist()
+        keep_s = merged_s[total:].tolist()
+        held_e[:] = [(t, m) for t, m, k in zip(keep_t, keep, keep_s) if k == ENCODER]
+        held_c[:] = [(t, m) for t, m, k in zip(keep_t, keep, keep_s) if k == COLOURS]
+        self.pushes = base + n
+        return np.zeros(n, dtype=np.int64), released.astype(np.int64), merged_n[:total]
+
+    def _push_loop(self, streams: list[int], stamps: list[float]
+                   ) -> tuple[list[int], list[int], list[int]]:
         status: list[int] = []
         counts: list[int] = []
         out: list[int] = []
