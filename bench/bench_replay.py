@@ -10,15 +10,25 @@ tracks. Timed on the same bag in the same run (best of REPEATS):
 - read_only: every message read with rosbags, not deserialized (the floor of bag reading);
 - read_decode: read with rosbags and decoded with the decoders replay uses
   (``BagReader.decoder``: the fast JointState / Image path, rosbags for anything else);
-- replay: ``cable_vernier.bag.replay`` without an output bag (conversions, StampOrder,
-  estimator, error statistics);
+- read_blocks: every message read with rosbags in blocks, the way replay reads (the floor
+  of replay's reading);
+- replay: ``cable_vernier.bag.replay`` without an output bag (the block path: layouts
+  decoded as arrays, BatchOrder, LengthEstimator.feed, error statistics);
 - replay_out: the same, writing cable_length, vernier_events and /diagnostics into a bag;
+- replay_per_message / replay_out_per_message: the same replay one message at a time (the
+  node's path, the reference the block path equals; the replay before the block path);
 - pipeline_only: the node's WinchPipeline (conversions, StampOrder, estimator) fed the already
   deserialized messages (no bag reading);
-- estimator_only: the core estimator fed the already converted inputs (the floor that the
-  core sets, no bag at all).
+- estimator_only: the core estimator fed the already converted inputs one by one (no bag);
+- estimator_feed: the same inputs through LengthEstimator.feed (what replay uses), with the
+  time spent inside the identification filter (core.initialization, called the same way by
+  both) measured on its own.
+
+``time_per_message_us`` splits the replay's time (mcap, no output bag): reading (read_blocks),
+the identification filter, and the rest (decoding, conversions, order, estimator, stats).
 
 Prints one JSON object; speeds are bag seconds per wall second (target: replay >= 100).
+Repeats: BENCH_REPLAY_REPEATS (default 5); the load average is printed before and after.
 """
 import json
 import os
@@ -36,6 +46,7 @@ from rosbags.rosbag2 import Reader, StoragePlugin, Writer  # noqa: E402
 from rosbags.typesys import get_typestore, Stores  # noqa: E402
 
 from cable_vernier.bag.io import BagReader  # noqa: E402
+from cable_vernier.core import initialization  # noqa: E402
 from cable_vernier.bag.replay import replay_bag  # noqa: E402
 from cable_vernier.config_file import load_config  # noqa: E402
 from cable_vernier.core.estimator import LengthEstimator  # noqa: E402
@@ -46,7 +57,7 @@ from cable_vernier.ros.pipeline import WinchPipeline  # noqa: E402
 RATE = 1000.0
 DURATION = 20.0
 VELOCITY = -12.0      # rad/s, coiling
-REPEATS = 5
+REPEATS = int(os.environ.get('BENCH_REPLAY_REPEATS', '5'))
 STORE = get_typestore(Stores.ROS2_JAZZY)
 T = STORE.types
 JS = 'sensor_msgs/msg/JointState'
@@ -117,6 +128,56 @@ def read_decode(path):
     return count
 
 
+def read_blocks(path):
+    count = 0
+    with BagReader(path) as bag:
+        for block in bag.raw_blocks(list(bag.topics), 8192):
+            count += len(block)
+    return count
+
+
+def feed_arrays(inputs):
+    kinds = np.array([k for k, _, _ in inputs], dtype=np.int8)
+    stamps = np.array([t for _, t, _ in inputs])
+    angles = np.array([v if k == 0 else 0.0 for k, _, v in inputs])
+    rows = np.array([v for k, _, v in inputs if k == 1])
+    refs = np.zeros(len(inputs), dtype=np.int64)
+    refs[kinds == 0] = np.flatnonzero(kinds == 0)
+    refs[kinds == 1] = np.arange(int(np.count_nonzero(kinds == 1)))
+    return kinds, stamps, refs, angles, rows
+
+
+def estimator_feed(config, arrays):
+    est = LengthEstimator(config)
+    return len(est.feed(*arrays).index)
+
+
+class FilterClock:
+    """Time spent inside the identification filter's on_odometry / on_event."""
+
+    def __init__(self):
+        self.seconds = 0.0
+        self.saved = {}
+
+    def __enter__(self):
+        for name in ('on_odometry', 'on_event'):
+            original = getattr(initialization.RobustFilter, name)
+            self.saved[name] = original
+
+            def timed(filt, *args, _original=original):
+                start = time.perf_counter()
+                try:
+                    return _original(filt, *args)
+                finally:
+                    self.seconds += time.perf_counter() - start
+            setattr(initialization.RobustFilter, name, timed)
+        return self
+
+    def __exit__(self, *exc):
+        for name, original in self.saved.items():
+            setattr(initialization.RobustFilter, name, original)
+
+
 def estimator_only(config, inputs):
     est = LengthEstimator(config)
     lengths = 0
@@ -165,6 +226,7 @@ def main():
     work = tempfile.mkdtemp(prefix='bench_replay_')
     try:
         result = {'benchmark': 'replay', 'python': platform.python_version(),
+                  'load_average_before': [round(v, 2) for v in os.getloadavg()],
                   'machine': platform.machine(), 'cpus': os.cpu_count(),
                   'encoder_rate': RATE, 'colour_rate': RATE, 'bag_seconds': DURATION,
                   'messages': int(2 * DURATION * RATE), 'repeats': REPEATS, 'storages': {}}
@@ -174,14 +236,19 @@ def main():
             bare, count = best(lambda: read_deserialize(path))
             raw_read, _ = best(lambda: read_only(path))
             decoded, _ = best(lambda: read_decode(path))
+            blocks, _ = best(lambda: read_blocks(path))
             full, (report, _) = best(lambda: replay_bag(path, config=config))
+            single, (single_report, _) = best(lambda: replay_bag(path, config=config,
+                                                                 per_message=True))
             out = os.path.join(work, f'out_{name}')
 
-            def with_output():
+            def with_output(per_message=False):
                 shutil.rmtree(out, ignore_errors=True)
-                return replay_bag(path, config=config, out=out)
+                return replay_bag(path, config=config, out=out, per_message=per_message)
             full_out, _ = best(with_output)
+            single_out, _ = best(lambda: with_output(True))
             winch = report['winches'][0]
+            assert report == single_report   # the same replay, whichever path
             entry = {
                 'read_deserialize_s': round(bare, 4),
                 'read_deserialize_x_realtime': round(DURATION / bare, 1),
@@ -192,6 +259,13 @@ def main():
                 'replay_s': round(full, 4), 'replay_x_realtime': round(DURATION / full, 1),
                 'replay_out_s': round(full_out, 4),
                 'replay_out_x_realtime': round(DURATION / full_out, 1),
+                'read_blocks_s': round(blocks, 4),
+                'read_blocks_x_realtime': round(DURATION / blocks, 1),
+                'replay_per_message_s': round(single, 4),
+                'replay_per_message_x_realtime': round(DURATION / single, 1),
+                'replay_out_per_message_s': round(single_out, 4),
+                'replay_out_per_message_x_realtime': round(DURATION / single_out, 1),
+                'replay_speedup_vs_per_message': round(single / full, 2),
                 'replay_vs_bare_time': round(full / bare, 2),
                 'messages_read': count, 'lengths': winch['samples'],
                 'initialized_at': winch['initialized_at'],
@@ -199,8 +273,9 @@ def main():
             result['storages'][name] = entry
             print(f'bench_replay {name}: bare {DURATION / bare:.1f}x, read+decode '
                   f'{DURATION / decoded:.1f}x, replay '
-                  f'{DURATION / full:.1f}x, with output {DURATION / full_out:.1f}x real time',
-                  file=progress)
+                  f'{DURATION / full:.1f}x (per message {DURATION / single:.1f}x), with '
+                  f'output {DURATION / full_out:.1f}x (per message '
+                  f'{DURATION / single_out:.1f}x) real time', file=progress)
         messages = deserialized(os.path.join(work, 'bag_mcap'))
         piped, _ = best(lambda: pipeline_only(config, messages))
         result['pipeline_only_s'] = round(piped, 4)
@@ -209,10 +284,28 @@ def main():
         core, lengths = best(lambda: estimator_only(config, inputs))
         result['estimator_only_s'] = round(core, 4)
         result['estimator_only_x_realtime'] = round(DURATION / core, 1)
+        arrays = feed_arrays(inputs)
+        fed, fed_lengths = best(lambda: estimator_feed(config, arrays))
+        assert fed_lengths == lengths
+        with FilterClock() as clock:
+            estimator_feed(config, arrays)
+        result['estimator_feed_s'] = round(fed, 4)
+        result['estimator_feed_x_realtime'] = round(DURATION / fed, 1)
+        result['identification_filter_s'] = round(clock.seconds, 4)
+        messages_count = result['messages']
+        mcap = result['storages']['mcap']
+        rest = mcap['replay_s'] - mcap['read_blocks_s'] - clock.seconds
+        result['time_per_message_us'] = {
+            'replay': round(mcap['replay_s'] / messages_count * 1e6, 2),
+            'reading': round(mcap['read_blocks_s'] / messages_count * 1e6, 2),
+            'identification_filter': round(clock.seconds / messages_count * 1e6, 2),
+            'rest': round(rest / messages_count * 1e6, 2),
+            'budget_for_100x': round(DURATION / 100 / messages_count * 1e6, 2)}
         for entry in result['storages'].values():
             entry['replay_vs_estimator_time'] = round(entry['replay_s'] / core, 2)
         result['target_x_realtime'] = 100
         result['target_met'] = result['storages']['mcap']['replay_x_realtime'] >= 100
+        result['load_average_after'] = [round(v, 2) for v in os.getloadavg()]
         print(json.dumps(result, indent=2))
     finally:
         shutil.rmtree(work, ignore_errors=True)
