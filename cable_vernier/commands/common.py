@@ -68,9 +68,10 @@ def add_geometry_arguments(parser: argparse.ArgumentParser, marks: str = 'count'
     if marks == 'count':
         g.add_argument('--marks', type=positive_int_arg, metavar='K', help='number of marks')
     g.add_argument('--sequence', metavar='COLOURS',
-                   help='mark colours, e.g. 12312112213222323313111333212')
-    g.add_argument('--window', type=positive_int_arg, default=3, metavar='N',
-                   help='colours in an identifying window (default 3)')
+                   help='mark colours, e.g. 12312112213222323313111333212 (with --config: '
+                        'that winch with these marks instead)')
+    g.add_argument('--window', type=positive_int_arg, metavar='N',
+                   help="colours in an identifying window (default 3, or the --config file's)")
     g.add_argument('--dc', type=positive_length_arg, metavar='M', help='mark spacing, m')
     g.add_argument('--dm', type=positive_length_arg, metavar='M', help='sensor spacing, m')
     g.add_argument('--height', type=positive_length_arg, metavar='M', help='mast height, m')
@@ -80,10 +81,19 @@ def add_geometry_arguments(parser: argparse.ArgumentParser, marks: str = 'count'
 
 def geometry_from_args(args: argparse.Namespace) -> WinchConfig:
     if args.config:
-        for name in ('dc', 'dm', 'height', 'sensors', 'sequence'):
+        for name in ('dc', 'dm', 'height', 'sensors', 'marks'):
             if getattr(args, name, None) is not None:
                 raise ConfigError(f'--{name}', 'give either --config or the geometry, not both')
-        return load_config(args.config)
+        config = load_config(args.config)
+        if getattr(args, 'sequence', None):
+            # The same winch with other marks: palette, mast and drum from the file.
+            try:
+                return config.with_sequence(args.sequence, args.window)
+            except ConfigError as exc:
+                key = {'cable.sequence': '--sequence', 'cable.window': '--window'}.get(
+                    exc.key, exc.key)
+                raise ConfigError(key, exc.message) from None
+        return config
     for name in ('dc', 'dm'):
         if getattr(args, name) is None:
             raise ConfigError(f'--{name}', 'required without --config')
@@ -107,7 +117,8 @@ def geometry_from_args(args: argparse.Namespace) -> WinchConfig:
         raise ConfigError('--marks', 'give --marks, --sequence or --config')
     try:
         return WinchConfig.from_geometry(marks, args.dc, args.dm, height=args.height,
-                                         sensors=args.sensors, window=args.window)
+                                         sensors=args.sensors,
+                                         window=3 if args.window is None else args.window)
     except ConfigError as exc:
         key = {'mast.sensors': '--sensors', 'mast.sensor_spacing': '--dm',
                'cable.sequence': '--sequence', 'cable.window': '--window',

@@ -7,7 +7,7 @@ give (see ``cable_vernier.config_file``).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from fractions import Fraction
 import math
 from typing import Any, Mapping, Sequence
@@ -155,20 +155,8 @@ class WinchConfig:
             sequence = parse_sequence(require(cable_d, 'cable', 'sequence'))
         except ValueError as exc:
             raise ConfigError('cable.sequence', str(exc)) from None
-        ids = {c.id for c in palette}
-        unknown = sorted(set(sequence) - ids)
-        if unknown:
-            raise ConfigError('cable.sequence', f'colour ids {unknown} are not in the palette '
-                              f'(palette ids {sorted(ids)})')
         window = positive_int(cable_d.get('window', 3), 'cable.window')
-        if window > len(sequence):
-            raise ConfigError('cable.window', f'{window} exceeds the {len(sequence)} marks')
-        repeats = window_repeats(sequence, window)
-        if repeats:
-            first = repeats[0]
-            raise ConfigError('cable.sequence', f'window {first.window} appears at marks '
-                              f'{list(first.positions)}: every window of {window} colours must '
-                              'be unique')
+        check_sequence(sequence, window, palette)
         dead_raw = cable_d.get('dead_length')
         dead = height - dm if dead_raw is None else exact(dead_raw, 'cable.dead_length')
         if dead < 0:
@@ -225,11 +213,39 @@ class WinchConfig:
                       'mark_width': min(0.02, float(exact(dc, 'dc')) / 4)},
         })
 
+    def with_sequence(self, sequence: Sequence[int] | str,
+                      window: int | None = None) -> 'WinchConfig':
+        """The same winch with another mark sequence (same palette, checked like a file)."""
+        try:
+            parsed = parse_sequence(sequence)
+        except ValueError as exc:
+            raise ConfigError('cable.sequence', str(exc)) from None
+        window = self.cable.window if window is None else positive_int(window, 'cable.window')
+        check_sequence(parsed, window, self.palette)
+        return replace(self, cable=replace(self.cable, sequence=parsed, window=window))
+
     def colour(self, colour_id: int) -> Colour:
         for c in self.palette:
             if c.id == colour_id:
                 return c
         raise KeyError(colour_id)
+
+
+def check_sequence(sequence: tuple[int, ...], window: int, palette: Sequence[Colour]) -> None:
+    """Colour ids known to the palette, and every window of ``window`` colours unique."""
+    ids = {c.id for c in palette}
+    unknown = sorted(set(sequence) - ids)
+    if unknown:
+        raise ConfigError('cable.sequence', f'colour ids {unknown} are not in the palette '
+                          f'(palette ids {sorted(ids)})')
+    if window > len(sequence):
+        raise ConfigError('cable.window', f'{window} exceeds the {len(sequence)} marks')
+    repeats = window_repeats(sequence, window)
+    if repeats:
+        first = repeats[0]
+        raise ConfigError('cable.sequence', f'window {first.window} appears at marks '
+                          f'{list(first.positions)}: every window of {window} colours must '
+                          'be unique')
 
 
 def section(data: Mapping[str, Any], key: str, required: bool = True) -> Mapping[str, Any]:
