@@ -22,6 +22,7 @@ from rosbags.typesys.store import Typestore
 from cable_vernier.bag.errors import (BagCorruptError, BagError, BagNotFoundError,
                                       BagWriteError, MessageDecodeError, MissingTopicError,
                                       UnknownMessageTypeError, WrongMessageTypeError)
+from cable_vernier.bag import mcap_bulk
 from cable_vernier.bag.fast_cdr import fast_decoder
 
 log = logging.getLogger(__name__)
@@ -248,7 +249,9 @@ class BagReader:
         if not connections:
             return
         try:
-            messages = self.reader.messages(connections)
+            messages = mcap_bulk.messages(self.reader, connections)
+            if messages is None:
+                messages = self.reader.messages(connections)
             while True:
                 block = list(itertools.islice(messages, size))
                 if not block:

@@ -1,0 +1,184 @@
+"""Reading an indexed MCAP storage a chunk at a time, for replay: the messages rosbags'
+``Reader.messages`` yields, in the same order, without its per-message stream objects.
+
+rosbags (``rosbag2/storage_mcap.py``) decompresses each chunk, keeps its message records
+whose log time lies in the chunk's indexed range, sorts them by log time (stably) and merges
+the chunks with ``heapq.merge`` on (log time, chunk offset): that order is (log time, chunk
+offset, rank in the chunk). This module does the same with one pass over each chunk's bytes
+and a merge of the chunks whose time ranges overlap. It relies on rosbags' reader internals
+(``Reader.storages``, ``McapReader.chunks``, ``ChunkInfo``, ``decompress``), so it is used
+only when they are there exactly as expected; anything else (sqlite3 storage, unindexed
+MCAP, per-message compression, another rosbags layout) reads through rosbags itself.
+``test/test_bag_mcap_bulk.py`` compares the two on bags with overlapping chunks, several
+channels, compression and damaged bytes.
+"""
+from __future__ import annotations
+
+import struct
+from typing import Any, Iterator
+
+import numpy as np
+
+try:  # rosbags internals, used only if present as expected (see the module doc)
+    from rosbags.rosbag2.storage_mcap import (ChunkInfo, decompress, McapReader,
+                                              read_exact)
+    from rosbags.rosbag2.errors import ReaderError
+except ImportError:  # pragma: no cover - another rosbags layout: rosbags reads
+    McapReader = None
+
+_CHUNK_FIELDS = ('message_start_time', 'message_end_time', 'chunk_start_offset',
+                 'chunk_length', 'message_index_offsets', 'message_index_length',
+                 'compression', 'compressed_size', 'uncompressed_size', 'channel_count')
+_RECORD = struct.Struct('<Q')
+_MESSAGE = struct.Struct('<HIQQ')
+
+
+def messages(reader: Any, connections: list[Any]
+             ) -> Iterator[tuple[Any, int, bytes]] | None:
+    """(connection, log time, data) as ``reader.messages(connections)`` yields them, or
+    None when this module cannot read that bag (the caller asks rosbags)."""
+    if McapReader is None or getattr(ChunkInfo, '_fields', None) != _CHUNK_FIELDS:
+        return None
+    storage = getattr(reader, 'storage', None)
+    if type(storage) is McapReader:          # a single .mcap file
+        if not getattr(storage, 'chunks', None):
+            return None
+        return _chunked(storage, {c.id: c for c in connections})
+    storages = getattr(storage, 'storages', None)
+    metadata = getattr(storage, 'metadata', None)
+    if (not isinstance(storages, list) or metadata is None
+            or getattr(metadata, 'compression_mode', 'message') == 'message'
+            or not all(type(s) is McapReader for s in storages)):
+        return None
+    return _directory(storages, connections)
+
+
+def storage_connections(storage: Any, connections: list[Any]
+                        ) -> tuple[dict[int, Any], list[Any]]:
+    """rosbags' DirectoryReader.messages matching of the wanted connections to a
+    storage's."""
+    connmap: dict[int, Any] = {}
+    for x in storage.connections:
+        conn = next((y for y in connections
+                     if y.topic == x.topic and y.msgtype == x.msgtype and y.ext == x.ext
+                     and (not x.digest or not y.digest or y.digest == x.digest)), None)
+        if conn is not None:
+            connmap[x.id] = conn
+    return connmap, [x for x in storage.connections if x.id in connmap]
+
+
+def _directory(storages: list[Any], connections: list[Any]
+               ) -> Iterator[tuple[Any, int, bytes]]:
+    for storage in storages:
+        connmap, storage_conns = storage_connections(storage, connections)
+        if not storage_conns:
+            continue
+        if not storage.chunks:
+            for storage_conn, timestamp, data in storage.messages(storage_conns):
+                yield connmap[storage_conn.id], timestamp, data
+            continue
+        yield from _chunked(storage, connmap)
+
+
+def _chunk_messages(storage: Any, chunk: Any, wanted: dict[int, Any]
+                    ) -> tuple[list[int], list[Any], list[bytes]]:
+    """One chunk's kept messages sorted by log time (stable): msgsrc's list."""
+    bio = storage.bio
+    bio.seek(chunk.chunk_start_offset + 9 + 24)
+    crc = struct.unpack('<I', read_exact(bio, 4))[0]
+    bio.seek(chunk.chunk_start_offset + 9 + 40 + len(chunk.compression))
+    raw = decompress(read_exact(bio, chunk.compressed_size), chunk.compression,
+                     chunk.uncompressed_size, crc)
+    size = chunk.uncompressed_size
+    start = chunk.message_start_time
+    stop = chunk.message_end_time + 1
+    times: list[int] = []
+    conns: list[Any] = []
+    data: list[bytes] = []
+    unpack_size = _RECORD.unpack_from
+    unpack_message = _MESSAGE.unpack_from
+    get = wanted.get
+    pos = 0
+    n = len(raw)
+    while pos < size:
+        op = raw[pos]
+        pos += 1
+        if pos + 8 > n:
+            raise ReaderError(f'Truncated record at offset {pos}: expected 8 bytes, got '
+                              f'{n - pos}.')
+        (length,) = unpack_size(raw, pos)
+        pos += 8
+        if op == 0x05:
+            if pos + length > n:
+                raise ReaderError(f'Truncated record at offset {pos}: expected {length} '
+                                  f'bytes, got {n - pos}.')
+            if length < 22:
+                raise struct.error('unpack requires a buffer of 22 bytes')
+            channel_id, _, log_time, _ = unpack_message(raw, pos)
+            if start <= log_time < stop:
+                conn = get(channel_id)
+                if conn is not None:
+                    times.append(log_time)
+                    conns.append(conn)
+                    data.append(raw[pos + 22:pos + length])
+        pos += length
+    if len(times) > 1:
+        stamps = np.asarray(times, dtype=np.int64)
+        if (np.diff(stamps) < 0).any():
+            order = np.argsort(stamps, kind='stable').tolist()
+            times = [times[i] for i in order]
+            conns = [conns[i] for i in order]
+            data = [data[i] for i in order]
+    return times, conns, data
+
+
+def _chunked(storage: Any, wanted: dict[int, Any]) -> Iterator[tuple[Any, int, bytes]]:
+    chunks = [x for x in storage.chunks
+              if any(x.channel_count.get(cid, 0) for cid in wanted)]
+    chunks.sort(key=lambda c: (c.message_start_time, c.chunk_start_offset))
+    pool: list[tuple[list[int], list[int], list[Any], list[bytes]]] = []
+    for k, chunk in enumerate(chunks):
+        times, conns, data = _chunk_messages(storage, chunk, wanted)
+        if times:
+            pool.append(([chunk.chunk_start_offset] * len(times), times, conns, data))
+        # Later chunks hold only messages at or after their start: what comes before the
+        # next chunk's start is final.
+        limit = chunks[k + 1].message_start_time if k + 1 < len(chunks) else None
+        if not pool:
+            continue
+        if len(pool) == 1:
+            offsets, times, conns, data = pool[0]
+            if limit is None or times[-1] < limit:
+                yield from zip(conns, times, data)
+                pool = []
+                continue
+        offsets = np.concatenate([np.asarray(p[0], dtype=np.int64) for p in pool])
+        stamps = np.concatenate([np.asarray(p[1], dtype=np.int64) for p in pool])
+        ranks = np.concatenate([np.arange(len(p[1])) for p in pool])
+        all_conns = [c for p in pool for c in p[2]]
+        all_data = [d for p in pool for d in p[3]]
+        order = np.lexsort((ranks, offsets, stamps))
+        stamps = stamps[order]
+        cut = len(order) if limit is None else int(np.searchsorted(stamps, limit, 'left'))
+        chosen = order[:cut].tolist()
+        yield from zip([all_conns[i] for i in chosen], stamps[:cut].tolist(),
+                       [all_data[i] for i in chosen])
+        rest = order[cut:]
+        pool = _regroup((offsets[rest].tolist(), stamps[cut:].tolist(),
+                         [all_conns[i] for i in rest.tolist()],
+                         [all_data[i] for i in rest.tolist()])) if rest.size else []
+
+
+def _regroup(entry: tuple[list[int], list[int], list[Any], list[bytes]]
+             ) -> list[tuple[list[int], list[int], list[Any], list[bytes]]]:
+    """Messages left over, already in merge order, back into per-chunk lists (their rank
+    in a chunk is their order in the list)."""
+    offsets, times, conns, data = entry
+    groups: dict[int, tuple[list[int], list[int], list[Any], list[bytes]]] = {}
+    for offset, t, c, d in zip(offsets, times, conns, data):
+        g = groups.setdefault(offset, ([], [], [], []))
+        g[0].append(offset)
+        g[1].append(t)
+        g[2].append(c)
+        g[3].append(d)
+    return list(groups.values())
