@@ -52,8 +52,9 @@ def image(t, rows, encoding='rgb8', frame='mast', step=None):
 
 
 def write_bag(path, storage, seconds=9.0, seed=1):
-    """Two winches: /w1 (rgb8, layers, every kind of bad message) and /w2 (mono8 ids,
-    colour stored before its joint state); a pause of 0.5 s in the middle."""
+    """Two winches: /w1 (rgb8, layers, every kind of bad message) and /w2 (mono8 ids
+    stamped 0.3 ms after the encoder, stored before its joint state); a pause of 0.5 s in
+    the middle."""
     sc = SimScenario.from_mapping({
         'initial_length': 40.0,
         'drum': {'coiled_at_zero': 62.0, 'path_length': 16.0},
@@ -85,7 +86,9 @@ def write_bag(path, storage, seconds=9.0, seed=1):
                     if ids[ns] is None:
                         from cable_vernier.core.colors import ColourClassifier
                         ids[ns] = ColourClassifier(CONFIG.palette, CONFIG.mast.sensors)
-                    im = image(when, np.array(ids[ns].classify_rgb(s.rgb.tolist())), 'mono8')
+                    # a sensor with its own clock: readings between encoder samples
+                    im = image(when + 3e-4, np.array(ids[ns].classify_rgb(s.rgb.tolist())),
+                               'mono8')
                 tr = joint_state(when, ['cable'], [s.true_length])
                 first = ('color_readings', im, IMAGE) if ns == '/w2' else \
                     ('joint_states', js, JS)
@@ -179,7 +182,8 @@ def test_block_replay_is_the_per_message_replay(bag, tmp_path):
     for mine, theirs in zip(got[1], expected[1]):
         assert mine == theirs
     assert len(got[2]) == len(expected[2]) and got[2] == expected[2]
-    assert got[3].winches[0].pipeline.estimator.fed_as_arrays > 0.5 * c['lengths_published']
+    for w in got[3].winches:
+        assert w.pipeline.estimator.fed_as_arrays > 0.5 * w.counters['lengths_published']
 
 
 EXPECTED = {}

@@ -149,6 +149,12 @@ def same(items, params: EstimatorParams, cuts: list[int], set_length: float | No
     assert fast.status() == pytest.approx(reference.status(), nan_ok=True)
     assert repr(fast.status()) == repr(reference.status())
     assert fast.sensor_health() == reference.sensor_health()
+    # and the state the next input meets
+    for name in ('_pending', '_times', '_angles'):
+        assert list(getattr(fast, name)) == list(getattr(reference, name)), name
+    for name in ('_velocity', '_travel', '_last_colour_stamp', '_filter_fed', '_pulses_on'):
+        assert getattr(fast, name) == getattr(reference, name), name
+    assert fast.classifier.state == reference.classifier.state
     return reference, fast
 
 
@@ -170,7 +176,8 @@ def test_feed_is_the_per_input_path_with_layers_and_bad_inputs(seed):
 def test_feed_without_layer_geometry_and_colour_readings_between_encoder_samples():
     # Colour stamps 0.3 ms after their encoder sample: every reading waits for the next one.
     items, _ = sim_inputs(3, 10.0, colour_offset=3e-4, bad=False)
-    same(items, EstimatorParams(), [len(items) // 3])
+    _, fast = same(items, EstimatorParams(), [len(items) // 3, len(items) // 2 + 1])
+    assert fast.fed_as_arrays > 0.5 * len(items)
 
 
 def test_feed_with_colour_latency_slowly():

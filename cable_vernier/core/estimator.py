@@ -1450,11 +1450,20 @@ class LengthEstimator:
         step = np.abs(dtheta)
         c0 = self._last_colour_stamp
         prev_c = np.concatenate(([c0], c_t[:-1]))
-        # The newest encoder stamp before each reading: it is processed at once (not held)
-        # when not newer than that.
-        before = np.searchsorted(enc_pos, col_pos) - 1
+        # A reading not newer than the newest encoder sample before it is processed at once;
+        # a newer one waits for the next sample (no effect either way while no mark is in
+        # view), as long as that sample is not older and the wait stays in colour_buffer.
+        after = np.searchsorted(enc_pos, col_pos)
+        before = after - 1
         enc_before = np.where(before >= 0, e_t[np.maximum(before, 0)] if e_t.size else t0, t0)
-        c_ok = np.isfinite(c_t) & (c_t > prev_c) & (c_t <= enc_before)
+        last = after >= enc_pos.size
+        enc_after = np.where(last, math.inf, e_t[np.minimum(after, max(enc_pos.size - 1, 0))]
+                             if e_t.size else math.inf)
+        waiting = np.arange(col_pos.size) - np.searchsorted(
+            col_pos, np.where(before >= 0, enc_pos[np.maximum(before, 0)] if enc_pos.size
+                              else -1, -1)) + 1
+        c_ok = np.isfinite(c_t) & (c_t > prev_c) & (
+            (c_t <= enc_before) | ((c_t <= enc_after) & (waiting < p.colour_buffer)))
         if col_pos.size:
             c_ok &= self._quiet_rows(rows, refs[col_pos])
         plain = np.zeros(n, dtype=bool)
@@ -1516,6 +1525,14 @@ class LengthEstimator:
                 if cj > ck:
                     self._last_colour_stamp = float(c_t[cj - 1])
                     self.counters['colour_readings'] += cj - ck
+                    # Readings after the stretch's last encoder sample and newer than it
+                    # wait for the next one, as on_colours leaves them.
+                    newest = self._times[-1]
+                    first = ck if ej == ek else bisect_left(col_list, int(enc_pos[ej - 1]))
+                    for j in range(max(first, ck), cj):
+                        stamp = float(c_t[j])
+                        if stamp > newest:
+                            self._pending.append((stamp, [0] * self.sensors))
                 self.fed_as_arrays += end - i
                 i = end
                 continue
