@@ -119,3 +119,57 @@ def test_damaged_files_give_the_same_outcome(tmp_path):
         assert got == expected
         outcomes.add(expected[0])
     assert outcomes == {'ok', 'error'}
+
+
+def write_both(tmp_path, storage, compression, runs):
+    """The same messages through write_raw one by one and through write_raw_many; the bag
+    directories' files as bytes."""
+    from cable_vernier.bag.io import BagWriter
+    out = []
+    for name, bulk in (('single', False), ('bulk', True)):
+        path = tmp_path / name / 'bag'
+        path.parent.mkdir()
+        writer = BagWriter(path, storage)
+        if compression is not None:
+            writer.writer.set_compression(compression, CompressionFormat.ZSTD)
+        with writer:
+            for topic, msgtype in TOPICS:
+                writer.add_topic(topic, msgtype)
+            for topic, times, data in runs:
+                if bulk:
+                    writer.write_raw_many(topic, times, data)
+                else:
+                    for t, d in zip(times, data):
+                        writer.write_raw(topic, t, d)
+        out.append({p.name: p.read_bytes() for p in sorted(path.iterdir())})
+    return out
+
+
+@pytest.mark.parametrize('storage,compression', [
+    ('mcap', None), ('mcap', CompressionMode.STORAGE), ('mcap', CompressionMode.MESSAGE),
+    ('sqlite3', None)])
+def test_bulk_writing_writes_the_same_bag(tmp_path, storage, compression):
+    rng = np.random.default_rng(2)
+    runs = []
+    t = 10**9
+    for _ in range(40):
+        topic = TOPICS[int(rng.integers(0, 3))][0]
+        count = int(rng.integers(1, 400))
+        times, data = [], []
+        for _ in range(count):
+            t += int(rng.integers(-1000, 3_000_000))   # times need not grow
+            times.append(t)
+            data.append(bytes([int(rng.integers(0, 256))]) * int(rng.integers(1, 6000)))
+        runs.append((topic, times, data))
+    single, bulk = write_both(tmp_path, storage, compression, runs)
+    assert single.keys() == bulk.keys()
+    for name in single:
+        if name.endswith('.db3'):   # sqlite pages may differ; compare what is stored
+            continue
+        assert single[name] == bulk[name], name
+    if storage == 'mcap' and compression is None:
+        assert sum(len(v) for v in single.values()) > 3 * 2 ** 20   # several chunks
+    with BagReader(tmp_path / 'single' / 'bag') as a, \
+            BagReader(tmp_path / 'bulk' / 'bag') as b:
+        assert [(t, c, bytes(d)) for t, _, c, d in a.raw_messages()] == \
+            [(t, c, bytes(d)) for t, _, c, d in b.raw_messages()]

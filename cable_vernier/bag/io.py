@@ -242,6 +242,14 @@ class BagReader:
         """Lists of up to ``size`` (connection, receive time ns, CDR bytes) in storage order
         (``connection.topic``, ``connection.msgtype``): ``raw_messages`` in bulk, with the
         same errors."""
+        for conns, times, data in self.raw_columns(topics, size):
+            yield list(zip(conns, times, data))
+
+    def raw_columns(self, topics: Iterable[str], size: int
+                    ) -> Iterator[tuple[list[Any], list[int], list[bytes]]]:
+        """``raw_blocks`` as columns: (connections, receive times ns, CDR bytes) of up to
+        ``size`` messages. Indexed MCAP is read a chunk at a time (``mcap_bulk``), anything
+        else through rosbags."""
         wanted = set(topics)
         for topic in wanted:
             self.require(topic)
@@ -249,14 +257,17 @@ class BagReader:
         if not connections:
             return
         try:
-            messages = mcap_bulk.messages(self.reader, connections)
-            if messages is None:
+            found = mcap_bulk.columns(self.reader, connections, size)
+            if found is None:
                 messages = self.reader.messages(connections)
-            while True:
-                block = list(itertools.islice(messages, size))
-                if not block:
-                    return
-                yield block
+                while True:
+                    block = list(itertools.islice(messages, size))
+                    if not block:
+                        return
+                    yield ([c for c, _, _ in block], [t for _, t, _ in block],
+                           [d for _, _, d in block])
+            else:
+                yield from found
         except ReaderError as exc:
             raise BagCorruptError(self.name, f'unreadable (truncated or corrupt?): {exc}') \
                 from None
@@ -382,6 +393,23 @@ class BagWriter:
             raise BagWriteError(self.name, f'topic {topic!r} was not added') from None
         try:
             self.writer.write(connection, int(timestamp), data)
+        except (WriterError, OSError) as exc:
+            raise BagWriteError(self.name, f'topic {topic!r}: {exc}') from None
+
+    def write_raw_many(self, topic: str, timestamps: list[int], data: list[bytes]) -> None:
+        """``write_raw`` for every (timestamp, bytes) in order: the same bag, written in
+        bulk where the storage allows it (MCAP; see ``mcap_bulk.write_many``)."""
+        try:
+            connection = self.connections[topic]
+        except KeyError:
+            raise BagWriteError(self.name, f'topic {topic!r} was not added') from None
+        if not mcap_bulk.can_write_many(self.writer, connection):
+            for timestamp, raw in zip(timestamps, data):
+                self.write_raw(topic, timestamp, raw)
+            return
+        try:
+            mcap_bulk.write_many(self.writer, connection, [int(t) for t in timestamps],
+                                 [d if type(d) is bytes else bytes(d) for d in data])
         except (WriterError, OSError) as exc:
             raise BagWriteError(self.name, f'topic {topic!r}: {exc}') from None
 

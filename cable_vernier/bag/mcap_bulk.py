@@ -14,6 +14,7 @@ channels, compression and damaged bytes.
 """
 from __future__ import annotations
 
+import itertools
 import struct
 from typing import Any, Iterator
 
@@ -33,24 +34,42 @@ _RECORD = struct.Struct('<Q')
 _MESSAGE = struct.Struct('<HIQQ')
 
 
-def messages(reader: Any, connections: list[Any]
-             ) -> Iterator[tuple[Any, int, bytes]] | None:
-    """(connection, log time, data) as ``reader.messages(connections)`` yields them, or
-    None when this module cannot read that bag (the caller asks rosbags)."""
+def columns(reader: Any, connections: list[Any], size: int = 8192
+            ) -> Iterator[tuple[list[Any], list[int], list[bytes]]] | None:
+    """What ``reader.messages(connections)`` yields, as pieces (connections, log times,
+    data) of up to ``size`` messages, or None when this module cannot read that bag (the
+    caller asks rosbags)."""
     if McapReader is None or getattr(ChunkInfo, '_fields', None) != _CHUNK_FIELDS:
         return None
     storage = getattr(reader, 'storage', None)
     if type(storage) is McapReader:          # a single .mcap file
         if not getattr(storage, 'chunks', None):
             return None
-        return _chunked(storage, {c.id: c for c in connections})
+        return _pieces(_chunked(storage, {c.id: c for c in connections}), size)
     storages = getattr(storage, 'storages', None)
     metadata = getattr(storage, 'metadata', None)
     if (not isinstance(storages, list) or metadata is None
             or getattr(metadata, 'compression_mode', 'message') == 'message'
             or not all(type(s) is McapReader for s in storages)):
         return None
-    return _directory(storages, connections)
+    return _pieces(_directory(storages, connections, size), size)
+
+
+def messages(reader: Any, connections: list[Any]
+             ) -> Iterator[tuple[Any, int, bytes]] | None:
+    """(connection, log time, data) as ``reader.messages(connections)`` yields them, or
+    None (see ``columns``)."""
+    found = columns(reader, connections)
+    if found is None:
+        return None
+    return (message for piece in found for message in zip(*piece))
+
+
+def _pieces(found: Iterator[tuple[list[Any], list[int], list[bytes]]], size: int
+            ) -> Iterator[tuple[list[Any], list[int], list[bytes]]]:
+    for conns, times, data in found:
+        for a in range(0, len(times), size):
+            yield conns[a:a + size], times[a:a + size], data[a:a + size]
 
 
 def storage_connections(storage: Any, connections: list[Any]
@@ -67,15 +86,20 @@ def storage_connections(storage: Any, connections: list[Any]
     return connmap, [x for x in storage.connections if x.id in connmap]
 
 
-def _directory(storages: list[Any], connections: list[Any]
-               ) -> Iterator[tuple[Any, int, bytes]]:
+def _directory(storages: list[Any], connections: list[Any], size: int
+               ) -> Iterator[tuple[list[Any], list[int], list[bytes]]]:
     for storage in storages:
         connmap, storage_conns = storage_connections(storage, connections)
         if not storage_conns:
             continue
         if not storage.chunks:
-            for storage_conn, timestamp, data in storage.messages(storage_conns):
-                yield connmap[storage_conn.id], timestamp, data
+            found = storage.messages(storage_conns)
+            while True:
+                block = list(itertools.islice(found, size))
+                if not block:
+                    break
+                yield ([connmap[c.id] for c, _, _ in block], [t for _, t, _ in block],
+                       [d for _, _, d in block])
             continue
         yield from _chunked(storage, connmap)
 
@@ -132,7 +156,8 @@ def _chunk_messages(storage: Any, chunk: Any, wanted: dict[int, Any]
     return times, conns, data
 
 
-def _chunked(storage: Any, wanted: dict[int, Any]) -> Iterator[tuple[Any, int, bytes]]:
+def _chunked(storage: Any, wanted: dict[int, Any]
+             ) -> Iterator[tuple[list[Any], list[int], list[bytes]]]:
     chunks = [x for x in storage.chunks
               if any(x.channel_count.get(cid, 0) for cid in wanted)]
     chunks.sort(key=lambda c: (c.message_start_time, c.chunk_start_offset))
@@ -149,7 +174,7 @@ def _chunked(storage: Any, wanted: dict[int, Any]) -> Iterator[tuple[Any, int, b
         if len(pool) == 1:
             offsets, times, conns, data = pool[0]
             if limit is None or times[-1] < limit:
-                yield from zip(conns, times, data)
+                yield conns, times, data
                 pool = []
                 continue
         offsets = np.concatenate([np.asarray(p[0], dtype=np.int64) for p in pool])
@@ -161,8 +186,9 @@ def _chunked(storage: Any, wanted: dict[int, Any]) -> Iterator[tuple[Any, int, b
         stamps = stamps[order]
         cut = len(order) if limit is None else int(np.searchsorted(stamps, limit, 'left'))
         chosen = order[:cut].tolist()
-        yield from zip([all_conns[i] for i in chosen], stamps[:cut].tolist(),
-                       [all_data[i] for i in chosen])
+        if chosen:
+            yield ([all_conns[i] for i in chosen], stamps[:cut].tolist(),
+                   [all_data[i] for i in chosen])
         rest = order[cut:]
         pool = _regroup((offsets[rest].tolist(), stamps[cut:].tolist(),
                          [all_conns[i] for i in rest.tolist()],
@@ -182,3 +208,70 @@ def _regroup(entry: tuple[list[int], list[int], list[Any], list[bytes]]
         g[2].append(c)
         g[3].append(d)
     return list(groups.values())
+
+
+# --- writing --------------------------------------------------------------------------
+try:  # rosbags internals for writing, used only if present as expected
+    from rosbags.rosbag2.enums import CompressionMode
+    from rosbags.rosbag2.storage_mcap import McapWriter, PendingChunk
+except ImportError:  # pragma: no cover - another rosbags layout: rosbags writes
+    McapWriter = None
+
+_CHUNK_LIMIT = 2 ** 20          # McapWriter.write closes a chunk beyond this many bytes
+_MESSAGE_HEAD = struct.Struct('<BQHIQQ')
+
+
+def can_write_many(writer: Any, connection: Any) -> bool:
+    """Whether ``write_many`` can write to ``connection`` of this rosbags Writer exactly as
+    its ``write`` would (an MCAP storage, no per-message compression)."""
+    if McapWriter is None:
+        return False
+    storage = getattr(writer, 'storage', None)
+    if (type(storage) is not McapWriter
+            or not isinstance(getattr(storage, 'chunk', None), PendingChunk)):
+        return False
+    if getattr(writer, 'compression_mode', None) == CompressionMode.MESSAGE:
+        return False
+    return (connection in writer.connections and connection.id in writer.counts
+            and connection.id in storage.channel_stats
+            and isinstance(getattr(writer, 'min_timestamp', None), int)
+            and isinstance(getattr(writer, 'max_timestamp', None), int))
+
+
+def write_many(writer: Any, connection: Any, timestamps: list[int], data: list[bytes]
+               ) -> None:
+    """``writer.write(connection, t, d)`` for every (t, d), in order, in bulk: the same
+    message records, chunk boundaries, chunk indexes and statistics (the caller checked
+    ``can_write_many``)."""
+    storage = writer.storage
+    cid = connection.id
+    n = len(timestamps)
+    pack = _MESSAGE_HEAD.pack
+    i = 0
+    while i < n:
+        chunk = storage.chunk
+        bio = chunk.bio
+        start = bio.tell()
+        sizes = np.fromiter((31 + len(d) for d in data[i:]), dtype=np.int64, count=n - i)
+        ends = start + np.cumsum(sizes)
+        # write() closes the chunk after the first message that takes it past the limit
+        over = np.flatnonzero(ends > _CHUNK_LIMIT)
+        stop = i + (int(over[0]) + 1 if over.size else n - i)
+        offsets = np.concatenate(([start], ends[:stop - i - 1])).tolist()
+        times = timestamps[i:stop]
+        bio.write(b''.join([pack(5, 22 + len(d), cid, 0, t, t) + d
+                            for t, d in zip(times, data[i:stop])]))
+        chunk.msgs[cid].extend(zip(times, offsets))
+        low = min(times)
+        high = max(times)
+        storage.message_start_time = min(low, storage.message_start_time)
+        storage.message_end_time = max(high, storage.message_end_time)
+        chunk.message_start_time = min(low, chunk.message_start_time)
+        chunk.message_end_time = max(high, chunk.message_end_time)
+        storage.channel_stats[cid] += stop - i
+        writer.counts[cid] += stop - i
+        writer.min_timestamp = min(low, writer.min_timestamp)
+        writer.max_timestamp = max(high, writer.max_timestamp)
+        if over.size:
+            storage.close_chunk()
+        i = stop

@@ -275,6 +275,19 @@ class _ImageLike:
         self.header.stamp.nanosec = int(nanosec)
 
 
+class _Lengths:
+    """cable_length outputs of one batch: message positions, release order, CDR bytes."""
+
+    __slots__ = ('positions', 'number', 'order', 'data')
+
+    def __init__(self, positions: np.ndarray, number: int, order: np.ndarray,
+                 data: list[bytes]) -> None:
+        self.positions = positions
+        self.number = number
+        self.order = order
+        self.data = data
+
+
 class WinchBlocks:
     """Per-winch state of the block replay (held inputs, order, counters)."""
 
@@ -308,43 +321,53 @@ class BlockReplay:
         winches = replay.winches
         pause = 2 * max(w.setup.max_skew for w in winches) * 1e9 if winches else 0
         last_time = None
-        for block in replay.bag.raw_blocks(list(replay.routes), self.block):
-            times = [timestamp for _, timestamp, _ in block]
+        for conns, times, data in replay.bag.raw_columns(list(replay.routes), self.block):
             # The node's flush timer: a pause of more than 2 max_skew releases what is held.
             stamps = np.array(times, dtype=np.int64)
             previous = np.concatenate(([stamps[0] if last_time is None else last_time],
                                        stamps[:-1]))
             cuts = np.flatnonzero(stamps - previous > pause).tolist()
-            if last_time is None and cuts and cuts[0] == 0:
-                cuts = cuts[1:]
             start = 0
             for cut in cuts:
                 if cut > start:
-                    self.process(block[start:cut], times[start:cut])
+                    self.process(conns[start:cut], times[start:cut], data[start:cut])
                 for state in self.states:
                     self.flush(state, times[cut - 1] if cut else last_time)
                 start = cut
-            self.process(block[start:], times[start:])
+            if start:
+                self.process(conns[start:], times[start:], data[start:])
+            else:
+                self.process(conns, times, data)
             last_time = times[-1]
         for state in self.states:
             self.flush(state, last_time or 0)
         return replay.report()
 
     # --- one block ------------------------------------------------------------------
-    def process(self, block: list, times: list[int]) -> None:
-        if not block:
+    def process(self, conns: list, times: list[int], data: list[bytes]) -> None:
+        if not times:
             return
-        by_topic: dict[str, list[int]] = {}
-        for k, (connection, _, _) in enumerate(block):
-            by_topic.setdefault(connection.topic, []).append(k)
+        # Messages by topic: one pass over the connection ids, then arrays.
+        ids = np.fromiter((c.id for c in conns), dtype=np.int64, count=len(conns))
+        first = {}
+        for cid in np.unique(ids).tolist():
+            first[cid] = conns[int(np.argmax(ids == cid))]
+        by_topic: dict[str, np.ndarray] = {}
+        for cid, conn in first.items():
+            where = np.flatnonzero(ids == cid)
+            if conn.topic in by_topic:
+                where = np.sort(np.concatenate((by_topic[conn.topic], where)))
+            by_topic[conn.topic] = where
         topics: dict[str, TopicBlock] = {}
-        for topic, positions in by_topic.items():
+        for topic, where in by_topic.items():
+            positions = where.tolist()
             topics[topic] = TopicBlock(self.replay, topic, positions,
                                        [times[k] for k in positions],
-                                       [block[k][2] for k in positions])
-        records: list[tuple] = []   # outputs of every winch, written in the node's order
+                                       [data[k] for k in positions])
+        records: list = []   # outputs of every winch, written in the node's order
         for state in self.states:
             self.process_winch(state, topics, times, records)
+        self._times = times
         self.write(records)
 
     def process_winch(self, state: WinchBlocks, topics: dict[str, TopicBlock],
@@ -688,43 +711,79 @@ class BlockReplay:
                 data = [raw[k * size:(k + 1) * size] for k in range(idx.size)]
             except Exception:  # anything odd: one by one, as write_length does
                 data = None
-            topic = 'cable_length'
-            for k, j in enumerate(members):
+            if data is not None:
+                # one bulk record: positions, release order and bytes of these lengths
+                records.append(_Lengths(positions[idx], state.number, order[idx], data))
+                continue
+            for j in members:
                 position = int(positions[j])
-                payload = data[k] if data is not None else (
-                    int(sec[j]), int(nanosec[j]), frame, float(lengths[j]),
-                    float(velocities[j]))
-                # lengths of one message in their release order
-                records.append((position, state.number, 0, int(order[j]), topic,
-                                times[position], payload))
+                records.append((position, state.number, 0, int(order[j]), 'cable_length',
+                                times[position], (int(sec[j]), int(nanosec[j]), frame,
+                                                  float(lengths[j]), float(velocities[j]))))
 
     def write(self, records: list) -> None:
-        """Outputs in the per-message order: by message, winch, then lengths, events,
-        diagnostics."""
+        """Outputs in the per-message order: by message, winch, then lengths (in release
+        order), events, diagnostics; runs of cable_length bytes written in bulk."""
         replay = self.replay
         writer = replay.writer
         if writer is None or not records:
             return
-        records.sort(key=lambda r: r[:4])
-        winches = replay.winches
         from cable_vernier.bag.replay import topic_in
-        topics = {}
-        for position, number, kind, _, topic, timestamp, payload in records:
-            w = winches[number]
-            key = (number, topic)
-            name = topics.get(key)
-            if name is None:
-                name = topics[key] = (topic if topic == '/diagnostics'
-                                      else topic_in(w.namespace, topic))
-            if kind == 0:
-                if isinstance(payload, bytes):
-                    writer.write_raw(name, timestamp, payload)
-                else:
-                    replay.write_length(w, timestamp, *payload)
-            elif kind == 1:
-                writer.write(name, timestamp, replay.events_message(payload))
+        winches = replay.winches
+        # Flatten: bulk length records and single ones into key columns + payloads.
+        pos, num, kind, seq, topic, payload = [], [], [], [], [], []
+        for r in records:
+            if isinstance(r, _Lengths):
+                m = len(r.data)
+                pos.append(r.positions)
+                num.append(np.full(m, r.number))
+                kind.append(np.zeros(m, dtype=np.int64))
+                seq.append(np.asarray(r.order, dtype=np.int64))
+                name = topic_in(winches[r.number].namespace, 'cable_length')
+                topic += [name] * m
+                payload += r.data
             else:
-                writer.write(name, timestamp, payload)
+                position, number, k, order, name, _, data = r
+                pos.append(np.array([position]))
+                num.append(np.array([number]))
+                kind.append(np.array([k]))
+                seq.append(np.array([order]))
+                if name != '/diagnostics':
+                    name = topic_in(winches[number].namespace, name)
+                topic.append(name)
+                payload.append(data)
+        pos = np.concatenate(pos)
+        num = np.concatenate(num)
+        kind = np.concatenate(kind)
+        order = np.lexsort((np.concatenate(seq), kind, num, pos)).tolist()
+        times = self._times
+        run_topic = None
+        run_times: list[int] = []
+        run_data: list[bytes] = []
+        for j in order:
+            data = payload[j]
+            name = topic[j]
+            timestamp = times[int(pos[j])]
+            if kind[j] == 0 and isinstance(data, bytes):
+                if name != run_topic and run_data:
+                    writer.write_raw_many(run_topic, run_times, run_data)
+                    run_times, run_data = [], []
+                run_topic = name
+                run_times.append(timestamp)
+                run_data.append(data)
+                continue
+            if run_data:
+                writer.write_raw_many(run_topic, run_times, run_data)
+                run_topic, run_times, run_data = None, [], []
+            w = winches[int(num[j])]
+            if kind[j] == 0:
+                replay.write_length(w, timestamp, *data)
+            elif kind[j] == 1:
+                writer.write(name, timestamp, replay.events_message(data))
+            else:
+                writer.write(name, timestamp, data)
+        if run_data:
+            writer.write_raw_many(run_topic, run_times, run_data)
 
     # --- pauses and the end ---------------------------------------------------------
     def flush(self, state: WinchBlocks, timestamp: int) -> None:
