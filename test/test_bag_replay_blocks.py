@@ -200,3 +200,13 @@ def test_any_block_size_and_no_output_bag(bag, block):
     if block > 61:
         report, _ = replay_bag(bag, setups=setups())   # the default path
         assert report == expected
+
+
+def test_the_command_gives_the_same_with_per_message(bag, tmp_path, capsys):
+    import json
+    from cable_vernier.cli import main
+    reports = []
+    for flag in ([], ['--per-message']):
+        assert main(['replay', str(bag), '--json', *flag]) == 0
+        reports.append(json.loads(capsys.readouterr().out))
+    assert reports[0] == reports[1] and reports[0]['winches'][0]['samples'] > 0
