@@ -731,7 +731,16 @@ class BlockReplay:
         from cable_vernier.bag.replay import topic_in
         winches = replay.winches
         # Flatten: bulk length records and single ones into key columns + payloads.
-        pos, num, kind, seq, topic, payload = [], [], [], [], [], []
+        pos, num, kind, seq, bulk, tid = [], [], [], [], [], []
+        names: list[str] = []
+        name_id: dict[str, int] = {}
+        payload: list = []
+
+        def topic_id(name: str) -> int:
+            if name not in name_id:
+                name_id[name] = len(names)
+                names.append(name)
+            return name_id[name]
         for r in records:
             if isinstance(r, _Lengths):
                 m = len(r.data)
@@ -739,8 +748,9 @@ class BlockReplay:
                 num.append(np.full(m, r.number))
                 kind.append(np.zeros(m, dtype=np.int64))
                 seq.append(np.asarray(r.order, dtype=np.int64))
-                name = topic_in(winches[r.number].namespace, 'cable_length')
-                topic += [name] * m
+                bulk.append(np.ones(m, dtype=bool))
+                tid.append(np.full(m, topic_id(topic_in(winches[r.number].namespace,
+                                                        'cable_length'))))
                 payload += r.data
             else:
                 position, number, k, order, name, _, data = r
@@ -748,42 +758,40 @@ class BlockReplay:
                 num.append(np.array([number]))
                 kind.append(np.array([k]))
                 seq.append(np.array([order]))
+                bulk.append(np.zeros(1, dtype=bool))
                 if name != '/diagnostics':
                     name = topic_in(winches[number].namespace, name)
-                topic.append(name)
+                tid.append(np.array([topic_id(name)]))
                 payload.append(data)
         pos = np.concatenate(pos)
         num = np.concatenate(num)
         kind = np.concatenate(kind)
-        order = np.lexsort((np.concatenate(seq), kind, num, pos)).tolist()
+        order = np.lexsort((np.concatenate(seq), kind, num, pos))
+        bulk = np.concatenate(bulk)[order]
+        tid = np.concatenate(tid)[order]
+        # Runs of bulk cable_length records on one topic, in the order above.
+        change = np.flatnonzero((bulk[1:] != bulk[:-1]) | (tid[1:] != tid[:-1])) + 1
+        bounds = [0, *change.tolist(), len(order)]
         times = self._times
-        run_topic = None
-        run_times: list[int] = []
-        run_data: list[bytes] = []
-        for j in order:
-            data = payload[j]
-            name = topic[j]
-            timestamp = times[int(pos[j])]
-            if kind[j] == 0 and isinstance(data, bytes):
-                if name != run_topic and run_data:
-                    writer.write_raw_many(run_topic, run_times, run_data)
-                    run_times, run_data = [], []
-                run_topic = name
-                run_times.append(timestamp)
-                run_data.append(data)
+        order_list = order.tolist()
+        pos_list = pos.tolist()
+        for a, b in zip(bounds, bounds[1:]):
+            members = order_list[a:b]
+            name = names[int(tid[a])]
+            if bulk[a]:
+                writer.write_raw_many(name, [times[pos_list[j]] for j in members],
+                                      [payload[j] for j in members])
                 continue
-            if run_data:
-                writer.write_raw_many(run_topic, run_times, run_data)
-                run_topic, run_times, run_data = None, [], []
-            w = winches[int(num[j])]
-            if kind[j] == 0:
-                replay.write_length(w, timestamp, *data)
-            elif kind[j] == 1:
-                writer.write(name, timestamp, replay.events_message(data))
-            else:
-                writer.write(name, timestamp, data)
-        if run_data:
-            writer.write_raw_many(run_topic, run_times, run_data)
+            for j in members:
+                timestamp = times[pos_list[j]]
+                data = payload[j]
+                w = winches[int(num[j])]
+                if kind[j] == 0:
+                    replay.write_length(w, timestamp, *data)
+                elif kind[j] == 1:
+                    writer.write(name, timestamp, replay.events_message(data))
+                else:
+                    writer.write(name, timestamp, data)
 
     # --- pauses and the end ---------------------------------------------------------
     def flush(self, state: WinchBlocks, timestamp: int) -> None:
