@@ -136,7 +136,10 @@ def write_both(tmp_path, storage, compression, runs):
             for topic, msgtype in TOPICS:
                 writer.add_topic(topic, msgtype)
             for topic, times, data in runs:
-                if bulk:
+                if bulk and len({len(d) for d in data}) == 1:   # as (messages, size) rows
+                    rows = np.frombuffer(b''.join(data), dtype=np.uint8).reshape(len(data), -1)
+                    writer.write_raw_many(topic, times, rows)
+                elif bulk:
                     writer.write_raw_many(topic, times, data)
                 else:
                     for t, d in zip(times, data):
@@ -156,10 +159,12 @@ def test_bulk_writing_writes_the_same_bag(tmp_path, storage, compression):
         topic = TOPICS[int(rng.integers(0, 3))][0]
         count = int(rng.integers(1, 400))
         times, data = [], []
+        same = int(rng.integers(1, 6000)) if rng.random() < 0.5 else None   # one size
         for _ in range(count):
             t += int(rng.integers(-1000, 3_000_000))   # times need not grow
             times.append(t)
-            data.append(bytes([int(rng.integers(0, 256))]) * int(rng.integers(1, 6000)))
+            data.append(bytes([int(rng.integers(0, 256))])
+                        * (same or int(rng.integers(1, 6000))))
         runs.append((topic, times, data))
     single, bulk = write_both(tmp_path, storage, compression, runs)
     assert single.keys() == bulk.keys()

@@ -13,6 +13,7 @@ import logging
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator
 
+import numpy as np
 from rosbags.interfaces import (MessageDefinitionFormat, Qos, QosDurability, QosHistory,
                                 QosLiveliness, QosReliability, QosTime)
 from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
@@ -396,20 +397,30 @@ class BagWriter:
         except (WriterError, OSError) as exc:
             raise BagWriteError(self.name, f'topic {topic!r}: {exc}') from None
 
-    def write_raw_many(self, topic: str, timestamps: list[int], data: list[bytes]) -> None:
+    def write_raw_many(self, topic: str, timestamps: Any, data: Any) -> None:
         """``write_raw`` for every (timestamp, bytes) in order: the same bag, written in
-        bulk where the storage allows it (MCAP; see ``mcap_bulk.write_many``)."""
+        bulk where the storage allows it (MCAP; see ``mcap_bulk``). ``data``: a list of
+        bytes, or (messages, size) uint8 rows of messages of one size."""
         try:
             connection = self.connections[topic]
         except KeyError:
             raise BagWriteError(self.name, f'topic {topic!r} was not added') from None
-        if not mcap_bulk.can_write_many(self.writer, connection):
-            for timestamp, raw in zip(timestamps, data):
-                self.write_raw(topic, timestamp, raw)
+        times = [int(t) for t in timestamps]
+        rows = isinstance(data, np.ndarray)
+        if (not times or min(times) < 0 or max(times) >= 2 ** 64
+                or not mcap_bulk.can_write_many(self.writer, connection)
+                or (rows and (data.ndim != 2 or data.dtype != np.uint8
+                              or data.shape[0] != len(times)))):
+            for timestamp, raw in zip(times, data):
+                self.write_raw(topic, timestamp, raw.tobytes() if rows else raw)
             return
         try:
-            mcap_bulk.write_many(self.writer, connection, [int(t) for t in timestamps],
-                                 [d if type(d) is bytes else bytes(d) for d in data])
+            if rows:
+                mcap_bulk.write_rows(self.writer, connection, np.asarray(times, np.uint64),
+                                     data)
+            else:
+                mcap_bulk.write_many(self.writer, connection, times,
+                                     [d if type(d) is bytes else bytes(d) for d in data])
         except (WriterError, OSError) as exc:
             raise BagWriteError(self.name, f'topic {topic!r}: {exc}') from None
 

@@ -275,3 +275,48 @@ def write_many(writer: Any, connection: Any, timestamps: list[int], data: list[b
         if over.size:
             storage.close_chunk()
         i = stop
+
+
+def write_rows(writer: Any, connection: Any, timestamps: np.ndarray, rows: np.ndarray
+               ) -> None:
+    """``write_many`` for messages of one size given as (messages, size) uint8 rows: the
+    message records built as arrays (the caller checked ``can_write_many`` and that the
+    timestamps are in 0 .. 2**64)."""
+    storage = writer.storage
+    cid = connection.id
+    n, width = rows.shape
+    record = 31 + width
+    head = np.zeros(31, dtype=np.uint8)
+    head[:] = np.frombuffer(_MESSAGE_HEAD.pack(5, 22 + width, cid, 0, 0, 0), dtype=np.uint8)
+    times = np.asarray(timestamps, dtype=np.uint64)
+    i = 0
+    while i < n:
+        chunk = storage.chunk
+        bio = chunk.bio
+        start = bio.tell()
+        ends = start + record * np.arange(1, n - i + 1, dtype=np.int64)
+        over = np.flatnonzero(ends > _CHUNK_LIMIT)
+        stop = i + (int(over[0]) + 1 if over.size else n - i)
+        k = stop - i
+        out = np.empty((k, record), dtype=np.uint8)
+        out[:, :31] = head
+        stamp = times[i:stop].astype('<u8').view(np.uint8).reshape(k, 8)
+        out[:, 15:23] = stamp
+        out[:, 23:31] = stamp
+        out[:, 31:] = rows[i:stop]
+        bio.write(out.tobytes())
+        part = times[i:stop].tolist()
+        chunk.msgs[cid].extend(zip(part, (start + record * np.arange(k)).tolist()))
+        low = min(part)
+        high = max(part)
+        storage.message_start_time = min(low, storage.message_start_time)
+        storage.message_end_time = max(high, storage.message_end_time)
+        chunk.message_start_time = min(low, chunk.message_start_time)
+        chunk.message_end_time = max(high, chunk.message_end_time)
+        storage.channel_stats[cid] += k
+        writer.counts[cid] += k
+        writer.min_timestamp = min(low, writer.min_timestamp)
+        writer.max_timestamp = max(high, writer.max_timestamp)
+        if over.size:
+            storage.close_chunk()
+        i = stop

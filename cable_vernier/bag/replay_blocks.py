@@ -276,16 +276,17 @@ class _ImageLike:
 
 
 class _Lengths:
-    """cable_length outputs of one batch: message positions, release order, CDR bytes."""
+    """cable_length outputs of one batch: message positions, release order, and their CDR
+    bytes as (lengths, size) uint8 rows."""
 
-    __slots__ = ('positions', 'number', 'order', 'data')
+    __slots__ = ('positions', 'number', 'order', 'rows')
 
     def __init__(self, positions: np.ndarray, number: int, order: np.ndarray,
-                 data: list[bytes]) -> None:
+                 rows: np.ndarray) -> None:
         self.positions = positions
         self.number = number
         self.order = order
-        self.data = data
+        self.rows = rows
 
 
 class WinchBlocks:
@@ -699,7 +700,6 @@ class BlockReplay:
                         or int(sec[idx].max()) >= 2 ** 31):
                     raise ValueError('not a plain layout')
                 (pos_off, _), (vel_off, _), _ = parsed[4]
-                size = len(template)
                 buf = np.tile(np.frombuffer(template, dtype=np.uint8), (idx.size, 1))
                 buf[:, 4:8] = sec[idx].astype('<i4').view(np.uint8).reshape(-1, 4)
                 buf[:, 8:12] = nanosec[idx].astype('<u4').view(np.uint8).reshape(-1, 4)
@@ -707,12 +707,11 @@ class BlockReplay:
                     np.uint8).reshape(-1, 8)
                 buf[:, vel_off:vel_off + 8] = velocities[idx].astype('<f8').view(
                     np.uint8).reshape(-1, 8)
-                raw = buf.tobytes()
-                data = [raw[k * size:(k + 1) * size] for k in range(idx.size)]
+                data = buf
             except Exception:  # anything odd: one by one, as write_length does
                 data = None
             if data is not None:
-                # one bulk record: positions, release order and bytes of these lengths
+                # one bulk record: positions, release order and CDR rows of these lengths
                 records.append(_Lengths(positions[idx], state.number, order[idx], data))
                 continue
             for j in members:
@@ -741,9 +740,10 @@ class BlockReplay:
                 name_id[name] = len(names)
                 names.append(name)
             return name_id[name]
+        bulk_rows: list[np.ndarray] = []
         for r in records:
             if isinstance(r, _Lengths):
-                m = len(r.data)
+                m = r.rows.shape[0]
                 pos.append(r.positions)
                 num.append(np.full(m, r.number))
                 kind.append(np.zeros(m, dtype=np.int64))
@@ -751,7 +751,9 @@ class BlockReplay:
                 bulk.append(np.ones(m, dtype=bool))
                 tid.append(np.full(m, topic_id(topic_in(winches[r.number].namespace,
                                                         'cable_length'))))
-                payload += r.data
+                # payload: (which rows, which row)
+                payload += zip([len(bulk_rows)] * m, range(m))
+                bulk_rows.append(r.rows)
             else:
                 position, number, k, order, name, _, data = r
                 pos.append(np.array([position]))
@@ -779,8 +781,19 @@ class BlockReplay:
             members = order_list[a:b]
             name = names[int(tid[a])]
             if bulk[a]:
-                writer.write_raw_many(name, [times[pos_list[j]] for j in members],
-                                      [payload[j] for j in members])
+                picks = [payload[j] for j in members]
+                sources = {k for k, _ in picks}
+                widths = {bulk_rows[k].shape[1] for k in sources}
+                if len(widths) == 1:
+                    if len(sources) == 1:
+                        [k] = sources
+                        rows = bulk_rows[k][[row for _, row in picks]]
+                    else:
+                        rows = np.stack([bulk_rows[k][row] for k, row in picks])
+                    writer.write_raw_many(name, [times[pos_list[j]] for j in members], rows)
+                else:
+                    writer.write_raw_many(name, [times[pos_list[j]] for j in members],
+                                          [bulk_rows[k][row].tobytes() for k, row in picks])
                 continue
             for j in members:
                 timestamp = times[pos_list[j]]
