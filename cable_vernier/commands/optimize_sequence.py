@@ -68,6 +68,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     s = parser.add_argument_group('search')
     s.add_argument('--iterations', type=positive_int_arg, default=300, metavar='I',
                    help='annealing steps (default 300)')
+    s.add_argument('--temperature', type=positive_float_arg, default=0.02, metavar='T',
+                   help='initial annealing temperature as a fraction of the baseline mean, '
+                        'falling linearly to 0 (default 0.02)')
     s.add_argument('--budget', type=positive_float_arg, default=math.inf, metavar='SECONDS',
                    help='stop after this wall time (default: no limit)')
     s.add_argument('--seed', type=int, default=0, metavar='S',
@@ -145,7 +148,8 @@ def run(args: argparse.Namespace) -> int:
 
     baseline, best, done = search_sequence(colours, window, marks, geometry, lengths,
                                            args.iterations, args.budget, args.seed,
-                                           args.direction, progress, objective, start)
+                                           args.direction, progress, objective, start,
+                                           args.temperature)
     gain = baseline.mean - best.mean
     result = {'baseline': baseline.as_dict(), 'best': best.as_dict(),
               'gain': {'absolute': gain,

@@ -348,16 +348,18 @@ def search_sequence(colours: int, window: int, marks: int, geometry: Geometry,
                     seed: int = 0, direction: str = 'coil',
                     progress: Callable[[int, Score, Score], None] | None = None,
                     objective: Objective = Objective(),
-                    start: Sequence[int] | None = None) -> tuple[Score, Score, int]:
+                    start: Sequence[int] | None = None,
+                    temperature: float = 0.02) -> tuple[Score, Score, int]:
     """(baseline, best found, iterations done). The baseline, where the search starts, is
-    ``start`` or the plain De Bruijn sequence. Seeded; stops at ``iterations`` or after
-    ``budget`` seconds, whichever comes first."""
+    ``start`` or the plain De Bruijn sequence. ``temperature``: the annealing's initial
+    temperature as a fraction of the baseline's mean, falling linearly to zero. Seeded;
+    stops at ``iterations`` or after ``budget`` seconds, whichever comes first."""
     rng = np.random.default_rng(seed)
     cycle = de_bruijn_cycle(colours, window)
     first = list(start) if start is not None else de_bruijn(colours, window, marks)
     baseline = score(first, window, geometry, lengths, direction, objective)
     current = best = baseline
-    temperature = 0.02 * baseline.mean if math.isfinite(baseline.mean) else 1.0
+    temperature = temperature * baseline.mean if math.isfinite(baseline.mean) else 1.0
     began = time.monotonic()
     done = 0
     for done in range(1, iterations + 1):
