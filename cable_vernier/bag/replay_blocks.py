@@ -300,6 +300,8 @@ class WinchBlocks:
         # push number -> (stream, stamp, angle or row, sec, nanosec, frame) of held inputs
         self.carry: dict[int, tuple] = {}
         self.last_stamp: float | None = w.pipeline.last_stamp
+        # (records list, message position, events list) of the last vernier_events output
+        self.last_events: tuple | None = None
 
 
 class BlockReplay:
@@ -677,8 +679,15 @@ class BlockReplay:
             if self.replay.writer is not None:
                 k = int(np.searchsorted(call_released, j + a, side='right'))
                 position = int(call_positions[k])
+                last = state.last_events
+                if last is not None and last[0] is records and last[1] == position:
+                    # the node sends the events one message released in one message
+                    last[2].extend(events)
+                    continue
+                events = list(events)
                 records.append((position, state.number, 1, len(records),
                                 'vernier_events', times[position], events))
+                state.last_events = (records, position, events)
 
     def length_records(self, state, positions, order, sec, nanosec, frames, result, times,
                        records) -> None:
