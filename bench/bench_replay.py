@@ -131,8 +131,8 @@ def read_decode(path):
 def read_blocks(path):
     count = 0
     with BagReader(path) as bag:
-        for block in bag.raw_blocks(list(bag.topics), 8192):
-            count += len(block)
+        for _, times, _ in bag.raw_columns(list(bag.topics), 8192):
+            count += len(times)
     return count
 
 

@@ -265,8 +265,8 @@ class BagReader:
                     block = list(itertools.islice(messages, size))
                     if not block:
                         return
-                    yield ([c for c, _, _ in block], [t for _, t, _ in block],
-                           [d for _, _, d in block])
+                    conns, times, data = zip(*block)
+                    yield list(conns), list(times), list(data)
             else:
                 yield from found
         except ReaderError as exc:
