@@ -177,3 +177,12 @@ def test_objective_rejects_nonsense():
                 dict(max_travel=0.0)):
         with pytest.raises(ValueError):
             Objective(**{'kind': 'noisy', **bad})
+
+
+def test_shipped_designed_sequence_is_paper29_with_better_marks():
+    paper, designed = load_config('paper29'), load_config('paper29_designed')
+    assert designed.mast == paper.mast and designed.palette == paper.palette
+    assert designed.drum == paper.drum and designed.cable.marks == paper.cable.marks
+    lengths = np.arange(10.0, 50.0 + 1e-9, 0.1)
+    cost = [np.nanmean(shift_evidence_cost(cfg, lengths)) for cfg in (paper, designed)]
+    assert cost[1] < 0.9 * cost[0]
