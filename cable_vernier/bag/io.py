@@ -405,7 +405,8 @@ class BagWriter:
             connection = self.connections[topic]
         except KeyError:
             raise BagWriteError(self.name, f'topic {topic!r} was not added') from None
-        times = [int(t) for t in timestamps]
+        times = (timestamps.astype(np.int64).tolist() if isinstance(timestamps, np.ndarray)
+                 else [int(t) for t in timestamps])
         rows = isinstance(data, np.ndarray)
         if (not times or min(times) < 0 or max(times) >= 2 ** 64
                 or not mcap_bulk.can_write_many(self.writer, connection)

@@ -738,18 +738,18 @@ class BlockReplay:
             return
         from cable_vernier.bag.replay import topic_in
         winches = replay.winches
-        # Flatten: bulk length records and single ones into key columns + payloads.
-        pos, num, kind, seq, bulk, tid = [], [], [], [], [], []
+        # Key columns of every output; bulk length rows are named by (source, row).
+        pos, num, kind, seq, src, row, tid = [], [], [], [], [], [], []
         names: list[str] = []
         name_id: dict[str, int] = {}
-        payload: list = []
+        singles: list = []
+        bulk_rows: list[np.ndarray] = []
 
         def topic_id(name: str) -> int:
             if name not in name_id:
                 name_id[name] = len(names)
                 names.append(name)
             return name_id[name]
-        bulk_rows: list[np.ndarray] = []
         for r in records:
             if isinstance(r, _Lengths):
                 m = r.rows.shape[0]
@@ -757,11 +757,10 @@ class BlockReplay:
                 num.append(np.full(m, r.number))
                 kind.append(np.zeros(m, dtype=np.int64))
                 seq.append(np.asarray(r.order, dtype=np.int64))
-                bulk.append(np.ones(m, dtype=bool))
+                src.append(np.full(m, len(bulk_rows)))
+                row.append(np.arange(m))
                 tid.append(np.full(m, topic_id(topic_in(winches[r.number].namespace,
                                                         'cable_length'))))
-                # payload: (which rows, which row)
-                payload += zip([len(bulk_rows)] * m, range(m))
                 bulk_rows.append(r.rows)
             else:
                 position, number, k, order, name, _, data = r
@@ -769,51 +768,43 @@ class BlockReplay:
                 num.append(np.array([number]))
                 kind.append(np.array([k]))
                 seq.append(np.array([order]))
-                bulk.append(np.zeros(1, dtype=bool))
+                src.append(np.array([-1]))
+                row.append(np.array([len(singles)]))
                 if name != '/diagnostics':
                     name = topic_in(winches[number].namespace, name)
                 tid.append(np.array([topic_id(name)]))
-                payload.append(data)
+                singles.append(data)
         pos = np.concatenate(pos)
         num = np.concatenate(num)
         kind = np.concatenate(kind)
         order = np.lexsort((np.concatenate(seq), kind, num, pos))
-        bulk = np.concatenate(bulk)[order]
+        pos = pos[order]
+        num = num[order]
+        kind = kind[order]
+        src = np.concatenate(src)[order]
+        row = np.concatenate(row)[order]
         tid = np.concatenate(tid)[order]
-        # Runs of bulk cable_length records on one topic, in the order above.
-        change = np.flatnonzero((bulk[1:] != bulk[:-1]) | (tid[1:] != tid[:-1])) + 1
+        bulk = src >= 0
+        stamps = np.asarray(self._times, dtype=np.int64)[pos]
+        # Runs of bulk cable_length records on one topic (and one row source), in order.
+        change = np.flatnonzero((src[1:] != src[:-1]) | (tid[1:] != tid[:-1])
+                                | ~bulk[1:] | ~bulk[:-1]) + 1
         bounds = [0, *change.tolist(), len(order)]
-        times = self._times
-        order_list = order.tolist()
-        pos_list = pos.tolist()
         for a, b in zip(bounds, bounds[1:]):
-            members = order_list[a:b]
             name = names[int(tid[a])]
             if bulk[a]:
-                picks = [payload[j] for j in members]
-                sources = {k for k, _ in picks}
-                widths = {bulk_rows[k].shape[1] for k in sources}
-                if len(widths) == 1:
-                    if len(sources) == 1:
-                        [k] = sources
-                        rows = bulk_rows[k][[row for _, row in picks]]
-                    else:
-                        rows = np.stack([bulk_rows[k][row] for k, row in picks])
-                    writer.write_raw_many(name, [times[pos_list[j]] for j in members], rows)
-                else:
-                    writer.write_raw_many(name, [times[pos_list[j]] for j in members],
-                                          [bulk_rows[k][row].tobytes() for k, row in picks])
+                writer.write_raw_many(name, stamps[a:b], bulk_rows[int(src[a])][row[a:b]])
                 continue
-            for j in members:
-                timestamp = times[pos_list[j]]
-                data = payload[j]
-                w = winches[int(num[j])]
-                if kind[j] == 0:
-                    replay.write_length(w, timestamp, *data)
-                elif kind[j] == 1:
-                    writer.write(name, timestamp, replay.events_message(data))
-                else:
-                    writer.write(name, timestamp, data)
+            j = int(row[a])
+            data = singles[j]
+            timestamp = int(stamps[a])
+            w = winches[int(num[a])]
+            if kind[a] == 0:
+                replay.write_length(w, timestamp, *data)
+            elif kind[a] == 1:
+                writer.write(name, timestamp, replay.events_message(data))
+            else:
+                writer.write(name, timestamp, data)
 
     # --- pauses and the end ---------------------------------------------------------
     def flush(self, state: WinchBlocks, timestamp: int) -> None:
