@@ -186,3 +186,13 @@ def test_shipped_designed_sequence_is_paper29_with_better_marks():
     lengths = np.arange(10.0, 50.0 + 1e-9, 0.1)
     cost = [np.nanmean(shift_evidence_cost(cfg, lengths)) for cfg in (paper, designed)]
     assert cost[1] < 0.9 * cost[0]
+
+
+def test_shipped_four_colour_sequence_beats_every_three_colour_one():
+    paper, designed = load_config('paper29'), load_config('paper29_designed')
+    four = load_config('paper29_4colours')
+    assert four.mast == paper.mast and four.drum == paper.drum
+    assert set(paper.palette) < set(four.palette) and len(set(four.cable.sequence)) == 4
+    lengths = np.arange(10.0, 50.0 + 1e-9, 0.1)
+    cost = [np.nanmean(shift_evidence_cost(cfg, lengths)) for cfg in (designed, four)]
+    assert cost[1] < cost[0]
