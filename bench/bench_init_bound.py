@@ -87,7 +87,9 @@ def compare(name: str, cfg: WinchConfig) -> dict:
 def main() -> None:
     geometries = [('dc 2, dm 1.6, 6 sensors',
                    WinchConfig.from_geometry(SEQ, 2, Fraction('1.6'), sensors=6)),
-                  ('paper29', load_config('paper29')), ('paper40', load_config('paper40'))]
+                  ('paper29', load_config('paper29')), ('paper40', load_config('paper40')),
+                  ('paper29_designed', load_config('paper29_designed')),
+                  ('paper29_4colours', load_config('paper29_4colours'))]
     print(json.dumps({'bench': 'init_bound', 'alpha': ALPHA,
                       'results': [compare(name, cfg) for name, cfg in geometries]}))
 
