@@ -1418,11 +1418,13 @@ class LengthEstimator:
         Input ``i`` is an encoder sample when ``kinds[i] == 0`` (angle ``angles[refs[i]]``),
         else a colour reading (``rows[refs[i]]``: one (sensors, 3) RGB or (sensors,) id row;
         ``rows`` an array of rows, or a list when they differ).
-        While tracking, a stretch of encoder samples that cross nothing (no layer threshold,
-        no sensor-health limit, no jump) with colour readings that show no mark is done with
-        array arithmetic: the same float operations in the same order as the per-input
-        code, so every length, velocity and sigma is the same float. Anything else (events,
-        marks in view, identification, bad inputs) goes through the per-input calls.
+        A stretch of encoder samples that cross nothing (no layer threshold, no
+        sensor-health limit, no jump) with colour readings that show no mark is done with
+        array arithmetic, while tracking (published or confirming) and while identifying
+        (the odometry fed to the identification filter, call for call): the same float
+        operations in the same order as the per-input code, so every length, velocity and
+        sigma is the same float. Anything else (marks in view, events, bad inputs, a stuck
+        sensor's open mark) goes through the per-input calls.
         """
         kinds = np.asarray(kinds)
         stamps = np.asarray(stamps, dtype=np.float64)
