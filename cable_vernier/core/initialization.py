@@ -583,6 +583,18 @@ class Observation:
     path: float
 
 
+def count_at_or_below(values: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    """For each of the ascending ``keys``: how many of the ascending ``values`` are <= it.
+
+    Equal to ``np.searchsorted(values, keys, side='right')`` (the same comparisons), but
+    it searches the few values among the many keys (the ~200 event lengths among ~6000
+    hypotheses) and counts with a cumulative sum: the filter does this on every odometry
+    update.
+    """
+    first = np.searchsorted(keys, values, side='left')     # first key >= each value
+    return np.cumsum(np.bincount(first, minlength=keys.size + 1)[:keys.size])
+
+
 def poisson_tail(k: float, mean: float) -> float:
     """P(X >= k) for X ~ Poisson(mean), accurate far into the tail."""
     if k <= 0:
@@ -659,6 +671,13 @@ class RobustFilter(InitFilter):
         self._failed = False
         self._posterior = 0.0
         self.pruned_mass = 0.0
+        # Odometry alone mostly changes nothing: ``_version`` counts the changes of the
+        # scores and of the hypothesis set, and ``_quiet`` keeps what the last full update
+        # concluded while they stay the same (see ``update``).
+        self._version = 0
+        self._quiet: tuple[int, int, int, int, float] | None = None
+        self._segment = 0
+        self._edges: tuple[int, np.ndarray, float, np.ndarray] | None = None
 
     def log_prior(self, L0: np.ndarray) -> np.ndarray:
         p = self.params
@@ -684,8 +703,11 @@ class RobustFilter(InitFilter):
         """Pairs with rho in (L0 + min(a,b), L0 + max(a,b)] for every hypothesis."""
         lo, hi = (a, b) if a <= b else (b, a)
         rho = self.tables.rho
-        return (np.searchsorted(rho, self.L0 + hi, side='right')
-                - np.searchsorted(rho, self.L0 + lo, side='right'))
+        n = self.L0.size
+        # count_at_or_below(hi) - count_at_or_below(lo) with one cumulative sum
+        above_lo = np.bincount(np.searchsorted(self.L0 + lo, rho, side='left'), minlength=n + 1)
+        above_hi = np.bincount(np.searchsorted(self.L0 + hi, rho, side='left'), minlength=n + 1)
+        return np.cumsum((above_hi - above_lo)[:n])
 
     def charge_segment(self, end: float) -> None:
         """Charge the crossings of the current segment up to travel ``end``."""
@@ -693,14 +715,40 @@ class RobustFilter(InitFilter):
         if d == 0:
             return
         if (end - self.segment_start) * d <= 0:
-            count = np.zeros(self.L0.size, dtype=np.int64)
-        else:
-            count = self.count_between(self.segment_start, end)
-        new = count - self.charged
+            self._edges = None
+            self.charge(np.zeros(self.L0.size, dtype=np.int64) - self.charged)
+            return
+        # edges[j]: the first hypothesis whose L0 + end reaches pair j (L0 ascending). Those
+        # between the previous edges and these crossed pair j since the last charge: the
+        # same comparisons as count_between, done on ~200 pairs instead of every hypothesis.
+        edges = np.searchsorted(self.L0 + end, self.tables.rho, side='left')
+        cache = self._edges
+        self._edges = (self._segment, self.L0, end, edges)
+        if (cache is None or cache[0] != self._segment or cache[1] is not self.L0
+                or (end - cache[2]) * d < 0):
+            self.charge(self.count_between(self.segment_start, end) - self.charged)
+            return
+        first, stop = (cache[3], edges) if d < 0 else (edges, cache[3])
+        crossed = stop > first
+        if not crossed.any():
+            return
+        starts = first[crossed]
+        runs = stop[crossed] - starts
+        # every index of every run [start, stop), run after run
+        offsets = np.arange(int(runs.sum())) - np.repeat(np.cumsum(runs) - runs, runs)
+        hypotheses, times = np.unique(np.repeat(starts, runs) + offsets, return_counts=True)
+        # Only these hypotheses change: the others would add log_q * 0 (no change).
+        self.score[hypotheses] += self.log_q * times
+        self.crossed[hypotheses] += times
+        self.charged[hypotheses] += times
+        self._version += 1
+
+    def charge(self, new: np.ndarray) -> None:
         if np.any(new):
             self.score += self.log_q * new
             self.crossed += new
-            self.charged = count
+            self.charged = self.charged + new
+            self._version += 1
 
     def move(self, travel: float) -> None:
         d = direction_of(travel - self.travel)
@@ -711,13 +759,19 @@ class RobustFilter(InitFilter):
             self.charge_segment(self.travel)
             self.segment_start = self.travel
             self.charged = np.zeros(self.L0.size, dtype=np.int64)
+            self._segment += 1
         self.direction = d
         self.path += abs(travel - self.travel)
         self.travel = travel
         self.charge_segment(travel - d * self.gate())
-        # Hypotheses that would have left the physical range are impossible.
-        x = self.L0 + travel
+        # Hypotheses that would have left the physical range are impossible (L0 ascending:
+        # when the first and the last are inside, all are).
         margin = self.gate()
+        L0 = self.L0
+        top = self.tables.rho_max + margin
+        if L0.size and L0[0] + travel >= -margin and L0[-1] + travel <= top:
+            return
+        x = L0 + travel
         self.keep((x >= -margin) & (x <= self.tables.rho_max + margin))
 
     # Interface -----------------------------------------------------------------------
@@ -739,6 +793,7 @@ class RobustFilter(InitFilter):
             self.score += gain
             self.assoc += matched
             self.misread += matched & ~good
+            self._version += 1
         self.update()
 
     def match(self, L0: np.ndarray, travel: float, sensor: int,
@@ -768,6 +823,7 @@ class RobustFilter(InitFilter):
     def keep(self, mask: np.ndarray) -> None:
         if mask.all():
             return
+        self._version += 1
         self.L0 = self.L0[mask]
         self.score = self.score[mask]
         self.prior = self.prior[mask]
@@ -787,11 +843,36 @@ class RobustFilter(InitFilter):
                     + self.spurious_rate * self.path)
         return float(errors), float(expected)
 
+    def unchanged_since_last_update(self) -> bool:
+        """Whether a full update would conclude what the last one did.
+
+        True when neither the scores nor the hypotheses changed since an update that
+        declared, or that found the posterior below 1 - alpha and the hypotheses within the
+        declaration radius are still the same. The path may have grown meanwhile: that only
+        raises the errors the model expects (the failure test gets easier to pass) and
+        widens the radius (checked at the ends of the cluster).
+        """
+        quiet = self._quiet
+        if quiet is None or quiet[0] != self._version:
+            return False
+        if self._declared is not None:
+            return True
+        _, b, first, last, _ = quiet
+        L0 = self.L0
+        centre = L0[b]
+        radius = min(self.tables.resolution, 8.0 * self.sigma_now())
+        return (abs(L0[first] - centre) <= radius and abs(L0[last] - centre) <= radius
+                and (first == 0 or abs(L0[first - 1] - centre) > radius)
+                and (last == L0.size - 1 or abs(L0[last + 1] - centre) > radius))
+
     def update(self) -> None:
         if self.L0.size == 0:
             self._failed = True
             self._declared = None
             return
+        if self.unchanged_since_last_update():
+            return
+        self._quiet = None
         best = float(self.score.max())
         low = self.score < best - self.params.prune
         if low.any():
@@ -807,6 +888,7 @@ class RobustFilter(InitFilter):
             self._declared = None
             return
         if self._declared is not None:
+            self._quiet = (self._version, b, 0, 0, 0.0)
             return
         weights = np.exp(self.score - best)
         total = float(weights.sum()) + self.pruned_mass
@@ -818,6 +900,8 @@ class RobustFilter(InitFilter):
         near = np.abs(self.L0 - self.L0[b]) <= radius
         self._posterior = float(weights[near].sum()) / total
         if self._posterior < 1.0 - self.params.alpha:
+            inside = np.flatnonzero(near)
+            self._quiet = (self._version, b, int(inside[0]), int(inside[-1]), radius)
             return
         if tail < 1e-3:
             return      # the best explanation is itself doubtful: wait for more data

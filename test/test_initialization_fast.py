@@ -1,0 +1,133 @@
+"""The robust filter's shortcuts for odometry (crossings counted incrementally on the event
+pairs, the range check on the ends of the grid, updates skipped while nothing changed) give
+bit for bit what the plain per-hypothesis computation gives, step after step, with small
+odometry steps, reversals, stops, noisy events and a prior."""
+import math
+
+from hypothesis import given, settings, strategies as st
+import numpy as np
+
+from cable_vernier.config_file import load_config
+from cable_vernier.core.initialization import (direction_of, RobustFilter, RobustParams,
+                                               simulate_events, StreamNoise)
+
+
+class PlainRobustFilter(RobustFilter):
+    """The filter as first written: every count over every hypothesis, every update full."""
+
+    def count_between(self, a, b):
+        lo, hi = (a, b) if a <= b else (b, a)
+        rho = self.tables.rho
+        return (np.searchsorted(rho, self.L0 + hi, side='right')
+                - np.searchsorted(rho, self.L0 + lo, side='right'))
+
+    def charge_segment(self, end):
+        d = self.direction
+        if d == 0:
+            return
+        if (end - self.segment_start) * d <= 0:
+            count = np.zeros(self.L0.size, dtype=np.int64)
+        else:
+            count = self.count_between(self.segment_start, end)
+        new = count - self.charged
+        if np.any(new):
+            self.score += self.log_q * new
+            self.crossed += new
+            self.charged = count
+
+    def move(self, travel):
+        d = direction_of(travel - self.travel)
+        if d == 0:
+            return
+        if self.direction != 0 and d != self.direction:
+            self.charge_segment(self.travel)
+            self.segment_start = self.travel
+            self.charged = np.zeros(self.L0.size, dtype=np.int64)
+        self.direction = d
+        self.path += abs(travel - self.travel)
+        self.travel = travel
+        self.charge_segment(travel - d * self.gate())
+        x = self.L0 + travel
+        margin = self.gate()
+        self.keep((x >= -margin) & (x <= self.tables.rho_max + margin))
+
+    def unchanged_since_last_update(self):
+        return False
+
+
+def same_state(fast, plain):
+    assert np.array_equal(fast.L0, plain.L0)
+    assert np.array_equal(fast.score, plain.score)
+    for name in ('charged', 'crossed', 'assoc', 'misread'):
+        assert np.array_equal(getattr(fast, name), getattr(plain, name)), name
+    assert fast.posterior == plain.posterior or (math.isnan(fast.posterior)
+                                                 and math.isnan(plain.posterior))
+    assert fast.identified == plain.identified and fast.failed == plain.failed
+    assert fast.length() == plain.length() and fast.sigma() == plain.sigma()
+    assert fast.pruned_mass == plain.pruned_mass
+
+
+def drive(config, params, path, noise, seed, step):
+    """Feed both filters the same odometry every ``step`` m of true travel and the same
+    detections; compare after every call."""
+    stream = simulate_events(config, 30.0, path=path, noise=noise, seed=seed)
+    fast, plain = RobustFilter(config, params), PlainRobustFilter(config, params)
+    fast.reset()
+    plain.reset()
+    events = sorted(stream.events, key=lambda e: e.along)
+    odometry = []                   # (cable moved so far, travel) every ``step``
+    walked = 0.0
+    for a, b in zip(path[:-1], path[1:]):
+        n = max(1, int(abs(b - a) / step))
+        odometry += [(walked + abs(b - a) * k / n, a + (b - a) * k / n) for k in range(1, n + 1)]
+        walked += abs(b - a)
+    items = [(along, 1, travel) for along, travel in odometry]
+    items += [(e.along, 0, e) for e in events]
+    items.sort(key=lambda item: (item[0], item[1]))
+    checked = 0
+    for _, kind, item in items:
+        if kind == 1:
+            fast.on_odometry(item)
+            plain.on_odometry(item)
+        else:
+            for f in (fast, plain):
+                f.on_odometry(item.travel)
+                f.on_event(item.travel, item.sensor, item.colour)
+        same_state(fast, plain)
+        checked += 1
+        if fast.failed:
+            break
+    return checked, fast
+
+
+def test_small_steps_with_reversals_match_the_plain_filter():
+    config = load_config('paper29')
+    params = RobustParams(misread=0.05, miss=0.05, spurious=0.01)
+    path = [0.0, -1.3, -0.6, -3.5, -3.5001, -2.0, -6.0]
+    checked, fast = drive(config, params, path, StreamNoise(0.05, 0.05, 0.01), 3, 0.002)
+    assert checked > 4000
+    # the shortcuts were taken (the test would not show anything otherwise)
+    assert fast._edges is not None
+
+
+@settings(max_examples=12, deadline=None)
+@given(st.integers(0, 10**6), st.lists(st.floats(-3.0, 3.0), min_size=1, max_size=4),
+       st.sampled_from([0.001, 0.004, 0.03]), st.booleans())
+def test_random_motions_match_the_plain_filter(seed, moves, step, prior):
+    config = load_config('paper29')
+    params = RobustParams(misread=0.05, miss=0.05, spurious=0.01,
+                          prior_length=31.0 if prior else None,
+                          prior_sigma=0.5 if prior else None)
+    path = [0.0]
+    for m in moves:
+        path.append(path[-1] + m)
+    if len(set(path)) < 2:
+        path.append(-1.0)
+    drive(config, params, path, StreamNoise(0.05, 0.05, 0.01), seed, step)
+
+
+def test_clean_model_at_the_physical_ends_matches_the_plain_filter():
+    # Hypotheses leave the range every few steps here (keep, then a full recount).
+    config = load_config('paper40')
+    params = RobustParams.clean()
+    drive(config, params, [0.0, -8.0, -2.0], StreamNoise(), 0, 0.003)
