@@ -227,7 +227,7 @@ def run_case(length: float, seed: int, geometry: str, rate: float, noise: str,
         'wrong_declaration_rows': wrong_declarations[:5], 'first_declaration': first_declaration,
         'wrong_samples': wrong_samples, 'worst_error': worst, 'worst_error_sigmas': worst_ratio,
         'lost': c['lost'], 'init_restarts': c['init_restarts'],
-        'final_state': est.state.value,
+        'final_state': est.state.value, 'layer_geometry': est.status()['layer_geometry'],
     }
 
 

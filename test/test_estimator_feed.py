@@ -173,6 +173,18 @@ def test_feed_is_the_per_input_path_with_layers_and_bad_inputs(seed):
     assert c['layer_changes'] > 0 and c['encoder_jumps'] >= 1 and c['lost'] >= 1
 
 
+@pytest.mark.parametrize('error', [-3.0, 8.0])
+def test_feed_when_a_wrong_drum_geometry_is_dropped(error):
+    # coiled_at_zero metres off: the events make the estimator drop the predicted layers
+    # part way through; feed must switch with it.
+    items, sc = sim_inputs(4, 16.0, bad=False)
+    params = EstimatorParams(coiled_at_zero=sc.drum.coiled_at_zero + error,
+                             path_length=sc.drum.path_length)
+    reference, fast = same(items, params, [len(items) // 2])
+    assert reference.geometry_dropped and fast.geometry_dropped
+    assert fast.status()['layer_geometry'] == 'dropped'
+
+
 def test_feed_without_layer_geometry_and_colour_readings_between_encoder_samples():
     # Colour stamps 0.3 ms after their encoder sample: every reading waits for the next one.
     items, _ = sim_inputs(3, 10.0, colour_offset=3e-4, bad=False)

@@ -64,3 +64,37 @@ def test_a_stale_warm_start_prior_is_never_published(offset):
     assert row['declarations'] >= 1, describe(row)
     assert row['wrong_declarations'] == 0, describe(row)
     assert row['wrong_samples'] == 0, describe(row)
+
+
+@pytest.mark.parametrize('error', [-3.0, 3.0, 10.0])
+def test_a_wrong_coiled_at_zero_is_dropped_not_trusted(error):
+    # Regression: coiled_at_zero 3-10 m off (an integrator's mistake) put the predicted
+    # layer changes metres from the real ones. The estimator stepped the radius where the
+    # cable did not change layer and missed the real change, and its events were rejected
+    # as outliers: at 35 m the published length drifted 42 mm with a sigma of ~1.3 mm
+    # (32 sigma) before the length was lost. Now the events that contradict the geometry
+    # make the estimator learn the layers from the events, as without geometry.
+    import logging
+    logging.disable(logging.WARNING)
+    try:
+        row = bench_safety.run_case(35.0, 1, 'known', 200.0, 'paper29_60m',
+                                    coiled_error=error)
+    finally:
+        logging.disable(logging.NOTSET)
+    assert row['declarations'] >= 1, describe(row)
+    assert row['wrong_samples'] == 0, describe(row)
+    assert abs(row['worst_error']) < 0.025, describe(row)
+    assert row['lost'] == 0, describe(row)
+    assert row['layer_geometry'] == 'dropped', describe(row)
+
+
+def test_a_right_coiled_at_zero_is_kept():
+    from cable_vernier.config_file import load_config
+    from cable_vernier.core.estimator import LengthEstimator
+    row = bench_safety.run_case(35.0, 2, 'known', 200.0, 'misreads5', coiled_error=0.5)
+    assert row['wrong_samples'] == 0 and row['declarations'] >= 1, describe(row)
+    assert row['layer_geometry'] == 'predicted', describe(row)   # 5 % misreads: not dropped
+    # the status says which layer model is in use
+    est = LengthEstimator(load_config('paper29'), bench_safety.estimator_params('known'))
+    assert est.status()['layer_geometry'] == 'predicted'
+    assert LengthEstimator(load_config('paper29')).status()['layer_geometry'] == 'learned'

@@ -411,6 +411,8 @@ class LengthEstimator:
         self.counters: dict[str, int] = {}
         # Inputs feed() did as arrays (not a counter of the estimator's: never published).
         self.fed_as_arrays = 0
+        # coiled_at_zero given but contradicted by the events (kept across resets)
+        self.geometry_dropped = False
         self.reset()
 
     # Layers ------------------------------------------------------------------------------
@@ -606,6 +608,8 @@ class LengthEstimator:
         out['strain'] = strain if strain is not None else math.nan
         out['strain_compensated'] = int(self.strain_compensated)
         out['layer'] = self._layer
+        out['layer_geometry'] = ('dropped' if self.geometry_dropped
+                                 else 'predicted' if self._layer_bounds else 'learned')
         out['confirming'] = int(self.confirming)
         out['hypotheses_alive'] = self.hypotheses_alive
         for i, h in enumerate(self._health):
@@ -1192,6 +1196,17 @@ class LengthEstimator:
         for track in self._tracks:
             best, L, res, s, gate = self._match(track, theta, rhos, marks)
             ok = abs(res) <= gate
+            if not ok and healthy and self._bounds and track is self._active:
+                # A rejected event that a layer change far from every predicted one
+                # explains: the drum geometry is wrong. The estimator then goes on as
+                # without geometry (the node's default), which takes this change; an outlier
+                # that only happens to fit is rejected by the next events as it would be
+                # without geometry.
+                change = self._layer_step(track, theta, res)
+                if change is not None and self._far_from_bounds(track, change[0]):
+                    self._drop_layer_geometry(
+                        f'an event shows a layer change at {track.predict(change[0]):.3f} m, '
+                        'far from every predicted one', t)
             if not ok and healthy and not self._bounds:
                 ok = self._layer_change(track, theta, t, res)
                 if ok:
@@ -1272,16 +1287,12 @@ class LengthEstimator:
         an angle x between the last event (the anchor) and this one, with
         residual = dr * (theta - x); if x falls there, the change is taken (the next events
         confirm it, or they are rejected and the length is lost)."""
-        moved = theta - track.theta_a
+        change = self._layer_step(track, theta, residual)
+        if change is None:
+            return False
+        x, dr = change
         pitch = self.cable_diameter
         noise = 3.0 * math.sqrt(2.0) * self.params.event_sigma
-        if abs(moved) * pitch + noise < abs(residual) or abs(moved) < 1e-9:
-            return False
-        dr = math.copysign(pitch, residual * moved)
-        x = theta - residual / dr
-        x = min(max(x, min(track.theta_a, theta)), max(track.theta_a, theta))
-        if abs(residual - dr * (theta - x)) > noise:
-            return False
         track.move_anchor(x, stamp, self._travel, self._kf)
         track.r += dr
         track.P[0] += (noise / 3.0) ** 2
@@ -1291,6 +1302,58 @@ class LengthEstimator:
             self.counters['layer_changes'] += 1
             LOG.info('layer change detected at angle %.3f: radius %+.4f m', x, dr)
         return True
+
+    def _layer_step(self, track: _Track, theta: float,
+                    residual: float) -> tuple[float, float] | None:
+        """(angle x, radius step dr) of a one-diameter layer change between the anchor and
+        ``theta`` that explains ``residual``, or None."""
+        moved = theta - track.theta_a
+        pitch = self.cable_diameter
+        noise = 3.0 * math.sqrt(2.0) * self.params.event_sigma
+        if abs(moved) * pitch + noise < abs(residual) or abs(moved) < 1e-9:
+            return None
+        dr = math.copysign(pitch, residual * moved)
+        x = theta - residual / dr
+        x = min(max(x, min(track.theta_a, theta)), max(track.theta_a, theta))
+        if abs(residual - dr * (theta - x)) > noise:
+            return None
+        return x, dr
+
+    def _far_from_bounds(self, track: _Track, angle: float) -> bool:
+        """Is the length at ``angle`` further from every predicted layer change than their
+        uncertainty allows?"""
+        rho = track.predict(angle)
+        margin = 4.0 * math.sqrt(max(self._bound_var, default=0.0)) + 0.05
+        return all(abs(rho - b) > margin for b in track.bounds)
+
+    def _drop_layer_geometry(self, reason: str, stamp: float) -> None:
+        """The layer changes predicted from ``coiled_at_zero`` do not fit the events (a wrong
+        value): from now on they are learned from the events, as without drum geometry.
+
+        Trusting them would step the radius where the cable does not change layer and miss
+        the real changes: a length error growing ~3 % of the travel with a sigma that does
+        not know it, until the events are rejected as outliers.
+        """
+        p = self.params
+        LOG.warning('drum geometry does not fit the events (%s): coiled_at_zero %.3f m is '
+                    'not used from now on, layer changes are learned from the events',
+                    reason, p.coiled_at_zero if p.coiled_at_zero is not None else math.nan)
+        self._last_reason = f'layer geometry dropped at t={stamp:.3f}: {reason}'
+        self._layer_bounds = []
+        self._bounds = []
+        self._bound_var = []
+        self._kf = replace(p, radius_noise=max(p.radius_noise, p.radius_noise_no_layers))
+        self._learned_radius.clear()
+        self._accepted.clear()
+        pitch = self.cable_diameter
+        for track in self._tracks:
+            track.crossing = None
+            self._track_bounds(track)
+            track.pos = 0
+            track.layer = 0
+            # The radius is no longer tied to a layer: it may be a diameter off.
+            track.P[3] = max(track.P[3], (0.1 * pitch) ** 2)
+        self.geometry_dropped = True
 
     def _select_track(self, t: float) -> None:
         """Use the strain model only when the events show the strain is significant."""
@@ -1387,6 +1450,10 @@ class LengthEstimator:
         r_old = self._learned_radius.get(old, (active.r, 0.0))[0]
         r_new = active.r
         if abs(r_new - r_old) < 0.2 * self.cable_diameter:
+            # The radius did not change where the geometry said the layer would.
+            self._drop_layer_geometry(
+                f'no layer change at the predicted {self._bounds[index]:.3f} m (radius '
+                f'{r_old:.5f} -> {r_new:.5f} m)', self._times[-1] if self._times else 0.0)
             return
         c_old = sum(rho - r_old * th for th, rho in side_old) / len(side_old)
         c_new = sum(rho - r_new * th for th, rho in side_new) / len(side_new)
@@ -1399,8 +1466,9 @@ class LengthEstimator:
         prior = self._bounds[index]
         var_prior = self._bound_var[index]
         if abs(rho_fit - prior) > 4.0 * math.sqrt(var_prior + var_fit) + 0.05:
-            LOG.warning('layer change %d refit at %.3f m, far from %.3f m: ignored', index,
-                        rho_fit, prior)
+            self._drop_layer_geometry(f'layer change {index} refit at {rho_fit:.3f} m, far '
+                                      f'from the predicted {prior:.3f} m',
+                                      self._times[-1] if self._times else 0.0)
             return
         var = 1.0 / (1.0 / var_prior + 1.0 / var_fit)
         self._bounds[index] = var * (prior / var_prior + rho_fit / var_fit)
