@@ -73,7 +73,8 @@ def test_a_wrong_coiled_at_zero_is_dropped_not_trusted(error):
     # cable did not change layer and missed the real change, and its events were rejected
     # as outliers: at 35 m the published length drifted 42 mm with a sigma of ~1.3 mm
     # (32 sigma) before the length was lost. Now the events that contradict the geometry
-    # make the estimator learn the layers from the events, as without geometry.
+    # make the estimator learn the layers from the events, as without geometry (29 mm at
+    # most here: two rejected events from two sensors are needed to drop it).
     import logging
     logging.disable(logging.WARNING)
     try:
@@ -83,7 +84,7 @@ def test_a_wrong_coiled_at_zero_is_dropped_not_trusted(error):
         logging.disable(logging.NOTSET)
     assert row['declarations'] >= 1, describe(row)
     assert row['wrong_samples'] == 0, describe(row)
-    assert abs(row['worst_error']) < 0.025, describe(row)
+    assert abs(row['worst_error']) < 0.035, describe(row)
     assert row['lost'] == 0, describe(row)
     assert row['layer_geometry'] == 'dropped', describe(row)
 

@@ -515,6 +515,7 @@ class LengthEstimator:
         self._active = self._tracks[0]
         self._travel = 0.0            # m of cable travelled in total while tracking
         self._accepted: deque[tuple[float, float, int]] = deque(maxlen=24)
+        self._far_steps: set[int] = set()   # sensors of rejected events fitting a far change
         self._health_index = 0
         self._health_lo = math.inf
         self._health_hi = -math.inf
@@ -1193,20 +1194,14 @@ class LengthEstimator:
         rhos, marks = candidates
         healthy = self._health[k] == 'ok'
         results = {}
+        far_change: float | None = None
         for track in self._tracks:
             best, L, res, s, gate = self._match(track, theta, rhos, marks)
             ok = abs(res) <= gate
             if not ok and healthy and self._bounds and track is self._active:
-                # A rejected event that a layer change far from every predicted one
-                # explains: the drum geometry is wrong. The estimator then goes on as
-                # without geometry (the node's default), which takes this change; an outlier
-                # that only happens to fit is rejected by the next events as it would be
-                # without geometry.
                 change = self._layer_step(track, theta, res)
                 if change is not None and self._far_from_bounds(track, change[0]):
-                    self._drop_layer_geometry(
-                        f'an event shows a layer change at {track.predict(change[0]):.3f} m, '
-                        'far from every predicted one', t)
+                    far_change = track.predict(change[0])
             if not ok and healthy and not self._bounds:
                 ok = self._layer_change(track, theta, t, res)
                 if ok:
@@ -1221,11 +1216,26 @@ class LengthEstimator:
             if ok:
                 track.update(theta, t, rhos[best], L, self._travel, self._kf)
                 track.accept_run()
+                if track is self._active:
+                    self._far_steps.clear()
                 if track.strain:
                     self._track_bounds(track)
             elif healthy:
                 track.reject_run(sensor)
             results[track.name] = (best, L, res, gate, ok)
+        if far_change is not None and not any(r[4] for r in results.values()):
+            # Rejected by every model, from two sensors in a row, and explained by a layer
+            # change far from every predicted one: the drum geometry is wrong. Then go on
+            # as without geometry (the node's default). One event is not enough: with noisy
+            # sensors an outlier fits now and then, and a strained cable shifts the events
+            # of the plain model.
+            self._far_steps.add(sensor)
+            if len(self._far_steps) >= 2:
+                self._drop_layer_geometry(
+                    f'events from sensors {sorted(self._far_steps)} show a layer change at '
+                    f'{far_change:.3f} m, far from every predicted one', t)
+        else:
+            self._far_steps.clear()
         self._select_track(t)
         best, L, res, gate, ok = results[self._active.name]
         mark = marks[best]
@@ -1466,9 +1476,9 @@ class LengthEstimator:
         prior = self._bounds[index]
         var_prior = self._bound_var[index]
         if abs(rho_fit - prior) > 4.0 * math.sqrt(var_prior + var_fit) + 0.05:
-            self._drop_layer_geometry(f'layer change {index} refit at {rho_fit:.3f} m, far '
-                                      f'from the predicted {prior:.3f} m',
-                                      self._times[-1] if self._times else 0.0)
+            # Not proof against the geometry: a strained cable shifts the fit too.
+            LOG.warning('layer change %d refit at %.3f m, far from %.3f m: ignored', index,
+                        rho_fit, prior)
             return
         var = 1.0 / (1.0 / var_prior + 1.0 / var_fit)
         self._bounds[index] = var * (prior / var_prior + rho_fit / var_fit)
