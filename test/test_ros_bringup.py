@@ -354,11 +354,15 @@ def test_bringup_command_brings_up_a_real_bus_in_another_process(tmp_path):
     estimators."""
     from diagnostic_msgs.msg import DiagnosticArray
     channel = f'test-{uuid.uuid4()}'
+    # Names of its own: nodes of earlier tests' processes can linger in the DDS graph
+    # until their lease runs out.
+    tag = uuid.uuid4().hex[:8]
+    first, second = f'winch1_{tag}', f'winch2_{tag}'
     robot = tmp_path / 'robot.yaml'
     robot.write_text(yaml.safe_dump({
         'can': real_bus(channel, bitrate=125000, bridge={'diagnostics_period': 0.2}),
-        'winches': [winch('winch1', winch_id=2, estimator={'cable_name': 'c1'}),
-                    winch('winch2', winch_id=7)]}))
+        'winches': [winch(first, winch_id=2, estimator={'cable_name': 'c1'}),
+                    winch(second, winch_id=7)]}))
     cmd, env = cli('bringup', str(robot), '--duration', '20')
     process = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                text=True)
@@ -373,12 +377,16 @@ def test_bringup_command_brings_up_a_real_bus_in_another_process(tmp_path):
             probe.create_subscription(DiagnosticArray, '/diagnostics', heard, 100)
             bus = '/can_bridge: bus'
             assert spin_until(ros.executor, lambda: bus in names and any(
-                'winch2/winch_estimator' in n for n in names), 15.0), sorted(names)
+                f'{second}/winch_estimator' in n for n in names), 15.0), sorted(names)
             assert names[bus].hardware_id == f'virtual:{channel}'
             values = {kv.key: kv.value for kv in names[bus].values}
             assert values['state'] == 'up'
-            assert {'/can_bridge: winch1/encoder', '/can_bridge: winch2/drive'} <= set(names)
-            assert not any('winch_sim' in n for n in probe.get_node_names())
+            assert {f'/can_bridge: {first}/encoder', f'/can_bridge: {second}/drive'} <= set(names)
+            namespaces = {ns for _, ns in probe.get_node_names_and_namespaces()}
+            assert {f'/{first}', f'/{second}'} <= namespaces     # the estimators are there
+            sims = [(name, ns) for name, ns in probe.get_node_names_and_namespaces()
+                    if name == 'winch_sim' and tag in ns]
+            assert not sims                                        # and no simulator
         process.terminate()
         assert process.wait(timeout=15) == 0
     finally:
