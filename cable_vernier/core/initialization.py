@@ -583,18 +583,6 @@ class Observation:
     path: float
 
 
-def count_at_or_below(values: np.ndarray, keys: np.ndarray) -> np.ndarray:
-    """For each of the ascending ``keys``: how many of the ascending ``values`` are <= it.
-
-    Equal to ``np.searchsorted(values, keys, side='right')`` (the same comparisons), but
-    it searches the few values among the many keys (the ~200 event lengths among ~6000
-    hypotheses) and counts with a cumulative sum: the filter does this on every odometry
-    update.
-    """
-    first = np.searchsorted(keys, values, side='left')     # first key >= each value
-    return np.cumsum(np.bincount(first, minlength=keys.size + 1)[:keys.size])
-
-
 def poisson_tail(k: float, mean: float) -> float:
     """P(X >= k) for X ~ Poisson(mean), accurate far into the tail."""
     if k <= 0:
@@ -675,7 +663,7 @@ class RobustFilter(InitFilter):
         # scores and of the hypothesis set, and ``_quiet`` keeps what the last full update
         # concluded while they stay the same (see ``update``).
         self._version = 0
-        self._quiet: tuple[int, int, int, int, float] | None = None
+        self._quiet: tuple[int, int, int, int] | None = None
         self._segment = 0
         self._edges: tuple[int, np.ndarray, float, np.ndarray] | None = None
 
@@ -704,7 +692,9 @@ class RobustFilter(InitFilter):
         lo, hi = (a, b) if a <= b else (b, a)
         rho = self.tables.rho
         n = self.L0.size
-        # count_at_or_below(hi) - count_at_or_below(lo) with one cumulative sum
+        # searchsorted(rho, L0 + x, 'right') (how many rho <= each key) with the same
+        # comparisons, but the ~200 rho searched among the ~6000 sorted keys: bincount of
+        # the first key >= each rho, cumulated; both bounds in one cumulative sum.
         above_lo = np.bincount(np.searchsorted(self.L0 + lo, rho, side='left'), minlength=n + 1)
         above_hi = np.bincount(np.searchsorted(self.L0 + hi, rho, side='left'), minlength=n + 1)
         return np.cumsum((above_hi - above_lo)[:n])
@@ -772,7 +762,7 @@ class RobustFilter(InitFilter):
         if L0.size and L0[0] + travel >= -margin and L0[-1] + travel <= top:
             return
         x = L0 + travel
-        self.keep((x >= -margin) & (x <= self.tables.rho_max + margin))
+        self.keep((x >= -margin) & (x <= top))
 
     # Interface -----------------------------------------------------------------------
     def on_odometry(self, travel: float) -> None:
@@ -857,7 +847,7 @@ class RobustFilter(InitFilter):
             return False
         if self._declared is not None:
             return True
-        _, b, first, last, _ = quiet
+        _, b, first, last = quiet
         L0 = self.L0
         centre = L0[b]
         radius = min(self.tables.resolution, 8.0 * self.sigma_now())
@@ -888,7 +878,7 @@ class RobustFilter(InitFilter):
             self._declared = None
             return
         if self._declared is not None:
-            self._quiet = (self._version, b, 0, 0, 0.0)
+            self._quiet = (self._version, b, 0, 0)
             return
         weights = np.exp(self.score - best)
         total = float(weights.sum()) + self.pruned_mass
@@ -901,7 +891,7 @@ class RobustFilter(InitFilter):
         self._posterior = float(weights[near].sum()) / total
         if self._posterior < 1.0 - self.params.alpha:
             inside = np.flatnonzero(near)
-            self._quiet = (self._version, b, int(inside[0]), int(inside[-1]), radius)
+            self._quiet = (self._version, b, int(inside[0]), int(inside[-1]))
             return
         if tail < 1e-3:
             return      # the best explanation is itself doubtful: wait for more data
