@@ -1216,8 +1216,6 @@ class LengthEstimator:
             if ok:
                 track.update(theta, t, rhos[best], L, self._travel, self._kf)
                 track.accept_run()
-                if track is self._active:
-                    self._far_steps.clear()
                 if track.strain:
                     self._track_bounds(track)
             elif healthy:
