@@ -6,6 +6,7 @@ a :mod:`cable_vernier.bag.errors` class naming the bag, the topic and the type.
 """
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 import functools
 import itertools
@@ -226,9 +227,15 @@ class BagReader:
             connections = [c for c in self.reader.connections if c.topic in wanted]
         if not connections:
             return
-        try:
+        with self.read_errors():
             for connection, timestamp, data in self.reader.messages(connections):
                 yield connection.topic, connection.msgtype, timestamp, data
+
+    @contextlib.contextmanager
+    def read_errors(self) -> Iterator[None]:
+        """Any failure while reading the storage as BagCorruptError naming the bag."""
+        try:
+            yield
         except ReaderError as exc:
             raise BagCorruptError(self.name, f'unreadable (truncated or corrupt?): {exc}') \
                 from None
@@ -257,7 +264,7 @@ class BagReader:
         connections = [c for c in self.reader.connections if c.topic in wanted]
         if not connections:
             return
-        try:
+        with self.read_errors():
             found = mcap_bulk.columns(self.reader, connections, size)
             if found is None:
                 messages = self.reader.messages(connections)
@@ -269,14 +276,6 @@ class BagReader:
                     yield list(conns), list(times), list(data)
             else:
                 yield from found
-        except ReaderError as exc:
-            raise BagCorruptError(self.name, f'unreadable (truncated or corrupt?): {exc}') \
-                from None
-        except BagError:
-            raise
-        except Exception as exc:  # storage bytes damaged: struct, seek, apsw, zstd errors...
-            raise BagCorruptError(self.name, f'unreadable (truncated or corrupt?): '
-                                  f'{type(exc).__name__}: {exc}') from None
 
     def has_fast_decoder(self, msgtype: str) -> bool:
         """Whether ``msgtype`` decodes through fast_cdr here (Jazzy's definition)."""

@@ -38,6 +38,17 @@ OK = 0
 BAD = 1                 # decodes, but the conversion refuses it (reason kept)
 
 
+def copy_header(out: Any, i: int, msg: Any) -> None:
+    """The header of a message decoded one by one into row ``i`` of a decoded block (a
+    malformed header leaves the row's defaults: its conversion has reported it)."""
+    try:
+        out.sec[i] = int(msg.header.stamp.sec)
+        out.nanosec[i] = int(msg.header.stamp.nanosec)
+        out.frame[i] = msg.header.frame_id
+    except (AttributeError, TypeError, ValueError, OverflowError):
+        pass
+
+
 class Converted:
     """One topic's messages of a block, converted for one winch (or one truth/recorded use):
     ``positions`` in the block, ``status`` (OK / BAD / UNDECODABLE), ``reason`` per message
@@ -131,12 +142,7 @@ class TopicBlock:
             result = joint_state_to_angle(msg, joint)
             if single_name and isinstance(result, str) and len(msg.name) == 1:
                 result = joint_state_to_angle(msg, msg.name[0])
-            try:
-                out.sec[i] = int(msg.header.stamp.sec)
-                out.nanosec[i] = int(msg.header.stamp.nanosec)
-                out.frame[i] = msg.header.frame_id
-            except (AttributeError, TypeError, ValueError, OverflowError):
-                pass
+            copy_header(out, i, msg)
             if isinstance(result, str):
                 out.status[i] = BAD
                 out.reason[i] = result
@@ -204,12 +210,7 @@ class TopicBlock:
             pieces.append((index, np.ascontiguousarray(rows)))
         for i, msg in self.messages:
             result = image_to_readings(msg, sensors)
-            try:
-                out.sec[i] = int(msg.header.stamp.sec)
-                out.nanosec[i] = int(msg.header.stamp.nanosec)
-                out.frame[i] = msg.header.frame_id
-            except (AttributeError, TypeError, ValueError, OverflowError):
-                pass
+            copy_header(out, i, msg)
             if isinstance(result, str):
                 out.status[i] = BAD
                 out.reason[i] = result
