@@ -3,6 +3,11 @@
 Prints one JSON object:
 - robust: events/s through the robust filter with every grid hypothesis alive (pruning
   off), against a plain-Python loop over the same hypotheses computing the same gains;
+- odometry: microseconds per ``on_odometry`` call, the drum coiling in 2 mm steps over 3 m
+  from every hypothesis alive (what the estimator feeds while identifying), the filter
+  against ``init_reference.PlainRobustFilter`` (the same filter without its odometry
+  shortcuts: every crossing count over every hypothesis, every update in full), same run;
+  both must end in the same state;
 - elimination: seconds for the 4001-length grid of the section 5.3 example (coil, clean
   data, stream simulation included) with the vectorised filter and with a naive
   list-of-hypotheses filter on the same streams, and the per-interval evaluator of
@@ -22,6 +27,7 @@ from cable_vernier.core.config import WinchConfig
 from cable_vernier.core.initialization import (RobustFilter, RobustParams, evaluate,
                                                run_trial, simulate_events, tables_for)
 from cable_vernier.core.sequence_search import elimination_cost
+from init_reference import PlainRobustFilter
 
 SEQ = '12312112213222323313111333212'
 
@@ -75,6 +81,17 @@ def robust_naive(cfg: WinchConfig, events: list[tuple[float, int, int]]) -> floa
                 g = pc * math.exp(-0.5 * (err / sigma) ** 2) / (sigma * math.sqrt(2 * math.pi))
                 score[i] += math.log1p((1 - q) * g / (q * lam))
     return len(events) / (time.perf_counter() - began)
+
+
+def odometry_cost(cfg: WinchConfig, cls: type, steps: int = 1500) -> tuple[float, RobustFilter]:
+    """(microseconds per on_odometry call, the filter after them)."""
+    filt = cls(cfg, RobustParams())
+    filt.reset()
+    travels = (-0.002 * np.arange(1, steps + 1)).tolist()
+    began = time.perf_counter()
+    for travel in travels:
+        filt.on_odometry(travel)
+    return (time.perf_counter() - began) / steps * 1e6, filt
 
 
 class NaiveElimination:
@@ -166,10 +183,17 @@ def main() -> None:
     elimination_cost(cfg, lengths)
     interval = time.perf_counter() - began
     naive, naive_mean = elimination_naive(cfg, lengths)
+    odometry_us, fast_filter = odometry_cost(cfg, RobustFilter)
+    plain_us, plain_filter = odometry_cost(cfg, PlainRobustFilter)
+    same = (np.array_equal(fast_filter.score, plain_filter.score)
+            and np.array_equal(fast_filter.L0, plain_filter.L0))
     print(json.dumps({
         'robust': {'hypotheses': int(tables_for(cfg).rho_max / 0.01), 'events': len(events),
                    'events_per_s': fast, 'naive_events_per_s': slow,
                    'speedup': fast / slow},
+        'odometry': {'hypotheses': int(fast_filter.L0.size), 'step_m': 0.002,
+                     'us_per_call': odometry_us, 'plain_us_per_call': plain_us,
+                     'speedup': plain_us / odometry_us, 'same_state': bool(same)},
         'elimination_4001': {'seconds': vectorised, 'interval_seconds': interval,
                              'naive_seconds': naive, 'speedup_vs_naive': naive / vectorised,
                              'mean_distance': float(np.mean([r.distance for r in results])),

@@ -4,55 +4,18 @@ bit for bit what the plain per-hypothesis computation gives, step after step, wi
 odometry steps, reversals, stops, noisy events and a prior."""
 import math
 
+from pathlib import Path
+import sys
+
 from hypothesis import given, settings, strategies as st
 import numpy as np
 
 from cable_vernier.config_file import load_config
-from cable_vernier.core.initialization import (direction_of, RobustFilter, RobustParams,
-                                               simulate_events, StreamNoise)
+from cable_vernier.core.initialization import (RobustFilter, RobustParams, simulate_events,
+                                               StreamNoise)
 
-
-class PlainRobustFilter(RobustFilter):
-    """The filter as first written: every count over every hypothesis, every update full."""
-
-    def count_between(self, a, b):
-        lo, hi = (a, b) if a <= b else (b, a)
-        rho = self.tables.rho
-        return (np.searchsorted(rho, self.L0 + hi, side='right')
-                - np.searchsorted(rho, self.L0 + lo, side='right'))
-
-    def charge_segment(self, end):
-        d = self.direction
-        if d == 0:
-            return
-        if (end - self.segment_start) * d <= 0:
-            count = np.zeros(self.L0.size, dtype=np.int64)
-        else:
-            count = self.count_between(self.segment_start, end)
-        new = count - self.charged
-        if np.any(new):
-            self.score += self.log_q * new
-            self.crossed += new
-            self.charged = count
-
-    def move(self, travel):
-        d = direction_of(travel - self.travel)
-        if d == 0:
-            return
-        if self.direction != 0 and d != self.direction:
-            self.charge_segment(self.travel)
-            self.segment_start = self.travel
-            self.charged = np.zeros(self.L0.size, dtype=np.int64)
-        self.direction = d
-        self.path += abs(travel - self.travel)
-        self.travel = travel
-        self.charge_segment(travel - d * self.gate())
-        x = self.L0 + travel
-        margin = self.gate()
-        self.keep((x >= -margin) & (x <= self.tables.rho_max + margin))
-
-    def unchanged_since_last_update(self):
-        return False
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'bench'))
+from init_reference import PlainRobustFilter  # noqa: E402
 
 
 def same_state(fast, plain):
