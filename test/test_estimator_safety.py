@@ -87,6 +87,9 @@ def test_a_wrong_coiled_at_zero_is_dropped_not_trusted(error):
     assert abs(row['worst_error']) < 0.035, describe(row)
     assert row['lost'] == 0, describe(row)
     assert row['layer_geometry'] == 'dropped', describe(row)
+    # From the first contradicting event on, sigma carries the suspected change (24 sigma
+    # without it); what is left is the stretch before that event, as without geometry.
+    assert row['worst_error_sigmas'] < 15, describe(row)
 
 
 def test_a_right_coiled_at_zero_is_kept():

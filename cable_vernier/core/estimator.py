@@ -516,6 +516,7 @@ class LengthEstimator:
         self._travel = 0.0            # m of cable travelled in total while tracking
         self._accepted: deque[tuple[float, float, int]] = deque(maxlen=24)
         self._far_steps: set[int] = set()   # sensors of rejected events fitting a far change
+        self._doubt: tuple[float, float] | None = None   # (residual, travel) since then
         self._health_index = 0
         self._health_lo = math.inf
         self._health_hi = -math.inf
@@ -817,6 +818,10 @@ class LengthEstimator:
             p00, p01, _, p11, _, _ = track.P
             var = (p00 + 2.0 * d * p01 + d * d * p11
                    + self.params.length_noise * (self._travel - track.travel_a))
+            if self._doubt is not None:     # as _sigma_at
+                residual, since = self._doubt
+                doubt = residual + self.cable_diameter / track.r * abs(self._travel - since)
+                var += doubt * doubt
             return LengthSample(stamp, rho, track.r * self._velocity,
                                 math.sqrt(var) if var > 0.0 else 0.0)
         if self._filter is not None and not self._pulses_on:
@@ -911,6 +916,10 @@ class LengthEstimator:
 
     def _sigma_at(self, theta: float) -> float:
         var = self._active.variance(theta, self._travel, self.params.length_noise)
+        if self._doubt is not None:
+            residual, since = self._doubt
+            doubt = residual + self.cable_diameter / self._active.r * abs(self._travel - since)
+            var += doubt * doubt
         return math.sqrt(var) if var > 0.0 else 0.0
 
     # Sensor health -----------------------------------------------------------------------
@@ -1195,6 +1204,7 @@ class LengthEstimator:
         healthy = self._health[k] == 'ok'
         results = {}
         far_change: float | None = None
+        far_residual = 0.0
         for track in self._tracks:
             best, L, res, s, gate = self._match(track, theta, rhos, marks)
             ok = abs(res) <= gate
@@ -1202,6 +1212,7 @@ class LengthEstimator:
                 change = self._layer_step(track, theta, res)
                 if change is not None and self._far_from_bounds(track, change[0]):
                     far_change = track.predict(change[0])
+                    far_residual = abs(res)
             if not ok and healthy and not self._bounds:
                 ok = self._layer_change(track, theta, t, res)
                 if ok:
@@ -1216,6 +1227,8 @@ class LengthEstimator:
             if ok:
                 track.update(theta, t, rhos[best], L, self._travel, self._kf)
                 track.accept_run()
+                if track is self._active:
+                    self._doubt = None
                 if track.strain:
                     self._track_bounds(track)
             elif healthy:
@@ -1228,6 +1241,10 @@ class LengthEstimator:
             # sensors an outlier fits now and then, and a strained cable shifts the events
             # of the plain model.
             self._far_steps.add(sensor)
+            if self._doubt is None:
+                # Until an event fits again, the length may be off by this residual and
+                # growing like an unseen layer change: the published sigma says so.
+                self._doubt = (far_residual, self._travel)
             if len(self._far_steps) >= 2:
                 self._drop_layer_geometry(
                     f'events from sensors {sorted(self._far_steps)} show a layer change at '
@@ -1731,6 +1748,10 @@ class LengthEstimator:
         p00, p01, _, p11, _, _ = track.P
         var = (p00 + 2.0 * d * p01 + d * d * p11
                + self.params.length_noise * (travel - track.travel_a))
+        if self._doubt is not None:     # as _sigma_at
+            residual, since = self._doubt
+            doubt = residual + self.cable_diameter / track.r * np.abs(travel - since)
+            var = var + doubt * doubt
         positive = var > 0.0
         sigma = np.where(positive, np.sqrt(np.where(positive, var, 0.0)), 0.0)
         index_parts.append(index)
