@@ -218,18 +218,21 @@ class BagReader:
     def raw_messages(self, topics: Iterable[str] | None = None
                      ) -> Iterator[tuple[str, str, int, bytes]]:
         """(topic, msgtype, receive time ns, CDR bytes) in storage order."""
-        if topics is None:
-            connections = list(self.reader.connections)
-        else:
-            wanted = set(topics)
-            for topic in wanted:
-                self.require(topic)
-            connections = [c for c in self.reader.connections if c.topic in wanted]
+        connections = self.connections_of(topics)
         if not connections:
             return
         with self.read_errors():
             for connection, timestamp, data in self.reader.messages(connections):
                 yield connection.topic, connection.msgtype, timestamp, data
+
+    def connections_of(self, topics: Iterable[str] | None) -> list[Any]:
+        """The connections of these topics (each must be in the bag), or all of them."""
+        if topics is None:
+            return list(self.reader.connections)
+        wanted = set(topics)
+        for topic in wanted:
+            self.require(topic)
+        return [c for c in self.reader.connections if c.topic in wanted]
 
     @contextlib.contextmanager
     def read_errors(self) -> Iterator[None]:
@@ -258,10 +261,7 @@ class BagReader:
         """``raw_blocks`` as columns: (connections, receive times ns, CDR bytes) of up to
         ``size`` messages. Indexed MCAP is read a chunk at a time (``mcap_bulk``), anything
         else through rosbags."""
-        wanted = set(topics)
-        for topic in wanted:
-            self.require(topic)
-        connections = [c for c in self.reader.connections if c.topic in wanted]
+        connections = self.connections_of(topics)
         if not connections:
             return
         with self.read_errors():

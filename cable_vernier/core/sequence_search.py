@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import logging
 import math
 import time
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Iterator, Sequence
 
 import numpy as np
 
@@ -46,29 +46,36 @@ def elimination_cost(config: WinchConfig, lengths: np.ndarray, direction: str = 
     """(travel until identified, events needed) for each initial length; NaN travel when
     not identified within ``max_travel`` (clean data, the elimination filter)."""
     t = tables_for(config)
-    d = t.distinct
     lengths = np.asarray(lengths, dtype=float)
-    keys = interval_keys(d, lengths, direction)
     sign = 1.0 if direction == 'coil' else -1.0
     filt = EliminationFilter(config)
     distance = np.full(lengths.size, np.nan)
     events = np.zeros(lengths.size, dtype=np.int64)
-    for key in np.unique(keys):
-        low = d[key - 1] if key > 0 else 0.0
-        high = d[key] if key < d.size else t.rho_max
-        if high <= low:
-            continue
-        mid = 0.5 * (low + high)
+    for members, mid in intervals(config, lengths, direction):
         stream = simulate_events(config, mid, direction=direction,
                                  max_travel=t.rho_max + 1.0)
         result = run_trial(filt, stream, mid, tolerance=1e-6)
         if not result.identified:
             continue
-        members = keys == key
         distance[members] = result.distance + sign * (lengths[members] - mid)
         events[members] = result.events
     distance[distance > max_travel + 1e-9] = np.nan
     return distance, events
+
+
+def intervals(config: WinchConfig, lengths: np.ndarray, direction: str
+              ) -> Iterator[tuple[np.ndarray, float]]:
+    """(lengths in it, its midpoint) for each interval between successive event lengths that
+    holds some of ``lengths``: on clean data every length of an interval sees the same
+    events, the midpoint's shifted by the distance to it."""
+    t = tables_for(config)
+    d = t.distinct
+    keys = interval_keys(d, lengths, direction)
+    for key in np.unique(keys):
+        low = d[key - 1] if key > 0 else 0.0
+        high = d[key] if key < d.size else t.rho_max
+        if high > low:
+            yield keys == key, 0.5 * (low + high)
 
 
 def interval_keys(distinct: np.ndarray, lengths: np.ndarray, direction: str) -> np.ndarray:
@@ -129,16 +136,9 @@ def shift_evidence_cost(config: WinchConfig, lengths: np.ndarray, misread: float
     rng = np.random.default_rng(seed)
     rows_out = max(int(draws), 1)
     lengths = np.asarray(lengths, dtype=float)
-    keys = interval_keys(t.distinct, lengths, direction)
     sign = 1.0 if direction == 'coil' else -1.0
     distance = np.full((rows_out, lengths.size), np.nan)
-    d = t.distinct
-    for key in np.unique(keys):
-        low = d[key - 1] if key > 0 else 0.0
-        high = d[key] if key < d.size else t.rho_max
-        if high <= low:
-            continue
-        mid = 0.5 * (low + high)
+    for members, mid in intervals(config, lengths, direction):
         start = mid + shifts * t.dc                     # competitors' initial lengths
         alive = (start >= 0) & (start <= t.rho_max)
         count = int(alive.sum())
@@ -184,7 +184,6 @@ def shift_evidence_cost(config: WinchConfig, lengths: np.ndarray, misread: float
             (rows_out, at.size, count))
         mass = np.exp(-np.cumsum(evidence[:, order], axis=1)).sum(axis=2)
         reached = mass <= threshold
-        members = keys == key
         for row in np.nonzero(reached.any(axis=1))[0]:
             found = at[order][int(reached[row].argmax())]
             distance[row, members] = found + sign * (lengths[members] - mid)
