@@ -88,6 +88,11 @@ def build_bag(path, storage, config):
                 data=s.rgb.reshape(-1).copy()), IMAGE))
 
 
+def timing(key, seconds):
+    """{key_s, key_x_realtime} of a time measured on the DURATION s bag."""
+    return {f'{key}_s': round(seconds, 4), f'{key}_x_realtime': round(DURATION / seconds, 1)}
+
+
 def best(fn):
     times = []
     result = None
@@ -249,27 +254,19 @@ def main():
             single_out, _ = best(lambda: with_output(True))
             winch = report['winches'][0]
             assert report == single_report   # the same replay, whichever path
-            entry = {
-                'read_deserialize_s': round(bare, 4),
-                'read_deserialize_x_realtime': round(DURATION / bare, 1),
-                'read_only_s': round(raw_read, 4),
-                'read_only_x_realtime': round(DURATION / raw_read, 1),
-                'read_decode_s': round(decoded, 4),
-                'read_decode_x_realtime': round(DURATION / decoded, 1),
-                'replay_s': round(full, 4), 'replay_x_realtime': round(DURATION / full, 1),
-                'replay_out_s': round(full_out, 4),
-                'replay_out_x_realtime': round(DURATION / full_out, 1),
-                'read_blocks_s': round(blocks, 4),
-                'read_blocks_x_realtime': round(DURATION / blocks, 1),
-                'replay_per_message_s': round(single, 4),
-                'replay_per_message_x_realtime': round(DURATION / single, 1),
-                'replay_out_per_message_s': round(single_out, 4),
-                'replay_out_per_message_x_realtime': round(DURATION / single_out, 1),
+            entry = {}
+            for key, seconds in (('read_deserialize', bare), ('read_only', raw_read),
+                                 ('read_decode', decoded), ('replay', full),
+                                 ('replay_out', full_out), ('read_blocks', blocks),
+                                 ('replay_per_message', single),
+                                 ('replay_out_per_message', single_out)):
+                entry.update(timing(key, seconds))
+            entry.update({
                 'replay_speedup_vs_per_message': round(single / full, 2),
                 'replay_vs_bare_time': round(full / bare, 2),
                 'messages_read': count, 'lengths': winch['samples'],
                 'initialized_at': winch['initialized_at'],
-            }
+            })
             result['storages'][name] = entry
             print(f'bench_replay {name}: bare {DURATION / bare:.1f}x, read+decode '
                   f'{DURATION / decoded:.1f}x, replay '
@@ -278,19 +275,16 @@ def main():
                   f'{DURATION / single_out:.1f}x) real time', file=progress)
         messages = deserialized(os.path.join(work, 'bag_mcap'))
         piped, _ = best(lambda: pipeline_only(config, messages))
-        result['pipeline_only_s'] = round(piped, 4)
-        result['pipeline_only_x_realtime'] = round(DURATION / piped, 1)
+        result.update(timing('pipeline_only', piped))
         inputs = converted_inputs(os.path.join(work, 'bag_mcap'), config.mast.sensors)
         core, lengths = best(lambda: estimator_only(config, inputs))
-        result['estimator_only_s'] = round(core, 4)
-        result['estimator_only_x_realtime'] = round(DURATION / core, 1)
+        result.update(timing('estimator_only', core))
         arrays = feed_arrays(inputs)
         fed, fed_lengths = best(lambda: estimator_feed(config, arrays))
         assert fed_lengths == lengths
         with FilterClock() as clock:
             estimator_feed(config, arrays)
-        result['estimator_feed_s'] = round(fed, 4)
-        result['estimator_feed_x_realtime'] = round(DURATION / fed, 1)
+        result.update(timing('estimator_feed', fed))
         result['identification_filter_s'] = round(clock.seconds, 4)
         messages_count = result['messages']
         mcap = result['storages']['mcap']

@@ -166,9 +166,13 @@ class InitFilter(ABC):
     def reset(self) -> None:
         """Forget everything: travel 0 is the current position."""
 
-    @abstractmethod
     def on_odometry(self, travel: float) -> None:
         """Travel (m, signed change of the cable length since the start) from the encoder."""
+        self.motion(check_travel(travel))
+
+    def motion(self, travel: float) -> None:
+        """What the paper's filters do with a (checked) travel: they override this."""
+        raise NotImplementedError
 
     @abstractmethod
     def on_event(self, travel: float, sensor: int, colour: int) -> None:
@@ -251,9 +255,6 @@ class WindowFilter(InitFilter):
         if d != 0:
             self.direction = d
         self.travel = travel
-
-    def on_odometry(self, travel: float) -> None:
-        self.motion(check_travel(travel))
 
     def on_event(self, travel: float, sensor: int, colour: int) -> None:
         travel = check_travel(travel)
@@ -380,9 +381,6 @@ class EliminationFilter(InitFilter):
         if abs(travel - self.group_travel) > self.coincidence_tolerance:
             # Moved away: a later event at the same travel (after a reversal) is new.
             self.group_open = False
-
-    def on_odometry(self, travel: float) -> None:
-        self.motion(check_travel(travel))
 
     def on_event(self, travel: float, sensor: int, colour: int) -> None:
         travel = check_travel(travel)
