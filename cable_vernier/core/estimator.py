@@ -133,6 +133,14 @@ class EstimatorParams:
     strain_sigma: float = 0.01        # prior of the strain
     strain_noise: float = 1e-10       # per s (random walk of the strain)
     lost_after: int = 4               # consecutive rejected events (from >= 2 sensors)
+    # Nats by which the colours must favour the tracked length shifted by 1 or 2 marks
+    # (same timing, only colours differ) to drop it: a wrong whole-mark identification
+    # is dropped after ~3 events that tell them apart; the right one reaches it with
+    # probability <= e^-9.2 = 1e-4 per shift (the rates as modelled). 0 turns it off.
+    shift_alarm: float = 9.2
+    # An identification is published only once every such shift is this many nats less
+    # likely than it (one event telling each apart), on top of confirm_events.
+    shift_confirm: float = 3.0
     dead_after: int = 3               # expected events a sensor missed in a row
     health_margin: float = 0.05       # m past an expected event before calling it missed
     stuck_travel: float = 0.15        # m of cable travel with a mark seen continuously
@@ -273,7 +281,7 @@ class _Track:
 
     __slots__ = ('rho_a', 'theta_a', 't_a', 'r', 'e', 'P', 'travel_a', 'layer', 'score',
                  'rejects', 'reject_sensors', 'strain', 'crossing', 'name', 'bounds',
-                 'steps', 'pos')
+                 'steps', 'pos', 'fits', 'misfits')
 
     def __init__(self, name: str, strain: bool) -> None:
         self.name = name
@@ -307,6 +315,8 @@ class _Track:
         self.score = 0.0
         self.rejects = 0
         self.reject_sensors: set[int] = set()
+        self.fits = 0                 # events accepted / rejected since the start
+        self.misfits = 0
         self.crossing: tuple[int, int] | None = None
 
     def predict(self, theta: float) -> float:
@@ -363,9 +373,11 @@ class _Track:
 
     def reject_run(self, sensor: int) -> None:
         self.rejects += 1
+        self.misfits += 1
         self.reject_sensors.add(sensor)
 
     def accept_run(self) -> None:
+        self.fits += 1
         self.rejects = 0
         self.reject_sensors.clear()
 
@@ -398,6 +410,14 @@ class LengthEstimator:
         self._all_rho = rho.tolist()
         self._all_sensor = [int(s) for s in table.sensor.tolist()]
         self._all_mark = [int(m) for m in table.mark.tolist()]
+        # sensor -> (sorted nominal rho, colour, lever L) of the marks it sees.
+        self._by_sensor: dict[int, tuple[list[float], list[int], list[float]]] = {}
+        for r, m, s in zip(self._all_rho, self._all_mark, self._all_sensor):
+            rl, cl, ll = self._by_sensor.setdefault(s, ([], [], []))
+            rl.append(r)
+            cl.append(int(config.cable.sequence[m - 1]))
+            ll.append((self.marks - m) * self.dc + self.b)
+        self._colours = max(2, len(config.palette))
         self.rho_min = float(rho[0])
         self.rho_max = float(rho[-1])
         self.classifier = ColourClassifier(config.palette, self.sensors, p.background,
@@ -517,6 +537,8 @@ class LengthEstimator:
         self._accepted: deque[tuple[float, float, int]] = deque(maxlen=24)
         self._far_steps: set[int] = set()   # sensors of rejected events fitting a far change
         self._doubt: tuple[float, float] | None = None   # (residual, travel) since then
+        # Colour log-likelihood of the tracked length shifted by k marks against it.
+        self._shift_llr = {k: 0.0 for k in (-2, -1, 1, 2)}
         self._health_index = 0
         self._health_lo = math.inf
         self._health_hi = -math.inf
@@ -891,7 +913,7 @@ class LengthEstimator:
         theta_b = track.theta_a + (bound - track.rho_a) / r_old
         track.move_anchor(theta_b, self._times[-1], self._travel, self._kf)
         here, _, _ = track.steps[track.pos]
-        if here >= 0 and track is self._active:
+        if here >= 0 and track is self._active and not self._confirm_left:
             self._learned_radius[here] = (track.r, track.P[3])
         threshold = min(track.pos, new_pos)
         _, index, _ = track.steps[threshold + 1]
@@ -1202,6 +1224,8 @@ class LengthEstimator:
             return
         rhos, marks = candidates
         healthy = self._health[k] == 'ok'
+        if healthy and self._shift_evidence(sensor, colour, theta, t):
+            return
         results = {}
         far_change: float | None = None
         far_residual = 0.0
@@ -1267,14 +1291,20 @@ class LengthEstimator:
         self._events_tracked += 1
         if self._confirm_left:
             self._confirm_left -= 1
-            if not self._confirm_left and not self._strain_unsettled(theta, t):
+            if not self._confirm_left and any(v > -self.params.shift_confirm
+                                              for v in self._shift_llr.values()):
+                self._confirm_left = 1        # a whole-mark shift is not refuted yet
+            elif not self._confirm_left and not self._strain_unsettled(theta, t):
                 self._transition(EstimatorState.TRACKING,
                                  f'{self._confirm_reason}, confirmed by '
                                  f'{self.params.confirm_events} events', t)
         active = self._active
         here, _, _ = active.steps[active.pos]
         self._accepted.append((theta, active.rho_a, here))
-        if here >= 0:
+        if here >= 0 and not self._confirm_left:
+            # Not from an unconfirmed identification: a wrong one (or a strained cable
+            # under the strain-free model) fits its radius to the wrong events, and the
+            # next identification's odometry would use it (20 % off was seen).
             self._learned_radius[here] = (active.r, active.P[3])
         self._learn_boundary()
         self._health_limits()
@@ -1451,11 +1481,75 @@ class LengthEstimator:
         if self._health[sensor - 1] != 'ok' or not active.reject_sensors:
             return
         if self._confirm_left and active.rejects >= 2:
+            if self._strain_explains_confirmation():
+                # A strained cable: its events sit e L from their nominal lengths, e.g.
+                # 2 cm apart per mark at 1 %, beyond the strain-free model's gate. The
+                # strain model goes on confirming, and publishes only once it knows the
+                # length to declare_sigma (its events of several marks and sensors break
+                # the trade between e and a length offset).
+                self._switch(self._tracks[1], t, f'{active.rejects} events in a row fit only '
+                             f'with strain {self._tracks[1].e:.2e} while confirming')
+                self._settling = True
+                return
             self._unconfirmed(f'{active.rejects} events in a row do not fit', t)
             return
         if active.rejects >= self.params.lost_after and len(active.reject_sensors) >= 2:
             self._lose(f'{active.rejects} inconsistent events in a row from sensors '
                        f'{sorted(active.reject_sensors)}', t)
+
+    def _mark_colour_at(self, sensor: int, rho: float, e: float) -> int | None:
+        """Colour of the mark ``sensor`` sees at length ``rho`` (strain ``e``), None if
+        no mark is within a quarter of dc."""
+        rl, cl, ll = self._by_sensor.get(sensor, ((), (), ()))
+        i = bisect_left(rl, rho)
+        best, best_gap = None, 0.25 * self.dc
+        for j in (i - 1, i):
+            if 0 <= j < len(rl):
+                gap = abs(rl[j] + e * ll[j] - rho)
+                if gap < best_gap:
+                    best, best_gap = cl[j], gap
+        return best
+
+    def _colour_ll(self, predicted: int | None, seen: int) -> float:
+        m = min(max(self.params.misread, 1e-3), 0.5)
+        return math.log(1.0 - m) if predicted == seen else math.log(m / (self._colours - 1))
+
+    def _shift_evidence(self, sensor: int, colour: int, theta: float, t: float) -> bool:
+        """Add this event's colour evidence for the whole-mark shifts of the tracked length;
+        True if one of them won (the length is then dropped).
+
+        A length wrong by k marks predicts every event at the same travel as the right
+        one, so timing never refutes it; only the colours of the marks do, and an
+        identification or a confirmation by 2 events can leave it (the filter declares
+        one with probability alpha). Wrong lengths were published for 4-18 s.
+        """
+        active = self._active
+        rho = active.predict(theta)
+        own = self._colour_ll(self._mark_colour_at(sensor, rho, active.e), colour)
+        llr = self._shift_llr
+        for shift in llr:
+            other = self._mark_colour_at(sensor, rho + shift * self.dc, active.e)
+            llr[shift] += self._colour_ll(other, colour) - own
+        shift, worst = max(llr.items(), key=lambda kv: kv[1])
+        if self.params.shift_alarm <= 0 or worst < self.params.shift_alarm:
+            return False
+        self.counters['events_rejected'] += 1
+        reason = (f'the colours favour the length {shift * self.dc:+.1f} m away '
+                  f'({shift:+d} marks) by {worst:.1f} nats')
+        self._events_out.append(VernierEvent(t, sensor, 0, colour, math.nan, math.nan,
+                                             False, reason))
+        if self._confirm_left:
+            self._unconfirmed(reason, t)
+        else:
+            self._lose(reason, t)
+        return True
+
+    def _strain_explains_confirmation(self) -> bool:
+        """While confirming with the strain-free model: did the strain model fit every
+        event since the identification, with a strain its prior allows (3 sigma)?"""
+        plain, strained = self._tracks
+        return (self._active is plain and strained.misfits == 0 and strained.fits >= 2
+                and abs(strained.e) <= 3.0 * self.params.strain_sigma)
 
     def _learn_boundary(self) -> None:
         """After a layer change, refit where it was from the events on both sides."""
