@@ -131,15 +131,19 @@ class EstimatorParams:
     strain_min_events: int = 1        # events tracked before the strain model may win
     radius_sigma_rel: float = 0.01    # prior of an unseen layer's radius
     strain_sigma: float = 0.01        # prior of the strain
+    # Largest strain that may take over an identification's confirmation from the
+    # strain-free model: a length one Vernier step off (0.4 m) fits the strain model too,
+    # with e ~ -0.4 m / L and the radius off (-2.9 % and +17 % were seen at 14 m).
+    strain_max: float = 0.02
     strain_noise: float = 1e-10       # per s (random walk of the strain)
     lost_after: int = 4               # consecutive rejected events (from >= 2 sensors)
-    # Nats by which the colours must favour the tracked length shifted by 1 or 2 marks
+    # Nats by which the colours must favour the tracked length shifted by whole marks
     # (same timing, only colours differ) to drop it: a wrong whole-mark identification
     # is dropped after ~3 events that tell them apart; the right one reaches it with
-    # probability <= e^-9.2 = 1e-4 per shift (the rates as modelled). 0 turns it off.
-    shift_alarm: float = 9.2
-    # An identification is published only once every such shift is this many nats less
-    # likely than it (one event telling each apart), on top of confirm_events.
+    # probability <= e^-11.5 = 1e-5 per shift (the rates as modelled). 0 turns it off.
+    shift_alarm: float = 11.5
+    # An identification is published only once every shift is this many nats less likely
+    # than it (one event telling each apart), on top of confirm_events.
     shift_confirm: float = 3.0
     dead_after: int = 3               # expected events a sensor missed in a row
     health_margin: float = 0.05       # m past an expected event before calling it missed
@@ -371,9 +375,11 @@ class _Track:
         self.P = [p00 - a0 * a0 / s, p01 - a0 * a1 / s, p02 - a0 * a2 / s,
                   p11 - a1 * a1 / s, p12 - a1 * a2 / s, max(0.0, p22 - a2 * a2 / s)]
 
-    def reject_run(self, sensor: int) -> None:
+    def reject_run(self, sensor: int, outlier: bool = False) -> None:
+        """A rejected event; ``outlier``: far from every event of its colour (a misread
+        or spurious detection, not a misfit of the model)."""
         self.rejects += 1
-        self.misfits += 1
+        self.misfits += not outlier
         self.reject_sensors.add(sensor)
 
     def accept_run(self) -> None:
@@ -538,7 +544,7 @@ class LengthEstimator:
         self._far_steps: set[int] = set()   # sensors of rejected events fitting a far change
         self._doubt: tuple[float, float] | None = None   # (residual, travel) since then
         # Colour log-likelihood of the tracked length shifted by k marks against it.
-        self._shift_llr = {k: 0.0 for k in (-2, -1, 1, 2)}
+        self._shift_llr = {k: 0.0 for k in range(1 - self.marks, self.marks) if k}
         self._health_index = 0
         self._health_lo = math.inf
         self._health_hi = -math.inf
@@ -1256,7 +1262,7 @@ class LengthEstimator:
                 if track.strain:
                     self._track_bounds(track)
             elif healthy:
-                track.reject_run(sensor)
+                track.reject_run(sensor, abs(res) > self._gate_max)
             results[track.name] = (best, L, res, gate, ok)
         if far_change is not None and not any(r[4] for r in results.values()):
             # Rejected by every model, from two sensors in a row, and explained by a layer
@@ -1291,8 +1297,7 @@ class LengthEstimator:
         self._events_tracked += 1
         if self._confirm_left:
             self._confirm_left -= 1
-            if not self._confirm_left and any(v > -self.params.shift_confirm
-                                              for v in self._shift_llr.values()):
+            if not self._confirm_left and self._shift_unrefuted():
                 self._confirm_left = 1        # a whole-mark shift is not refuted yet
             elif not self._confirm_left and not self._strain_unsettled(theta, t):
                 self._transition(EstimatorState.TRACKING,
@@ -1332,6 +1337,9 @@ class LengthEstimator:
             if abs(gap) > 3.0 * math.sqrt(var_strained + var_plain):
                 self._switch(strained, t, f'strain {strained.e:.2e} significant before the '
                              'identified length was published')
+                # Confirmed by its own events first (_switch renews only a running count;
+                # this one had reached 0, and a 0 count publishes).
+                self._confirm_left = p.confirm_events
                 return True
         return False
 
@@ -1544,12 +1552,15 @@ class LengthEstimator:
             self._lose(reason, t)
         return True
 
+    def _shift_unrefuted(self) -> bool:
+        return any(v > -self.params.shift_confirm for v in self._shift_llr.values())
+
     def _strain_explains_confirmation(self) -> bool:
         """While confirming with the strain-free model: did the strain model fit every
-        event since the identification, with a strain its prior allows (3 sigma)?"""
+        event since the identification (outliers aside), with |e| <= strain_max?"""
         plain, strained = self._tracks
         return (self._active is plain and strained.misfits == 0 and strained.fits >= 2
-                and abs(strained.e) <= 3.0 * self.params.strain_sigma)
+                and abs(strained.e) <= self.params.strain_max)
 
     def _learn_boundary(self) -> None:
         """After a layer change, refit where it was from the events on both sides."""
