@@ -8,6 +8,7 @@ from their nominal lengths, 2 cm apart per mark at 1 % strain), the strain model
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 import sys
 
@@ -32,6 +33,9 @@ def test_a_strained_cable_is_identified_and_published_right(strain, known):
     assert published > 1000, (published, est.transitions[-3:])
     assert wrong == 0, worst
     assert worst < 0.03
+    # The colours of the events since the identification: every shift is far behind
+    # (~37-46 nats here, 8-10 events that tell the closest one apart).
+    assert est.status()['shift_margin'] > 20.0
 
 
 @pytest.mark.parametrize('known', [True, False], ids=['geometry', 'no-geometry'])
@@ -71,6 +75,8 @@ def test_a_length_set_one_mark_off_is_dropped_by_the_colours():
     # for long: 3 events that tell the shift apart, ~1.5 m of the 8 m here.
     assert 0 < wrong_published < 0.25 * sim.t * 200.0
     assert est.state.value == 'tracking' and abs(est.length - sim.rho) < 0.01
+    assert est.shift_margin >= est.params.shift_confirm
+    assert math.isnan(LengthEstimator(CONFIG).shift_margin)
 
 
 def test_a_vernier_step_off_on_a_short_strained_cable_is_not_confirmed_by_strain():

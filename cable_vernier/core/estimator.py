@@ -595,6 +595,15 @@ class LengthEstimator:
         return self.state == EstimatorState.TRACKING and self._active.strain
 
     @property
+    def shift_margin(self) -> float:
+        """Nats by which the colours seen since the length was identified (or set) favour it
+        over its most likely whole-mark shift; NaN when not tracking. It drops the length
+        at -shift_alarm, and an identification is published from +shift_confirm."""
+        if not self._tracking or not self._shift_llr:
+            return math.nan
+        return -max(self._shift_llr.values())
+
+    @property
     def confirming(self) -> bool:
         """A length was identified and waits for ``confirm_events`` events to fit it."""
         return self._tracking and self._confirm_left > 0
@@ -641,6 +650,7 @@ class LengthEstimator:
         out['layer_geometry'] = ('dropped' if self.geometry_dropped
                                  else 'predicted' if self._layer_bounds else 'learned')
         out['confirming'] = int(self.confirming)
+        out['shift_margin'] = self.shift_margin
         out['hypotheses_alive'] = self.hypotheses_alive
         for i, h in enumerate(self._health):
             out[f'sensor_{i + 1}'] = h
