@@ -423,7 +423,11 @@ class LengthEstimator:
             rl.append(r)
             cl.append(int(config.cable.sequence[m - 1]))
             ll.append((self.marks - m) * self.dc + self.b)
-        self._colours = max(2, len(config.palette))
+        # Log-likelihood of a seen colour given the predicted one: equal, or not (a misread
+        # spread over the palette's other colours; also when no mark is predicted).
+        m = min(max(p.misread, 1e-3), 0.5)
+        self._ll_same = math.log(1.0 - m)
+        self._ll_other = math.log(m / max(1, len(config.palette) - 1))
         self.rho_min = float(rho[0])
         self.rho_max = float(rho[-1])
         self.classifier = ColourClassifier(config.palette, self.sensors, p.background,
@@ -1503,8 +1507,8 @@ class LengthEstimator:
                 # A strained cable: its events sit e L from their nominal lengths, e.g.
                 # 2 cm apart per mark at 1 %, beyond the strain-free model's gate. The
                 # strain model goes on confirming, and publishes only once it knows the
-                # length to declare_sigma (its events of several marks and sensors break
-                # the trade between e and a length offset).
+                # length to declare_sigma; strain_max keeps it from reading a length offset
+                # as a strain (e L trades against it).
                 self._switch(self._tracks[1], t, f'{active.rejects} events in a row fit only '
                              f'with strain {self._tracks[1].e:.2e} while confirming')
                 self._settling = True
@@ -1529,8 +1533,7 @@ class LengthEstimator:
         return best
 
     def _colour_ll(self, predicted: int | None, seen: int) -> float:
-        m = min(max(self.params.misread, 1e-3), 0.5)
-        return math.log(1.0 - m) if predicted == seen else math.log(m / (self._colours - 1))
+        return self._ll_same if predicted == seen else self._ll_other
 
     def _shift_evidence(self, sensor: int, colour: int, theta: float, t: float) -> bool:
         """Add this event's colour evidence for the whole-mark shifts of the tracked length;
