@@ -280,11 +280,12 @@ def test_bad_inputs_are_counted_never_crash_never_a_wrong_length():
             return msg
         assert probe.spin(lambda: joints.get_subscription_count() > 0
                           and images.get_subscription_count() > 0)
-        good = [(joint(10 + i * 0.01, 0.01 * i), image(10 + i * 0.01)) for i in range(10)]
-        bad_joints = [joint(10.2, 1.0, name='other'), joint(10.2, math.nan),
-                      joint(10.2, math.inf), joint(9.0, 0.0)]          # the last: backwards
-        bad_images = [image(10.2, height=5), image(10.2, encoding='mono16'),
-                      image(10.2, step=2), image(9.0)]
+        t0 = est.now()           # stamps near the node clock (stamp_tolerance)
+        good = [(joint(t0 + i * 0.01, 0.01 * i), image(t0 + i * 0.01)) for i in range(10)]
+        bad_joints = [joint(t0 + 0.2, 1.0, name='other'), joint(t0 + 0.2, math.nan),
+                      joint(t0 + 0.2, math.inf), joint(t0 - 1.0, 0.0)]  # the last: backwards
+        bad_images = [image(t0 + 0.2, height=5), image(t0 + 0.2, encoding='mono16'),
+                      image(t0 + 0.2, step=2), image(t0 - 1.0)]
         for j, i in good:
             joints.publish(j)
             images.publish(i)
@@ -398,11 +399,15 @@ def test_auto_init_across_processes_and_stop_on_sigterm():
             commands = []
             probe.node.create_subscription(Float64, '/remote/drum_velocity_command',
                                            lambda m: commands.append(m.data), 100)
-            Probe.call_async(probe, '/remote/winch_estimator/auto_init')
+            pending = Probe.call_async(probe, '/remote/winch_estimator/auto_init')
             assert probe.spin(lambda: len(commands) > 3 and commands[-1] == -8.0)
             process.send_signal(signal.SIGTERM)
             assert probe.spin(lambda: process.poll() is not None and commands[-1] == 0.0)
             assert process.returncode == 0
+            # The caller got an answer before the node went away.
+            assert probe.spin(pending.done, 5.0), 'auto_init left unanswered on SIGTERM'
+            assert not pending.result().success
+            assert 'shutting down' in pending.result().message
     finally:
         if process.poll() is None:
             process.kill()

@@ -26,10 +26,12 @@ import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
 from cable_vernier.core.estimator import EstimatorParams
 from cable_vernier.ros.params import (declare_all, load_winch_config, ParamSpec,
                                       validate_change)
-from cable_vernier.ros.pipeline import format_value, Output, WARN, WinchPipeline
+from cable_vernier.ros.pipeline import ERROR, format_value, Output, WARN, WinchPipeline
 from cable_vernier.ros.runner import run_nodes
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.clock import ClockChange, JumpThreshold
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
@@ -61,6 +63,9 @@ NODE_SPECS = [
               'moved less than a fifth of the commanded angle over this time', 0.05, 60.0),
     ParamSpec('auto_init.command_period', 0.05, 's', 'period of drum_velocity_command while '
               'auto-initializing (the winch stops when commands stop)', 0.001, 0.4, True),
+    ParamSpec('auto_init.match_timeout', 5.0, 's', 'auto-init first waits this long for a '
+              'subscriber of drum_velocity_command (the winch driver), then fails', 0.0,
+              600.0),
     ParamSpec('state_file', '', '', 'file keeping the last length, radius and encoder angle '
               'for a warm start after a restart; empty = none', read_only=True),
     ParamSpec('state_save_period', 1.0, 's', 'how often the state file is rewritten while '
@@ -68,8 +73,11 @@ NODE_SPECS = [
     ParamSpec('warm_start_sigma', 0.05, 'm', 'standard deviation of the warm-start prior '
               'from the state file', 1e-6, 100.0, True),
     ParamSpec('diagnostics_period', 1.0, 's', 'period of /diagnostics', 0.01, 3600.0, True),
-    ParamSpec('input_timeout', 1.0, 's', 'diagnostics warn when no joint_states came for this '
-              'long', 0.01, 3600.0),
+    ParamSpec('input_timeout', 1.0, 's', 'diagnostics warn when no joint_states came, or none '
+              'was used, for this long', 0.01, 3600.0),
+    ParamSpec('stamp_tolerance', 5.0, 's', 'inputs stamped further than this from the node '
+              'clock are refused as bad input (counter stamp_far); 0 = no check', 0.0, 1e9,
+              True),
     ParamSpec('queue_depth', 1000, '', 'depth of the input subscriptions (reliable, keep '
               'last)', 1, 100000, True),
     ParamSpec('best_effort_inputs', False, '', 'subscribe the inputs best effort (sensor-data '
@@ -121,11 +129,12 @@ class AutoInit:
     """One running ~/auto_init request."""
 
     velocity: float                 # signed drum command, rad/s
-    start_time: float               # node clock, s
+    start_time: float               # node clock, s (when commanding started)
     start_angle: float | None
     future: Future
     restarts: int = 0               # estimator's init_restarts when auto-init started
-    angles: deque = field(default_factory=deque)   # (time, angle) over the stall window
+    angles: deque = field(default_factory=deque)   # (stamp, angle) over the stall window
+    waiting: bool = False           # no subscriber of drum_velocity_command yet
 
 
 class EstimatorNode(Node):
@@ -139,11 +148,13 @@ class EstimatorNode(Node):
         self.add_on_set_parameters_callback(validate_change(self.specs))
         self.add_post_set_parameters_callback(self.on_parameters_set)
         self.pipeline = WinchPipeline(self.config, self.p['drum_joint'],
-                                      estimator_params(self.p), self.p['max_skew'])
+                                      estimator_params(self.p), self.p['max_skew'],
+                                      self.p['stamp_tolerance'])
         self.estimator = self.pipeline.estimator
         self.counters = self.pipeline.counters
         self.counters.update({'lengths_published': 0, 'state_file_errors': 0,
                               'internal_errors': 0})
+        self.last_internal_error = ''
         self.reported_reason = ''
         self.clock = self.get_clock()
         self.length_msg = JointState(name=[self.p['cable_name']])   # reused: publish copies
@@ -153,6 +164,8 @@ class EstimatorNode(Node):
         self.last_encoder_time: float | None = None    # node clock, s
         self.flush_seen = -1                           # input count at the last flush tick
         self.diag_seen = 0                             # joint_states count at the last check
+        self.diag_used = 0                             # ... and of those used
+        self.last_used_time: float | None = None       # node clock when one was last used
         self.auto: AutoInit | None = None
         self.last_saved: tuple | None = None
         self.stopped = False
@@ -171,13 +184,18 @@ class EstimatorNode(Node):
         # stays free for the subscriptions and timers that drive it to completion.
         self.create_service(Trigger, '~/auto_init', self.on_auto_init,
                             callback_group=ReentrantCallbackGroup())
-        self.create_service(Trigger, '~/reset', self.on_reset)
+        self.create_service(Trigger, '~/reset', self.answered(self.on_reset))
         self.create_timer(self.p['diagnostics_period'], self.publish_diagnostics)
-        self.create_timer(self.p['max_skew'], self.flush_tick)
+        self.create_timer(self.p['max_skew'], self.guarded(self.flush_tick))
         self.command_timer = None     # only while auto-init runs: fewer entities to wait on
         self.state_path = Path(self.p['state_file']) if self.p['state_file'] else None
         if self.state_path is not None:
-            self.create_timer(self.p['state_save_period'], self.save_state)
+            self.create_timer(self.p['state_save_period'], self.guarded(self.save_state))
+        # use_sim_time: a bag played in a loop or a restarted simulator sends the clock back.
+        self.jump_handle = self.clock.create_jump_callback(
+            JumpThreshold(min_forward=None, min_backward=Duration(seconds=-1e-3),
+                          on_clock_change=True),
+            post_callback=self.guarded(self.on_clock_jump))
         if self.p['initial_length'] > 0.0:
             self.estimator.set_length(self.p['initial_length'], self.p['initial_length_sigma'])
             self.get_logger().info(f'length set by hand: {self.p["initial_length"]} m')
@@ -191,21 +209,66 @@ class EstimatorNode(Node):
 
     def on_joint_state(self, msg: JointState) -> None:
         try:
-            self.process_output(self.pipeline.on_joint_state(msg))
+            self.process_output(self.pipeline.on_joint_state(msg, self.now()))
         except Exception as exc:  # noqa: BLE001 - see internal_error
             self.internal_error(exc)
 
     def on_color_readings(self, msg: Image) -> None:
         try:
-            self.process_output(self.pipeline.on_color_readings(msg))
+            self.process_output(self.pipeline.on_color_readings(msg, self.now()))
         except Exception as exc:  # noqa: BLE001 - see internal_error
             self.internal_error(exc)
 
     def internal_error(self, exc: Exception) -> None:
-        """A bug below must not take the node (and the robot's length) down: count, log."""
+        """A bug below must not take the node (and the robot's length) down: count, log,
+        report on /diagnostics, and answer a running auto-init (the drum is stopped)."""
         self.counters['internal_errors'] = self.counters.get('internal_errors', 0) + 1
-        self.get_logger().error(f'internal error: {type(exc).__name__}: {exc}',
+        self.last_internal_error = f'{type(exc).__name__}: {exc}'
+        self.get_logger().error(f'internal error: {self.last_internal_error}',
                                 throttle_duration_sec=5.0)
+        if self.auto is not None:
+            try:
+                self.finish_auto_init(False, f'internal error: {self.last_internal_error}')
+            except Exception:  # noqa: BLE001 - the stop command went first; keep the node up
+                self.auto = None
+
+    def guarded(self, callback):
+        """A timer or clock callback whose exceptions are internal errors, never fatal."""
+        def run(*args):
+            try:
+                return callback(*args)
+            except Exception as exc:  # noqa: BLE001 - see internal_error
+                self.internal_error(exc)
+        return run
+
+    def answered(self, service):
+        """A service callback that always answers: an exception is success false."""
+        def run(request, response):
+            try:
+                return service(request, response)
+            except Exception as exc:  # noqa: BLE001 - see internal_error
+                self.internal_error(exc)
+                response.success = False
+                response.message = f'internal error: {type(exc).__name__}: {exc}'
+                return response
+        return run
+
+    def on_clock_jump(self, jump) -> None:
+        """Post-jump callback of the node clock (ROS time: /clock went back or the time source
+        changed). A backward jump forgets the length: the inputs before and after belong to
+        different runs."""
+        delta = jump.delta.nanoseconds * 1e-9
+        changed = jump.clock_change in (ClockChange.ROS_TIME_ACTIVATED,
+                                        ClockChange.ROS_TIME_DEACTIVATED)
+        if delta >= 0.0 and not changed:
+            return
+        self.get_logger().warn(f'clock jumped {delta:+.3f} s: stamp ordering restarted, '
+                               'length forgotten')
+        if self.auto is not None:
+            self.finish_auto_init(False, f'aborted: the node clock jumped {delta:+.3f} s')
+        self.pipeline.clock_jumped_back()
+        self.last_encoder_time = None
+        self.last_used_time = None
 
     def flush_tick(self) -> None:
         """Timer: release inputs held for the other stream once both went silent."""
@@ -226,7 +289,7 @@ class EstimatorNode(Node):
             self.seen_stamp = pipeline.last_stamp
             if self.auto is not None:
                 self.last_encoder_time = self.now()
-                self.auto.angles.append((self.last_encoder_time, pipeline.last_angle))
+                self.auto.angles.append((pipeline.last_stamp, pipeline.last_angle))
         msg = self.length_msg
         for sample, header in out.lengths:
             msg.header.stamp = header.stamp
@@ -283,18 +346,31 @@ class EstimatorNode(Node):
                                 'first to identify it again)')
             return response
         sign = -1.0 if self.p['auto_init.direction'] == 'coil' else 1.0
-        self.auto = AutoInit(velocity=sign * self.p['auto_init.velocity'],
-                             start_time=self.now(), start_angle=self.pipeline.last_angle,
-                             future=Future(),
-                             restarts=self.estimator.counters.get('init_restarts', 0))
-        self.get_logger().info(f'auto-init: driving the drum at {self.auto.velocity} rad/s')
-        self.command(self.auto.velocity)
-        self.command_timer = self.create_timer(self.p['auto_init.command_period'],
-                                               self.auto_init_tick)
-        success, message = await self.auto.future
+        try:
+            self.auto = auto = AutoInit(
+                velocity=sign * self.p['auto_init.velocity'], start_time=self.now(),
+                start_angle=None, future=Future(),
+                restarts=self.estimator.counters.get('init_restarts', 0), waiting=True)
+            self.command_timer = self.create_timer(self.p['auto_init.command_period'],
+                                                   self.guarded(self.auto_init_tick))
+            self.auto_init_tick()
+            success, message = await auto.future
+        except Exception as exc:  # noqa: BLE001 - every call is answered
+            self.internal_error(exc)
+            success, message = False, f'internal error: {type(exc).__name__}: {exc}'
         response.success = success
         response.message = message
         return response
+
+    def start_commanding(self) -> None:
+        """A winch driver listens: start the drum and the limits from here."""
+        auto = self.auto
+        auto.waiting = False
+        auto.start_time = self.now()
+        auto.start_angle = self.pipeline.last_angle
+        auto.angles.clear()
+        self.get_logger().info(f'auto-init: driving the drum at {auto.velocity} rad/s')
+        self.command(auto.velocity)
 
     def command(self, velocity: float) -> None:
         self.command_pub.publish(Float64(data=float(velocity)))
@@ -307,7 +383,16 @@ class EstimatorNode(Node):
 
     def auto_init_tick(self) -> None:
         """Timer: keep commanding while running, and check limits when no sample comes."""
-        if self.auto is None:
+        auto = self.auto
+        if auto is None:
+            return
+        if auto.waiting:
+            if self.command_pub.get_subscription_count() > 0:
+                self.start_commanding()
+            elif self.now() - auto.start_time > self.p['auto_init.match_timeout']:
+                self.finish_auto_init(False, 'no winch driver: nothing subscribes '
+                                      f'{self.command_pub.topic_name} after '
+                                      f'{self.p["auto_init.match_timeout"]} s')
             return
         self.check_auto_init()
         if self.auto is not None:
@@ -315,7 +400,7 @@ class EstimatorNode(Node):
 
     def check_auto_init(self) -> None:
         auto = self.auto
-        if auto is None:
+        if auto is None or auto.waiting:
             return
         if auto.start_angle is None:
             auto.start_angle = self.pipeline.last_angle
@@ -343,19 +428,22 @@ class EstimatorNode(Node):
             return
         window = self.p['auto_init.stall_timeout']
         now = self.now()
-        while len(auto.angles) > 1 and auto.angles[1][0] <= now - window:
-            auto.angles.popleft()
-        if elapsed > window:
-            if self.last_encoder_time is None or now - self.last_encoder_time > window:
-                self.finish_auto_init(False, f'stall: no joint_states for {window} s while '
-                                      'commanding the drum')
-                return
-            if auto.angles and auto.angles[0][0] <= now - window:
-                moved = abs(auto.angles[-1][1] - auto.angles[0][1])
-                expected = abs(auto.velocity) * (auto.angles[-1][0] - auto.angles[0][0])
-                if moved < 0.2 * expected:
-                    self.finish_auto_init(False, f'stall: drum moved {moved:.3f} rad in '
-                                          f'{window} s while commanded {auto.velocity} rad/s')
+        if elapsed > window and (self.last_encoder_time is None
+                                 or now - self.last_encoder_time > window):
+            self.finish_auto_init(False, f'stall: no joint_states for {window} s while '
+                                  'commanding the drum')
+            return
+        # The drum's motion over the last `window` s of its own samples (their stamps), so a
+        # busy receiver that reads them late does not see a stall.
+        angles = auto.angles
+        while len(angles) > 1 and angles[1][0] <= angles[-1][0] - window:
+            angles.popleft()
+        if len(angles) > 1 and angles[0][0] <= angles[-1][0] - window:
+            span = angles[-1][0] - angles[0][0]
+            moved = abs(angles[-1][1] - angles[0][1])
+            if moved < 0.2 * abs(auto.velocity) * span:
+                self.finish_auto_init(False, f'stall: drum moved {moved:.3f} rad in '
+                                      f'{span:.2f} s while commanded {auto.velocity} rad/s')
 
     def finish_auto_init(self, success: bool, message: str) -> None:
         """The one exit of auto-init: stop the drum, then answer."""
@@ -366,8 +454,11 @@ class EstimatorNode(Node):
             self.command_timer = None
         if auto is None:
             return
-        log = self.get_logger().info if success else self.get_logger().error
-        log(f'auto-init: {message}')
+        # One severity per call site: rclpy refuses a second one at the same site.
+        if success:
+            self.get_logger().info(f'auto-init: {message}')
+        else:
+            self.get_logger().error(f'auto-init: {message}')
         if not auto.future.done():
             auto.future.set_result((success, message))
 
@@ -375,6 +466,7 @@ class EstimatorNode(Node):
         if self.auto is not None:
             self.finish_auto_init(False, 'aborted by ~/reset')
         self.pipeline.reset()
+        self.last_internal_error = ''
         self.save_state(force=True)
         response.success = True
         response.message = 'length forgotten'
@@ -431,15 +523,28 @@ class EstimatorNode(Node):
         if self.auto is not None:
             message += '; auto-init running'
         now = self.now()
-        count = self.pipeline.counters['joint_states']
+        counters = self.pipeline.counters
+        count, used = counters['joint_states'], counters['joint_states_used']
         if count != self.diag_seen:
             self.diag_seen = count
             self.last_encoder_time = now
-        if self.last_encoder_time is None or now - self.last_encoder_time > \
-                self.p['input_timeout']:
+        if used != self.diag_used or self.last_used_time is None:
+            self.diag_used = used
+            self.last_used_time = now
+        timeout = self.p['input_timeout']
+        if self.last_encoder_time is None or now - self.last_encoder_time > timeout:
             level = max(level, WARN)
             message += '; no joint_states'
+        elif now - self.last_used_time > timeout:
+            level = max(level, WARN)
+            message += (f'; joint_states arrive but none was used for {timeout:g} s (last bad '
+                        f'input: {self.pipeline.last_reason or "none"})')
+        if self.last_internal_error:
+            level = max(level, ERROR)
+            message += f'; internal error: {self.last_internal_error}'
         values['auto_init_running'] = self.auto is not None
+        values['auto_init_waiting'] = self.auto is not None and self.auto.waiting
+        values['last_internal_error'] = self.last_internal_error
         status = DiagnosticStatus(level=bytes([level]),
                                   name=f'{self.get_fully_qualified_name()}'
                                   f': cable length', message=message,

@@ -55,13 +55,19 @@ class WinchPipeline:
     """joint_states + color_readings messages of one winch -> lengths and events."""
 
     def __init__(self, config: WinchConfig, drum_joint: str = 'drum',
-                 params: EstimatorParams | None = None, max_skew: float = 0.1) -> None:
+                 params: EstimatorParams | None = None, max_skew: float = 0.1,
+                 stamp_tolerance: float = 0.0) -> None:
         self.config = config
         self.drum_joint = drum_joint
         self.estimator = LengthEstimator(config, params)
         self.order = StampOrder(max_skew)
+        # Inputs stamped further than this from the receiver's clock are refused (0: no check):
+        # one sample stamped a day ahead would otherwise become the reference every correct
+        # input after it is rejected against.
+        self.stamp_tolerance = stamp_tolerance
         self.counters = {'joint_states': 0, 'color_readings': 0, 'bad_joint_states': 0,
-                         'bad_color_readings': 0, 'stamp_backwards': 0, 'stamp_late': 0}
+                         'bad_color_readings': 0, 'stamp_backwards': 0, 'stamp_late': 0,
+                         'stamp_far': 0, 'joint_states_used': 0, 'clock_jumps': 0}
         self.last_reason = ''
         self.last_angle: float | None = None      # latest angle given to the estimator
         self.last_stamp: float | None = None
@@ -71,23 +77,30 @@ class WinchPipeline:
         self.last_reason = reason
         return Output()
 
-    def on_joint_state(self, msg: Any) -> Output:
+    def on_joint_state(self, msg: Any, now: float | None = None) -> Output:
+        """One joint_states message; ``now`` is the receiver's clock (s) for the stamp check
+        (the node's clock live, the bag's receive time in replay; None: no check)."""
         self.counters['joint_states'] += 1
         result = joint_state_to_angle(msg, self.drum_joint)
         if isinstance(result, str):
             return self.bad('bad_joint_states', result)
         stamp, angle = result
-        return self.push(ENCODER, stamp, angle, msg.header, 'joint_states')
+        return self.push(ENCODER, stamp, angle, msg.header, 'joint_states', now)
 
-    def on_color_readings(self, msg: Any) -> Output:
+    def on_color_readings(self, msg: Any, now: float | None = None) -> Output:
         self.counters['color_readings'] += 1
         result = image_to_readings(msg, self.config.mast.sensors)
         if isinstance(result, str):
             return self.bad('bad_color_readings', result)
         stamp, readings = result
-        return self.push(COLOURS, stamp, readings, None, 'color_readings')
+        return self.push(COLOURS, stamp, readings, None, 'color_readings', now)
 
-    def push(self, stream: int, stamp: float, value: Any, extra: Any, topic: str) -> Output:
+    def push(self, stream: int, stamp: float, value: Any, extra: Any, topic: str,
+             now: float | None = None) -> Output:
+        tolerance = self.stamp_tolerance
+        if now is not None and tolerance > 0.0 and abs(stamp - now) > tolerance:
+            return self.bad('stamp_far', f'{topic} stamp {stamp:.6f} s is {stamp - now:+.3f} s '
+                            f'from the clock (stamp_tolerance {tolerance:g} s)')
         released, rejected = self.order.push(stream, stamp, value, extra)
         if rejected == 'backwards':
             return self.bad('stamp_backwards', f'{topic} stamp {stamp:.6f} s goes backwards')
@@ -108,6 +121,7 @@ class WinchPipeline:
         for item in items:
             if item.stream == ENCODER:
                 sample = est.on_encoder(item.stamp, item.value)
+                self.counters['joint_states_used'] += 1
                 self.last_angle = item.value
                 self.last_stamp = item.stamp
                 if sample is not None:
@@ -120,6 +134,15 @@ class WinchPipeline:
     def reset(self) -> None:
         self.estimator.reset()
         self.order.reset()
+
+    def clock_jumped_back(self) -> None:
+        """The receiver's clock went back (a bag played in a loop, a simulator restarted under
+        use_sim_time): the inputs before and after belong to different runs, so the stamp
+        ordering restarts and the length is forgotten (a new identification confirms it)."""
+        self.counters['clock_jumps'] += 1
+        self.last_angle = None
+        self.last_stamp = None
+        self.reset()
 
     def diagnostic(self, counters: dict[str, int] | None = None
                    ) -> tuple[int, str, dict[str, Any]]:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import signal
 import sys
+import time
 from typing import Callable, Sequence
 
 import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
@@ -32,6 +33,17 @@ def stop_nodes(nodes) -> None:
                 print(f'{node.get_name()}: stop failed: {exc}', file=sys.stderr)
 
 
+def deliver_answers(executor, seconds: float = 0.3) -> None:
+    """Spin briefly after stop(): service calls that stop() answered (a pending auto_init)
+    are sent before the node goes away, instead of leaving their callers waiting."""
+    deadline = time.monotonic() + seconds
+    try:
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.02)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+
+
 def run_nodes(program: str, build: Callable[[], list], args: Sequence[str] | None = None,
               duration: float | None = None) -> int:
     """``build()`` the nodes, spin them in one executor until interrupted (or ``duration`` s).
@@ -46,6 +58,7 @@ def run_nodes(program: str, build: Callable[[], list], args: Sequence[str] | Non
         return 2
     previous = signal.signal(signal.SIGTERM, raise_interrupt)
     nodes = []
+    executor = None
     try:
         try:
             nodes.extend(build())
@@ -69,6 +82,8 @@ def run_nodes(program: str, build: Callable[[], list], args: Sequence[str] | Non
     finally:
         if rclpy.ok():
             stop_nodes(nodes)
+            if executor is not None:
+                deliver_answers(executor)
         for node in nodes:
             node.destroy_node()
         signal.signal(signal.SIGTERM, previous)

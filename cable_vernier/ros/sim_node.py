@@ -1,8 +1,11 @@
 """``winch_sim``: the core WinchSimulator as a node, standing in for a real winch.
 
 Subscribes ``drum_velocity_command`` (std_msgs/Float64, rad/s; the drum stops when no command
-came for ``command_timeout``) and publishes, every 1/``rate`` s, what the hardware drivers
-would: ``joint_states`` (the drum joint: position rad, velocity rad/s, effort 0),
+came for ``command_timeout``) and publishes, every 1/``rate`` s of the node clock, what the
+hardware drivers would. The simulation advances with the clock, not with timer callbacks: a
+late tick (a busy machine) steps the drum through every 1/``rate`` s it missed and publishes
+each sample with its own stamp, as a real drum keeps turning while a computer is busy.
+Published: ``joint_states`` (the drum joint: position rad, velocity rad/s, effort 0),
 ``color_readings`` (Image, rgb8, height = sensors, width 1, row 0 = sensor 1) and the ground
 truth ``true_cable_length`` (JointState: name [cable_name], position m, velocity m/s).
 
@@ -120,6 +123,7 @@ class SimNode(Node):
         self.commands_received = 0
         self.bad_commands = 0
         self.sample = None
+        self.sim_time: float | None = None        # node clock of the last simulated step
         self.joint_pub = self.create_publisher(JointState, 'joint_states', 100)
         self.colour_pub = self.create_publisher(Image, 'color_readings', 100)
         self.truth_pub = self.create_publisher(JointState, 'true_cable_length', 100)
@@ -145,11 +149,24 @@ class SimNode(Node):
             return 0.0
         return self.command
 
+    # Past this much missed time (a suspended process, a clock jump) the simulation restarts
+    # its time reference instead of catching up.
+    MAX_CATCH_UP = 2.0
+
     def tick(self) -> None:
+        now = self.now()
+        if self.sim_time is None or not 0.0 <= now - self.sim_time <= self.MAX_CATCH_UP:
+            self.sim_time = now - self.dt
+        command = self.current_command()
+        while now - self.sim_time >= self.dt * 0.5:
+            self.sim_time += self.dt
+            self.step(min(self.sim_time, now), command)
+
+    def step(self, stamp: float, command: float) -> None:
         previous = self.sample
-        sample = self.sim.step(self.dt, self.current_command())
+        sample = self.sim.step(self.dt, command)
         self.sample = sample
-        sec, nanosec = float_to_stamp(self.now())
+        sec, nanosec = float_to_stamp(stamp)
         joint = JointState()
         joint.header.stamp.sec, joint.header.stamp.nanosec = sec, nanosec
         joint.name = [self.p['drum_joint']]
