@@ -51,8 +51,9 @@ from cable_vernier.bag.replay import replay_bag  # noqa: E402
 from cable_vernier.config_file import load_config  # noqa: E402
 from cable_vernier.core.estimator import LengthEstimator  # noqa: E402
 from cable_vernier.core.simulator import SimScenario, WinchSimulator  # noqa: E402
-from cable_vernier.ros.conversions import image_to_readings, joint_state_to_angle  # noqa: E402
-from cable_vernier.ros.pipeline import WinchPipeline  # noqa: E402
+from cable_vernier.pipeline.conversions import (  # noqa: E402
+    image_to_readings, joint_state_to_angle)
+from cable_vernier.pipeline.winch import WinchPipeline  # noqa: E402
 
 RATE = 1000.0
 DURATION = 20.0

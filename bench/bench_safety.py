@@ -32,8 +32,8 @@ from typing import Any
 from cable_vernier.config_file import load_config, load_scenario
 from cable_vernier.core.estimator import EstimatorParams
 from cable_vernier.core.simulator import FailureSpec, Segment, SimScenario, WinchSimulator
-from cable_vernier.ros.conversions import float_to_stamp
-from cable_vernier.ros.pipeline import WinchPipeline
+from cable_vernier.pipeline.conversions import float_to_stamp
+from cable_vernier.pipeline.winch import WinchPipeline
 
 CONFIG = load_config('paper29')
 # Simulated winches: the benchmark's (two-layer drum 0.2 % off nominal, 3.5 mm layer pitch,

@@ -10,7 +10,7 @@ simulated`` is for ``cable-vernier bringup`` only: the simulated devices and the
 share an in-process virtual bus.
 """
 from cable_vernier.core.errors import ConfigError
-from cable_vernier.ros.bringup import bridge_parameters, load_bringup
+from cable_vernier.app.bringup import bridge_parameters, load_bringup
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration

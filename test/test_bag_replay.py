@@ -17,7 +17,7 @@ from cable_vernier.bag.replay import replay_bag, WinchSetup
 from cable_vernier.cli import main
 from cable_vernier.config_file import load_config
 from cable_vernier.core.simulator import SimScenario, WinchSimulator
-from cable_vernier.ros.pipeline import WinchPipeline
+from cable_vernier.pipeline.winch import WinchPipeline
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 T = STORE.types

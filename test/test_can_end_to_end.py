@@ -12,7 +12,7 @@ from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
-from cable_vernier.can.demo_path import build_can_path
+from cable_vernier.app.can_path import build_can_path
 from cable_vernier.core.errors import ConfigError
 
 SIM = {'rate': 100.0}            # the default scenario: a 30 m cable
@@ -132,9 +132,9 @@ def test_build_can_path_errors_name_the_parameter():
 
 def test_bring_up_spec_via_can():
     from cable_vernier.can.bridge_node import CanBridgeNode
-    from cable_vernier.can.demo_path import create_nodes_via_can
+    from cable_vernier.app.can_path import create_nodes_via_can
     from cable_vernier.can.sim_node import CanSimNode
-    from cable_vernier.ros.bringup import parse_bringup
+    from cable_vernier.app.bringup import parse_bringup
     spec = parse_bringup({'common': {'config_file': 'paper29'}, 'winches': [
         {'name': 'left', 'sim': {'sim': {'seed': 1}}},
         {'name': 'right', 'sim': False}]})

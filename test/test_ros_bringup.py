@@ -8,7 +8,7 @@ import time
 import uuid
 
 from cable_vernier.core.errors import ConfigError
-from cable_vernier.ros.bringup import bridge_parameters, create_nodes, load_bringup, parse_bringup
+from cable_vernier.app.bringup import bridge_parameters, create_nodes, load_bringup, parse_bringup
 import pytest
 from rclpy.parameter import Parameter
 from ros_helpers import RosContext, spin_until

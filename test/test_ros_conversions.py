@@ -2,8 +2,8 @@
 round trip through rosbags (what bag replay sees)."""
 import math
 
-from cable_vernier.ros.conversions import (float_to_stamp, image_to_readings,
-                                           joint_state_to_angle, stamp_to_float)
+from cable_vernier.pipeline.conversions import (float_to_stamp, image_to_readings,
+                                                joint_state_to_angle, stamp_to_float)
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest

@@ -2,9 +2,9 @@
 full speed, without rclpy (rosbags deserialization only).
 
 Same inputs, same order as the live node (``cable_vernier.ros.estimator_node``): both drive
-one ``cable_vernier.ros.pipeline.WinchPipeline`` per winch, i.e.
+one ``cable_vernier.pipeline.winch.WinchPipeline`` per winch, i.e.
 
-- the same message -> core conversions (``cable_vernier.ros.conversions``; stamps from
+- the same message -> core conversions (``cable_vernier.pipeline.conversions``; stamps from
   ``header.stamp``, never receive times);
 - the same ``cable_vernier.core.input_order.StampOrder``, which fixes the interleaving of the
   two streams by stamp (encoder first at equal stamps) whatever the order of the bag's
@@ -35,8 +35,8 @@ from cable_vernier.core.config import WinchConfig
 from cable_vernier.core.errors import ConfigError
 from cable_vernier.core.estimator import EstimatorParams
 from cable_vernier.core.sequences import format_sequence
-from cable_vernier.ros.conversions import joint_state_to_angle
-from cable_vernier.ros.pipeline import format_value, Output, WinchPipeline
+from cable_vernier.pipeline.conversions import joint_state_to_angle
+from cable_vernier.pipeline.winch import format_value, Output, WinchPipeline
 
 log = logging.getLogger(__name__)
 

@@ -29,8 +29,8 @@ import numpy as np
 from cable_vernier.bag.fast_cdr import (encode_joint_state, image_layouts, joint_state_layouts,
                                         parse_joint_state)
 from cable_vernier.core.input_order import BatchOrder, COLOURS, ENCODER
-from cable_vernier.ros.conversions import (CLASS_ENCODINGS, image_to_readings,
-                                           joint_state_to_angle, RGB_ENCODINGS)
+from cable_vernier.pipeline.conversions import (CLASS_ENCODINGS, image_to_readings,
+                                                joint_state_to_angle, RGB_ENCODINGS)
 
 BLOCK = 8192            # messages read at once
 UNDECODABLE = -1        # per-message status: the bytes do not decode

@@ -21,7 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from cable_vernier.ros.bringup import load_bringup, run_bringup
+    from cable_vernier.app.bringup import load_bringup, run_bringup
     load_bringup(args.file)   # a bad file is a one-line error before ROS starts
     ros_args = ['cable-vernier'] + (['--ros-args', *args.ros_args] if args.ros_args else [])
     return run_bringup(args.file, duration=args.duration, args=ros_args)

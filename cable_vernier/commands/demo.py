@@ -67,7 +67,7 @@ def plot(result: dict[str, Any], path: str) -> str:
 def run(args: argparse.Namespace) -> int:
     if args.winches > 4:
         raise ConfigError('--winches', f'the frame has 4 top corners (got {args.winches})')
-    from cable_vernier.ros.demo import DemoOptions, run_demo
+    from cable_vernier.app.demo import DemoOptions, run_demo
     options = DemoOptions(winches=args.winches, duration=args.duration, rate=args.rate,
                           init_velocity=args.init_velocity, seed=args.seed, via=args.via)
     result = run_demo(options)

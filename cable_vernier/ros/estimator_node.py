@@ -26,7 +26,7 @@ import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
 from cable_vernier.core.estimator import EstimatorParams
 from cable_vernier.ros.params import (declare_all, load_winch_config, ParamSpec,
                                       validate_change)
-from cable_vernier.ros.pipeline import ERROR, format_value, Output, WARN, WinchPipeline
+from cable_vernier.pipeline.winch import ERROR, format_value, Output, WARN, WinchPipeline
 from cable_vernier.ros.runner import run_nodes
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.callback_groups import ReentrantCallbackGroup

@@ -12,7 +12,7 @@ from cable_vernier.core.config import WinchConfig
 from cable_vernier.core.estimator import (EstimatorParams, LengthEstimator, LengthSample,
                                           VernierEvent)
 from cable_vernier.core.input_order import COLOURS, ENCODER, StampOrder
-from cable_vernier.ros.conversions import image_to_readings, joint_state_to_angle
+from cable_vernier.pipeline.conversions import image_to_readings, joint_state_to_angle
 
 OK, WARN, ERROR = 0, 1, 2   # diagnostic_msgs/DiagnosticStatus levels
 

@@ -31,8 +31,14 @@ from typing import Any, Mapping
 import uuid
 
 import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
-from cable_vernier.config_file import read_yaml
+from cable_vernier.can.bridge_node import CanBridgeNode
+from cable_vernier.can.codec import WINCH_ID_SPAN
+from cable_vernier.can.sim_node import CanSimNode
+from cable_vernier.config_file import load_config, read_yaml
 from cable_vernier.core.errors import ConfigError
+from cable_vernier.ros.estimator_node import EstimatorNode
+from cable_vernier.ros.runner import run_nodes
+from cable_vernier.ros.sim_node import SimNode
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -52,7 +58,7 @@ DEFAULT_DRUM_JOINT = 'drum'
 DEFAULT_FRAME_ID = 'mast'
 REAL_BITRATE = 500000      # the can_bridge default
 # Simulated devices share a loaded Python process with the estimators: heartbeats every
-# 0.5 s and a bridge tolerance of 5 periods (as cable_vernier.can.demo_path does).
+# 0.5 s and a bridge tolerance of 5 periods (as cable_vernier.app.can_path does).
 SIM_HEARTBEAT_PERIOD = 0.5
 SIM_HEARTBEAT_TOLERANCE = 5.0
 
@@ -152,7 +158,6 @@ def parse_can(data: Any) -> CanSpec:
 
 
 def parse_winch_id(value: Any, key: str) -> int:
-    from cable_vernier.can.codec import WINCH_ID_SPAN
     if isinstance(value, bool) or not isinstance(value, int) \
             or not 0 <= value < WINCH_ID_SPAN:
         raise ConfigError(key, f'must be an integer in 0..{WINCH_ID_SPAN - 1} (got {value!r})')
@@ -241,12 +246,7 @@ def make_node(kind: str, namespace: str, common: dict[str, Any], own: dict[str, 
     """One node with the common and its own parameters; own parameters it lacks are errors.
 
     ``kind``: estimator, sim or can_sim; ``extra`` parameters (set by the bring-up) win."""
-    from cable_vernier.ros.estimator_node import EstimatorNode
-    from cable_vernier.ros.sim_node import SimNode
-    if kind == 'can_sim':
-        from cable_vernier.can.sim_node import CanSimNode as factory
-    else:
-        factory = EstimatorNode if kind == 'estimator' else SimNode
+    factory = {'can_sim': CanSimNode, 'estimator': EstimatorNode, 'sim': SimNode}[kind]
     overrides = [Parameter(k, value=v) for k, v in {**common, **own, **(extra or {})}.items()]
     try:
         node = factory(namespace=namespace, parameter_overrides=overrides, **kwargs)
@@ -315,7 +315,6 @@ def bridge_parameters(spec: BringupSpec, channel: str | None = None) -> dict[str
 def check_geometry(spec: BringupSpec, config_files: list[str]) -> None:
     """A sensor count or encoder resolution set by parameter, not in the config_file the
     bridge decodes with, is an error (the nodes would disagree with the bridge)."""
-    from cable_vernier.config_file import load_config
     sides = ['estimator'] + (['sim'] if spec.can and spec.can.mode == 'simulated' else [])
     for i, (winch, source) in enumerate(zip(spec.winches, config_files)):
         for side in sides:
@@ -338,7 +337,6 @@ def check_geometry(spec: BringupSpec, config_files: list[str]) -> None:
 
 
 def make_bridge(spec: BringupSpec, channel: str | None, **kwargs: Any) -> Node:
-    from cable_vernier.can.bridge_node import CanBridgeNode
     params = bridge_parameters(spec, channel)
     own = spec.can.bridge if spec.can else {}
     try:
@@ -447,7 +445,6 @@ def create_nodes(spec: BringupSpec, **kwargs: Any) -> list[Node]:
 
 def run_bringup(path: str, duration: float | None = None, args: list[str] | None = None) -> int:
     """``cable-vernier bringup FILE``: every node of the file in one executor."""
-    from cable_vernier.ros.runner import run_nodes
     spec = load_bringup(path)
     return run_nodes('cable-vernier bringup', lambda: create_nodes(spec), args=args,
                      duration=duration)

@@ -22,8 +22,9 @@ import time
 from typing import Any, Callable
 
 import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
+from cable_vernier.app.bringup import BringupSpec, create_nodes, WinchSpec
+from cable_vernier.app.can_path import create_nodes_via_can
 from cable_vernier.core.kinematics import Frame, Trajectory
-from cable_vernier.ros.bringup import BringupSpec, create_nodes, WinchSpec
 import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -240,7 +241,6 @@ def run_demo(options: DemoOptions, progress: Progress | None = None) -> dict[str
     nodes = []
     try:
         if options.via == 'can':     # sim -> CAN (virtual bus) -> can_bridge -> estimator
-            from cable_vernier.can.demo_path import create_nodes_via_can
             nodes = create_nodes_via_can(spec, context=context)
         else:
             nodes = create_nodes(spec, context=context)

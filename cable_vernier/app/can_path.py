@@ -11,15 +11,18 @@ interface within the process unless ``interface``/``channel`` say otherwise.
 """
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any, Sequence
 import uuid
 
 import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
+from cable_vernier.app.bringup import create_nodes
+from cable_vernier.can.bridge_node import CanBridgeNode
+from cable_vernier.can.codec import WINCH_ID_SPAN
+from cable_vernier.can.sim_node import CanSimNode
+from cable_vernier.core.errors import ConfigError
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-
-from cable_vernier.can.codec import WINCH_ID_SPAN
-from cable_vernier.core.errors import ConfigError
 
 SIM_DEFAULTS = {'config_file': 'paper29', 'drum_joint': 'drum', 'frame_id': 'mast'}
 
@@ -34,8 +37,6 @@ def build_can_path(winches: Sequence[tuple[str, dict[str, Any]]], interface: str
     ``node_kwargs`` (e.g. ``context=``) go to every node. All nodes are destroyed if one
     fails to start (ConfigError naming the parameter).
     """
-    from cable_vernier.can.bridge_node import CanBridgeNode
-    from cable_vernier.can.sim_node import CanSimNode
 
     if not winches:
         raise ConfigError('winches', 'at least one winch')
@@ -83,14 +84,10 @@ def build_can_path(winches: Sequence[tuple[str, dict[str, Any]]], interface: str
 
 def create_nodes_via_can(spec: Any, interface: str = 'virtual', channel: str | None = None,
                          **node_kwargs: Any) -> list[Node]:
-    """A bring-up spec (``cable_vernier.ros.bringup.BringupSpec``) run with its simulated
+    """A bring-up spec (``cable_vernier.app.bringup.BringupSpec``) run with its simulated
     winches behind a CAN bus: the estimators as ``create_nodes`` makes them, then
     ``build_can_path`` for every winch that has a simulator (its ``common`` + ``sim``
     parameters). Winches without a simulator keep their estimator only."""
-    from dataclasses import replace
-
-    from cable_vernier.ros.bringup import create_nodes
-
     estimators = create_nodes(replace(spec, winches=[replace(w, sim=None)
                                                      for w in spec.winches]), **node_kwargs)
     simulated = [(w.name, {**spec.common, **w.sim}) for w in spec.winches
