@@ -5,7 +5,7 @@ import subprocess
 import sys
 
 from cable_vernier.core.errors import ConfigError
-from cable_vernier.ros.params import check_value, ParamSpec
+from cable_vernier.pipeline.parameters import check_value, ParamSpec
 from cable_vernier.ros.sim_node import SimNode
 import pytest
 from rclpy.parameter import Parameter

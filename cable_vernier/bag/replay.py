@@ -36,7 +36,8 @@ from cable_vernier.core.errors import ConfigError
 from cable_vernier.core.estimator import EstimatorParams
 from cable_vernier.core.sequences import format_sequence
 from cable_vernier.pipeline.conversions import joint_state_to_angle
-from cable_vernier.pipeline.winch import format_value, Output, WinchPipeline
+from cable_vernier.pipeline.diagnostics import diagnostic_status
+from cable_vernier.pipeline.winch import Output, WinchPipeline
 
 log = logging.getLogger(__name__)
 
@@ -434,10 +435,9 @@ class Replay:
     def diagnostics_message(self, w: WinchRun, stamp: float) -> Any:
         level, message, values = w.pipeline.diagnostic(w.counters)
         name = topic_in(w.namespace, 'winch_estimator').lstrip('/')
-        status = self.DiagnosticStatus(
-            level=level, name=f'/{name}: cable length (replay)', message=message,
-            hardware_id=w.setup.cable_name,
-            values=[self.KeyValue(key=k, value=format_value(v)) for k, v in values.items()])
+        status = diagnostic_status(self.DiagnosticStatus, self.KeyValue, level,
+                                   f'/{name}: cable length (replay)', message,
+                                   w.setup.cable_name, values, level_as_bytes=False)
         ns = int(round(stamp * 1e9))
         header = self.Header(stamp=self.stamp_msg(ns // 1_000_000_000, ns % 1_000_000_000),
                              frame_id='')

@@ -14,7 +14,6 @@ callback.
 """
 from __future__ import annotations
 
-import math
 import queue
 import sys
 import threading
@@ -24,9 +23,6 @@ from typing import Any, Sequence
 import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
 import can
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-import rclpy
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType)
 from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Float64
@@ -34,81 +30,42 @@ from std_msgs.msg import Float64
 from cable_vernier.can.bridge import (AngleOut, BridgeCore, BusEvent, ColoursOut, WinchSpec)
 from cable_vernier.can.codec import CanCodec, DEVICES
 from cable_vernier.config_file import load_config
-from cable_vernier.core.errors import ConfigError, VernierError
+from cable_vernier.core.errors import ConfigError
+from cable_vernier.pipeline.diagnostics import diagnostic_status, ERROR, OK, WARN
+from cable_vernier.pipeline.parameters import ParamSpec
+from cable_vernier.ros.params import declare_all
+from cable_vernier.ros.runner import run_nodes
 
-OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
-# name: (default, unit, description, low, high)
-PARAMETERS: dict[str, tuple[Any, str, str, Any, Any]] = {
-    'interface': ('socketcan', '', 'python-can interface (socketcan, virtual, pcan, kvaser, '
-                  'slcan, ...)', None, None),
-    'channel': ('can0', '', 'python-can channel of the interface', None, None),
-    'bitrate': (500000, 'bit/s', 'bitrate passed to the interface (0: leave it as set up; '
-                'socketcan takes it from `ip link`)', 0, 10_000_000),
-    'dbc': ('', '', 'DBC file of the frames (empty: the shipped config/cable_vernier.dbc)',
-            None, None),
-    'winches': ([''], '', 'namespace of each winch served (relative to the node; "" = the '
-                "node's own namespace)", None, None),
-    'winch_ids': ([0], '', 'winch id of each winch on the bus (0..15, added to the DBC base '
-                  'IDs)', None, None),
-    'config_files': (['paper29'], '', 'winch YAML of each winch (path or name in config/; one '
-                     'entry serves all winches): sensors and encoder counts per revolution',
-                     None, None),
-    'devices': (list(DEVICES), '', 'devices whose heartbeat is expected on every winch',
-                None, None),
-    'drum_joint': ('drum', '', 'joint name of the drum in joint_states', None, None),
-    'frame_id': ('mast', '', 'frame_id of color_readings (the mast frame)', None, None),
-    'heartbeat_period': (1.0, 's', 'heartbeat period assumed until a device announces its own',
-                         0.001, 3600.0),
-    'heartbeat_tolerance': (1.5, '', 'a device is silent when no heartbeat came for this many '
-                            'periods', 1.0, 100.0),
-    'reconnect_min': (0.5, 's', 'first delay before reopening a failed bus (then doubled)',
-                      0.01, 3600.0),
-    'reconnect_max': (10.0, 's', 'longest delay between two attempts to reopen the bus',
-                      0.01, 3600.0),
-    'diagnostics_period': (1.0, 's', 'period of /diagnostics', 0.01, 3600.0),
-    'queue_limit': (100000, 'frames', 'frames waiting for the executor beyond which new ones '
-                    'are dropped (and counted)', 10, 10_000_000),
-}
+PARAMETERS = [ParamSpec(*spec, read_only=True) for spec in [
+    ('interface', 'socketcan', '', 'python-can interface (socketcan, virtual, pcan, kvaser, '
+     'slcan, ...)'),
+    ('channel', 'can0', '', 'python-can channel of the interface'),
+    ('bitrate', 500000, 'bit/s', 'bitrate passed to the interface (0: leave it as set up; '
+     'socketcan takes it from `ip link`)', 0, 10_000_000),
+    ('dbc', '', '', 'DBC file of the frames (empty: the shipped config/cable_vernier.dbc)'),
+    ('winches', [''], '', 'namespace of each winch served (relative to the node; "" = the '
+     "node's own namespace)"),
+    ('winch_ids', [0], '', 'winch id of each winch on the bus (0..15, added to the DBC base '
+     'IDs)'),
+    ('config_files', ['paper29'], '', 'winch YAML of each winch (path or name in config/; one '
+     'entry serves all winches): sensors and encoder counts per revolution'),
+    ('devices', list(DEVICES), '', 'devices whose heartbeat is expected on every winch'),
+    ('drum_joint', 'drum', '', 'joint name of the drum in joint_states'),
+    ('frame_id', 'mast', '', 'frame_id of color_readings (the mast frame)'),
+    ('heartbeat_period', 1.0, 's', 'heartbeat period assumed until a device announces its own',
+     0.001, 3600.0),
+    ('heartbeat_tolerance', 1.5, '', 'a device is silent when no heartbeat came for this many '
+     'periods', 1.0, 100.0),
+    ('reconnect_min', 0.5, 's', 'first delay before reopening a failed bus (then doubled)',
+     0.01, 3600.0),
+    ('reconnect_max', 10.0, 's', 'longest delay between two attempts to reopen the bus',
+     0.01, 3600.0),
+    ('diagnostics_period', 1.0, 's', 'period of /diagnostics', 0.01, 3600.0),
+    ('queue_limit', 100000, 'frames', 'frames waiting for the executor beyond which new ones '
+     'are dropped (and counted)', 10, 10_000_000),
+]]
+
 DRAIN_BATCH = 2000
-
-
-def descriptor(name: str) -> ParameterDescriptor:
-    default, unit, text, low, high = PARAMETERS[name]
-    result = ParameterDescriptor(name=name, description=text + (f' ({unit})' if unit else ''),
-                                 read_only=True)
-    if isinstance(default, float):
-        result.floating_point_range = [FloatingPointRange(from_value=float(low),
-                                                          to_value=float(high))]
-    elif isinstance(default, int) and low is not None:
-        result.integer_range = [IntegerRange(from_value=low, to_value=high, step=1)]
-    elif isinstance(default, list):
-        result.type = (ParameterType.PARAMETER_INTEGER_ARRAY if isinstance(default[0], int)
-                       else ParameterType.PARAMETER_STRING_ARRAY)
-    return result
-
-
-def checked(name: str, value: Any) -> Any:
-    default, unit, _, low, high = PARAMETERS[name]
-    if isinstance(default, list):
-        if not isinstance(value, (list, tuple)) or not value:
-            raise ConfigError(name, f'must be a non-empty list (got {value!r})')
-        kind = type(default[0])
-        if not all(isinstance(v, kind) and not isinstance(v, bool) for v in value):
-            raise ConfigError(name, f'must be a list of {kind.__name__} (got {value!r})')
-        return list(value)
-    if isinstance(default, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                or not math.isfinite(value):
-            raise ConfigError(name, f'must be a number (got {value!r})')
-        value = float(value)
-    elif isinstance(default, int):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(name, f'must be an integer (got {value!r})')
-    elif not isinstance(value, str):
-        raise ConfigError(name, f'must be a string (got {value!r})')
-    if low is not None and not low <= value <= high:
-        raise ConfigError(name, f'must be in [{low:g}, {high:g}] {unit} (got {value!r})')
-    return value
 
 
 class BusReader(threading.Thread):
@@ -194,13 +151,7 @@ class CanBridgeNode(Node):
     # parameters ---------------------------------------------------------------------------
 
     def declare_parameters_checked(self) -> dict[str, Any]:
-        overrides = getattr(self, '_parameter_overrides', {})
-        values = {}
-        for name, spec in PARAMETERS.items():
-            value = overrides[name].value if name in overrides else spec[0]
-            value = checked(name, value)
-            self.declare_parameter(name, value, descriptor(name), ignore_override=True)
-            values[name] = value
+        values = declare_all(self, PARAMETERS)
         if values['reconnect_max'] < values['reconnect_min']:
             raise ConfigError('reconnect_max', 'must not be below reconnect_min')
         return values
@@ -505,56 +456,15 @@ def stamp_msg(nanoseconds: int):
     return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
 
 
-def status(level: int | bytes, name: str, message: str, hardware_id: str,
+def status(level: int, name: str, message: str, hardware_id: str,
            values: dict[str, Any]) -> DiagnosticStatus:
-    if isinstance(level, int):
-        level = bytes([level])   # the message's byte field wants bytes, not an int
-    return DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id,
-                            values=[KeyValue(key=k, value=format_value(v))
-                                    for k, v in values.items()])
-
-
-def format_value(value: Any) -> str:
-    if isinstance(value, float):
-        return f'{value:.6g}'
-    return str(value)
+    return diagnostic_status(DiagnosticStatus, KeyValue, level, name, message,
+                             hardware_id, values)
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """Console script ``can_bridge``: spin the bridge until Ctrl-C or SIGTERM.
-
-    rclpy's own signal handlers are not installed, so the context is still valid when the
-    bridge sends its stop commands on the way out."""
-    import signal
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.signals import SignalHandlerOptions
-
-    def interrupt(signum, frame):
-        raise KeyboardInterrupt
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:  # noqa: BLE001 - rcl's errors on bad --ros-args
-        print(f'can_bridge: error: {exc}', file=sys.stderr)
-        return 2
-    previous = signal.signal(signal.SIGTERM, interrupt)
-    node = None
-    try:
-        node = CanBridgeNode()
-        while rclpy.ok():
-            rclpy.spin_once(node, timeout_sec=0.1)
-    except VernierError as exc:
-        print(f'can_bridge: error: {exc}', file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            if rclpy.ok():
-                node.stop()
-            node.destroy_node()
-        signal.signal(signal.SIGTERM, previous)
-        rclpy.try_shutdown()
-    return 0
+    """Console script ``can_bridge``: spin the bridge until Ctrl-C or SIGTERM (then stop())."""
+    return run_nodes('can_bridge', lambda: [CanBridgeNode()], args=args)
 
 
 if __name__ == '__main__':

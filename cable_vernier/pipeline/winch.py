@@ -13,17 +13,7 @@ from cable_vernier.core.estimator import (EstimatorParams, LengthEstimator, Leng
                                           VernierEvent)
 from cable_vernier.core.input_order import COLOURS, ENCODER, StampOrder
 from cable_vernier.pipeline.conversions import image_to_readings, joint_state_to_angle
-
-OK, WARN, ERROR = 0, 1, 2   # diagnostic_msgs/DiagnosticStatus levels
-
-
-def format_value(value: Any) -> str:
-    """A diagnostic value as text (diagnostic_msgs/KeyValue), the same in node and replay."""
-    if value is None:
-        return ''
-    if isinstance(value, float):
-        return f'{value:.9g}'
-    return str(value)
+from cable_vernier.pipeline.diagnostics import ERROR, OK, WARN
 
 
 class Output:

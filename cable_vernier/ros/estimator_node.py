@@ -24,9 +24,10 @@ from typing import Any
 
 import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
 from cable_vernier.core.estimator import EstimatorParams
-from cable_vernier.ros.params import (declare_all, load_winch_config, ParamSpec,
-                                      validate_change)
-from cable_vernier.pipeline.winch import ERROR, format_value, Output, WARN, WinchPipeline
+from cable_vernier.pipeline.parameters import ParamSpec
+from cable_vernier.ros.params import declare_all, load_winch_config, validate_change
+from cable_vernier.pipeline.diagnostics import diagnostic_status, ERROR, WARN
+from cable_vernier.pipeline.winch import Output, WinchPipeline
 from cable_vernier.ros.runner import run_nodes
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -119,9 +120,6 @@ def estimator_params(p: dict[str, Any]) -> EstimatorParams:
     for key in ('coiled_at_zero', 'path_length'):
         values[key] = values[key] or None
     return EstimatorParams(**values)
-
-
-LEVEL_NAMES = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
 
 
 @dataclass
@@ -545,12 +543,9 @@ class EstimatorNode(Node):
         values['auto_init_running'] = self.auto is not None
         values['auto_init_waiting'] = self.auto is not None and self.auto.waiting
         values['last_internal_error'] = self.last_internal_error
-        status = DiagnosticStatus(level=bytes([level]),
-                                  name=f'{self.get_fully_qualified_name()}'
-                                  f': cable length', message=message,
-                                  hardware_id=self.p['cable_name'])
-        status.values = [KeyValue(key=k, value=format_value(v)) for k, v in values.items()]
-        return status
+        return diagnostic_status(DiagnosticStatus, KeyValue, level,
+                                 f'{self.get_fully_qualified_name()}: cable length', message,
+                                 self.p['cable_name'], values)
 
     def publish_diagnostics(self) -> None:
         msg = DiagnosticArray()
@@ -558,10 +553,10 @@ class EstimatorNode(Node):
         try:
             msg.status = [self.diagnostic_status()]
         except Exception as exc:  # noqa: BLE001 - still say something on /diagnostics
-            msg.status = [DiagnosticStatus(level=DiagnosticStatus.ERROR,
-                                           name=f'{self.get_fully_qualified_name()}: cable '
-                                           'length', message=f'internal error: {exc}',
-                                           hardware_id=self.p['cable_name'])]
+            msg.status = [diagnostic_status(
+                DiagnosticStatus, KeyValue, ERROR,
+                f'{self.get_fully_qualified_name()}: cable length',
+                f'internal error: {type(exc).__name__}: {exc}', self.p['cable_name'], {})]
         self.diag_pub.publish(msg)
 
     # --- shutdown -----------------------------------------------------------------------

@@ -13,8 +13,6 @@ can be overridden without writing a file.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-import math
 from typing import Any, Callable
 
 import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
@@ -22,36 +20,11 @@ from cable_vernier.config_file import load_config
 from cable_vernier.core.config import WinchConfig
 from cable_vernier.core.errors import ConfigError
 from cable_vernier.core.sequences import format_sequence
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from cable_vernier.pipeline.parameters import check_value, ParamSpec
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType)
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    """One parameter: name, default (its type is the parameter's type), unit, meaning."""
-
-    name: str
-    default: Any
-    unit: str
-    description: str
-    low: float | int | None = None
-    high: float | int | None = None
-    read_only: bool = False
-    choices: tuple[str, ...] = ()
-
-    @property
-    def type_name(self) -> str:
-        return {bool: 'bool', int: 'int', float: 'double', str: 'string'}[type(self.default)]
-
-    def range_text(self) -> str:
-        if self.choices:
-            return ' / '.join(self.choices)
-        if self.low is None:
-            return ''
-        if isinstance(self.default, int) and not isinstance(self.default, bool):
-            return f'[{self.low}, {self.high}]'
-        return f'[{self.low:g}, {self.high:g}]'
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -59,46 +32,17 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     if spec.choices:
         text += f'; one of {", ".join(spec.choices)}'
     result = ParameterDescriptor(name=spec.name, description=text, read_only=spec.read_only)
-    if spec.low is not None and isinstance(spec.default, float):
+    kind = spec.item_type or type(spec.default)
+    if spec.item_type is not None:
+        result.type = {int: ParameterType.PARAMETER_INTEGER_ARRAY,
+                       str: ParameterType.PARAMETER_STRING_ARRAY}[spec.item_type]
+    elif spec.low is not None and kind is float:
         result.floating_point_range = [FloatingPointRange(
             from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
-    elif spec.low is not None and isinstance(spec.default, int) \
-            and not isinstance(spec.default, bool):
+    elif spec.low is not None and kind is int:
         result.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
                                              step=1)]
     return result
-
-
-def check_value(spec: ParamSpec, value: Any) -> Any:
-    """The value coerced to the parameter's type, or ConfigError naming the parameter."""
-    unit = f' {spec.unit}' if spec.unit else ''
-    if isinstance(spec.default, bool):
-        if not isinstance(value, bool):
-            raise ConfigError(spec.name, f'must be true or false (got {value!r})')
-        return value
-    if isinstance(spec.default, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(spec.name, f'must be a number{unit} (got {value!r})')
-        value = float(value)
-        if not math.isfinite(value):
-            raise ConfigError(spec.name, f'must be finite (got {value!r})')
-    elif isinstance(spec.default, int):
-        if isinstance(value, float) and value.is_integer():
-            value = int(value)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(spec.name, f'must be an integer (got {value!r})')
-    elif isinstance(spec.default, str):
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            value = str(value)   # -p cable.sequence:=12312 arrives as an integer
-        if not isinstance(value, str):
-            raise ConfigError(spec.name, f'must be a string (got {value!r})')
-        if spec.choices and value not in spec.choices:
-            raise ConfigError(spec.name, f'must be one of {", ".join(spec.choices)} '
-                              f'(got {value!r})')
-    if spec.low is not None and not spec.low <= value <= spec.high:
-        raise ConfigError(spec.name, f'must be in [{spec.low:g}, {spec.high:g}]{unit} '
-                          f'(got {value!r})')
-    return value
 
 
 def declare(node: Node, spec: ParamSpec) -> Any:
@@ -193,15 +137,3 @@ def load_winch_config(node: Node) -> WinchConfig:
         return WinchConfig.from_mapping(mapping, name=base.name)
     except ConfigError as exc:
         raise ConfigError(exc.key, exc.message) from None
-
-
-def markdown_table(specs: list[ParamSpec]) -> str:
-    """README table of parameters (name, type, unit, range, default, meaning)."""
-    lines = ['| parameter | type | unit | range | default | meaning |',
-             '| --- | --- | --- | --- | --- | --- |']
-    for s in specs:
-        default = repr(s.default) if isinstance(s.default, str) else f'{s.default}'
-        kind = s.type_name + (', read-only' if s.read_only else '')
-        lines.append(f'| `{s.name}` | {kind} | {s.unit} | {s.range_text()} | '
-                     f'`{default}` | {s.description} |')
-    return '\n'.join(lines)

@@ -65,6 +65,8 @@ def run_nodes(program: str, build: Callable[[], list], args: Sequence[str] | Non
         except VernierError as exc:
             print(f'{program}: error: {exc}', file=sys.stderr)
             return 2
+        except (KeyboardInterrupt, ExternalShutdownException):
+            return 0        # stopped while starting: the finally stops what was built
         executor = SingleThreadedExecutor()
         for node in nodes:
             executor.add_node(node)

@@ -24,7 +24,8 @@ from cable_vernier.config_file import package_config_dir, read_yaml
 from cable_vernier.core.errors import ConfigError
 from cable_vernier.core.simulator import SimScenario, WinchSimulator
 from cable_vernier.pipeline.conversions import float_to_stamp
-from cable_vernier.ros.params import declare, declare_all, load_winch_config, ParamSpec
+from cable_vernier.pipeline.parameters import ParamSpec
+from cable_vernier.ros.params import declare, declare_all, load_winch_config
 from cable_vernier.ros.runner import run_nodes
 from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState
