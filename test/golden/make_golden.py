@@ -87,19 +87,38 @@ def mapping_table(mapping: dict[str, Any]) -> Table:
 def estimator_tables(est: LengthEstimator, samples: list[tuple], events: list[tuple]
                      ) -> dict[str, Table]:
     """What one estimator published and how it ended. ``samples``: (input index, sample);
-    ``events``: (input index, event)."""
+    ``events``: (input index, event, after(est) once the input was processed)."""
     return {
         'samples': columns([(i, s.stamp, s.length, s.velocity, s.sigma) for i, s in samples],
                            ('index', 'stamp', 'length', 'velocity', 'sigma'), 'iffff'),
         'events': columns([(i, e.stamp, e.sensor, e.mark, e.colour, e.rho, e.residual,
-                            int(e.accepted), e.reason) for i, e in events],
+                            int(e.accepted), e.reason, *after) for i, e, after in events],
                           ('index', 'stamp', 'sensor', 'mark', 'colour', 'rho', 'residual',
-                           'accepted', 'reason'), 'ifiiiffiU'),
+                           'accepted', 'reason', *AFTER), 'ifiiiffiU' + 'ffffi'),
         'counters': mapping_table(est.counters),
         'transitions': columns(list(est.transitions), ('stamp', 'from', 'to', 'reason'),
                                'fUUU'),
         'status': mapping_table(est.status()),
     }
+
+
+AFTER = ('strain', 'strain_sigma', 'radius', 'shift_margin', 'hypotheses_alive')
+
+
+def after(est: LengthEstimator) -> tuple:
+    """Estimator state the samples do not show (the strain model's track, the whole-mark
+    evidence, the identification), read where an event was given out."""
+    nan = math.nan
+    return tuple(nan if v is None else v for v in (est.strain, est.strain_sigma, est.radius)
+                 ) + (est.shift_margin, est.hypotheses_alive)
+
+
+def popped(est: LengthEstimator, i: int) -> list[tuple]:
+    events = est.pop_events()
+    if not events:
+        return []
+    state = after(est)
+    return [(i, e, state) for e in events]
 
 
 def run_per_input(est: LengthEstimator, items: list[tuple[int, float, Any]]
@@ -113,7 +132,7 @@ def run_per_input(est: LengthEstimator, items: list[tuple[int, float, Any]]
                 samples.append((i, sample))
         else:
             est.on_colours(stamp, value)
-        events += [(i, e) for e in est.pop_events()]
+        events += popped(est, i)
     return samples, events
 
 
@@ -135,7 +154,7 @@ def tracking() -> dict[str, Table]:
         est.on_colours(s.stamp, s.rgb)
         if sample is not None:
             samples.append((i, sample))
-        events += [(i, e) for e in est.pop_events()]
+        events += popped(est, i)
     out = estimator_tables(est, samples, events)
     layers = est.layer_model()
     out['layer_bounds'] = {'bound': np.array(layers['bounds'], dtype=np.float64),
