@@ -25,7 +25,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ] + share('config/**/*.yaml') + share('config/**/*.dbc') + share('launch/*.py'),
-    install_requires=['setuptools', 'numpy', 'pyyaml', 'python-can', 'cantools',
+    install_requires=['setuptools', 'numpy>=2.0,<2.5', 'pyyaml', 'python-can', 'cantools',
                       'matplotlib', 'rosbags'],
     extras_require={'test': ['pytest', 'hypothesis']},
     zip_safe=True,
