@@ -29,9 +29,9 @@ from cable_vernier.core.initialization.evaluation import (evaluate, run_trial, s
                                                           Summary, trial_rng, TrialResult,
                                                           wrong_tolerance)
 from cable_vernier.core.initialization.factory import make_filter, METHODS
-from cable_vernier.core.initialization.robust import RobustFilter
-from cable_vernier.core.initialization.robust_model import (Observation, poisson_tail,
-                                                            RATE_FLOOR, RobustParams)
+from cable_vernier.core.initialization.robust import Observation, RobustFilter
+from cable_vernier.core.initialization.robust_model import (poisson_tail, RATE_FLOOR,
+                                                            RobustParams)
 from cable_vernier.core.initialization.stream import (SimEvent, simulate_events, Stream,
                                                       StreamNoise)
 from cable_vernier.core.initialization.tables import (check_travel, direction_of, InitTables,

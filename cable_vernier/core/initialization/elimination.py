@@ -42,7 +42,6 @@ class EliminationFilter(InitFilter):
         self.group_travel = 0.0
         self.group_open = False
         self.group_codes: set[int] = set()
-        self.events = 0
         self._declared: int | None = None
         self._failed = False
 
@@ -62,7 +61,6 @@ class EliminationFilter(InitFilter):
             return
         t = self.tables
         code = t.observed_code(sensor, int(colour))
-        self.events += 1
         same_group = self.started and self.group_open and \
             abs(travel - self.group_travel) <= self.coincidence_tolerance
         if same_group:

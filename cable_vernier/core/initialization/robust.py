@@ -19,6 +19,7 @@ the tail test of ``robust_model``.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 import logging
 import math
 
@@ -26,11 +27,20 @@ import numpy as np
 
 from cable_vernier.core.config import WinchConfig
 from cable_vernier.core.initialization.base import Hypothesis, InitFilter
-from cable_vernier.core.initialization.robust_model import (RATE_FLOOR, Observation,
-                                                            poisson_tail, RobustParams)
+from cable_vernier.core.initialization.robust_model import (RATE_FLOOR, poisson_tail,
+                                                            RobustParams)
 from cable_vernier.core.initialization.tables import check_travel, direction_of
 
 logger = logging.getLogger(__name__)
+
+
+@dataclass
+class Observation:
+    """A detection as fed (kept to find the anchor of a declaration)."""
+
+    travel: float
+    sensor: int
+    colour: int
 
 
 class RobustFilter(InitFilter):
@@ -204,7 +214,7 @@ class RobustFilter(InitFilter):
         if self._failed:
             return
         self.move(travel)
-        self.observations.append(Observation(travel, sensor, int(colour), self.path))
+        self.observations.append(Observation(travel, sensor, int(colour)))
         if self.L0.size:
             matched, good, gain = self.match(self.L0, travel, sensor, int(colour))
             self.score += gain

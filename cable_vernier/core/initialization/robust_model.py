@@ -92,14 +92,6 @@ class RobustParams:
         return cls(misread=0.0, miss=0.0, spurious=0.0, **kwargs)  # type: ignore[arg-type]
 
 
-@dataclass
-class Observation:
-    travel: float
-    sensor: int
-    colour: int
-    path: float
-
-
 def poisson_tail(k: float, mean: float) -> float:
     """P(X >= k) for X ~ Poisson(mean), accurate far into the tail."""
     if k <= 0:

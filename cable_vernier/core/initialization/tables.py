@@ -30,7 +30,6 @@ class InitTables:
 
     def __init__(self, config: WinchConfig) -> None:
         table = EventTable.from_config(config)
-        self.table = table
         self.scale = table.scale
         self.sensors = config.mast.sensors
         self.marks = config.cable.marks
@@ -48,7 +47,6 @@ class InitTables:
         self.mark: np.ndarray = table.mark
         self.sensor: np.ndarray = table.sensor
         self.colour: np.ndarray = self.sequence[table.mark - 1]
-        self.distinct_ticks: np.ndarray = table.distinct
         self.distinct: np.ndarray = table.distinct / table.scale
         self.multiplicity: np.ndarray = table.multiplicity
         n = self.distinct.size
@@ -60,7 +58,6 @@ class InitTables:
         self.first_sensor = table.sensor[table.first]
         self.first_colour = self.colour[table.first]
         self.rho_max = float(self.distinct[-1])
-        self.rho_min = float(self.distinct[0])
         steps = np.diff(self.distinct)
         self.min_step = float(steps.min()) if steps.size else self.dc
         # Two associations of a detection differ by at least one event step: a length

@@ -37,7 +37,6 @@ class WindowFilter(InitFilter):
         self.last_travel: list[float] = [0.0] * self.tables.sensors
         self._failed = False
         self._initial: float | None = None
-        self.sensor_used: int | None = None
 
     def motion(self, travel: float) -> None:
         d = direction_of(travel - self.travel)
@@ -77,7 +76,6 @@ class WindowFilter(InitFilter):
             return
         self._initial = rho - travel
         self.anchor_travel = travel
-        self.sensor_used = sensor
 
     def matches(self, colours: Sequence[int]) -> list[int]:
         """1-based first marks of the windows equal to ``colours`` (read forwards)."""
