@@ -157,9 +157,5 @@ class EliminationFilter(InitFilter):
         for i, side in zip(self.index.tolist(), self.side.tolist()):
             rho = float(t.distinct[i])
             nxt = i + d if side == d else i
-            event = None
-            if 0 <= nxt < t.distinct.size:
-                event = (float(t.distinct[nxt]), int(t.first_sensor[nxt]),
-                         int(t.first_colour[nxt]))
-            out.append(Hypothesis(rho + self.travel - self.group_travel, p, event))
+            out.append(Hypothesis(rho + self.travel - self.group_travel, p, t.event_at(nxt)))
         return out

@@ -232,10 +232,7 @@ class RobustFilter(InitFilter):
         if rho.size == 0:
             zeros = np.zeros(L0.size, dtype=bool)
             return zeros, zeros, np.zeros(L0.size)
-        j = np.searchsorted(rho, x)
-        lo = np.clip(j - 1, 0, rho.size - 1)
-        hi = np.clip(j, 0, rho.size - 1)
-        nearest = np.where(np.abs(x - rho[lo]) <= np.abs(x - rho[hi]), lo, hi)
+        nearest = self.tables.nearest(sensor, x)
         error = x - rho[nearest]
         sigma = self.sigma_now()
         matched = np.abs(error) <= self.gate()
@@ -360,17 +357,25 @@ class RobustFilter(InitFilter):
         detection noise. The latest detection so confirmed is the anchor.
         """
         p = self.params
+        t = self.tables
         gate = self.gate()
-        matched: list[tuple[float, float]] = []
-        for obs in self.observations:
-            rho = self.tables.by_sensor_rho[obs.sensor - 1]
-            colours = self.tables.by_sensor_colour[obs.sensor - 1]
+        travel = np.array([obs.travel for obs in self.observations])
+        sensor = np.array([obs.sensor for obs in self.observations], dtype=np.int64)
+        colour = np.array([obs.colour for obs in self.observations], dtype=np.int64)
+        # Each detection's nearest pair of its sensor (as ``match``), sensor by sensor.
+        ok = np.zeros(travel.size, dtype=bool)
+        pair = np.zeros(travel.size)
+        for k in np.unique(sensor).tolist():
+            rho = t.by_sensor_rho[k - 1]
             if rho.size == 0:
                 continue
-            x = L0 + obs.travel
-            j = int(np.argmin(np.abs(rho - x)))
-            if abs(rho[j] - x) <= gate and colours[j] == obs.colour:
-                matched.append((float(rho[j]), obs.travel))
+            sel = np.flatnonzero(sensor == k)
+            x = L0 + travel[sel]
+            nearest = t.nearest(k, x)
+            ok[sel] = ((np.abs(x - rho[nearest]) <= gate)
+                       & (t.by_sensor_colour[k - 1][nearest] == colour[sel]))
+            pair[sel] = rho[nearest]
+        matched = [(float(pair[i]), float(travel[i])) for i in np.flatnonzero(ok).tolist()]
         for k in range(len(matched) - 1, 0, -1):
             rho_k, t_k = matched[k]
             for i in range(k - 1, max(k - 4, -1), -1):

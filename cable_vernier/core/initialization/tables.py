@@ -88,10 +88,27 @@ class InitTables:
             i = int(np.searchsorted(self.distinct, position, side='left')) - 1
         else:
             i = int(np.searchsorted(self.distinct, position, side='right'))
+        return self.event_at(i)
+
+    def event_at(self, i: int) -> tuple[float, int, int] | None:
+        """(rho, lowest sensor, its colour) of distinct event ``i``; None outside the table."""
         if i < 0 or i >= self.distinct.size:
             return None
         return (float(self.distinct[i]), int(self.first_sensor[i]),
                 int(self.first_colour[i]))
+
+    def pair_rho(self, mark: int, sensor: int) -> float:
+        """Eq. (4) in float metres: the length at which ``mark`` faces ``sensor``."""
+        return (self.marks - mark) * self.dc + (sensor - 1) * self.dm + self.offset
+
+    def nearest(self, sensor: int, x: np.ndarray) -> np.ndarray:
+        """For each length of ``x``, the index in ``by_sensor_rho[sensor - 1]`` of the
+        nearest pair of ``sensor`` (the lower one on a tie); the sensor must have pairs."""
+        rho = self.by_sensor_rho[sensor - 1]
+        j = np.searchsorted(rho, x)
+        lo = np.clip(j - 1, 0, rho.size - 1)
+        hi = np.clip(j, 0, rho.size - 1)
+        return np.where(np.abs(x - rho[lo]) <= np.abs(x - rho[hi]), lo, hi)
 
 
 @lru_cache(maxsize=32)

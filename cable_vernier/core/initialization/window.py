@@ -70,7 +70,7 @@ class WindowFilter(InitFilter):
         first = marks[0]
         mark = first + n - 1 if self.direction < 0 else first
         t = self.tables
-        rho = (t.marks - mark) * t.dc + (sensor - 1) * t.dm + t.offset
+        rho = t.pair_rho(mark, sensor)
         if rho <= 0 or rho > t.rho_max + 1e-9:
             self._failed = True
             return
@@ -115,7 +115,7 @@ class WindowFilter(InitFilter):
         out = []
         for first in self.matches(seen):
             mark = first + len(seen) - 1 if d < 0 else first
-            rho = (t.marks - mark) * t.dc + best * t.dm + t.offset
+            rho = t.pair_rho(mark, best + 1)
             if rho <= 0:
                 continue
             x = rho + self.travel - self.last_travel[best]
