@@ -11,11 +11,11 @@ against "every detection is spurious":
     prior = log((1 - outlier) N(L0; prior_length, prior_sigma) + outlier / span)
 
 A detection is matched to the nearest pair of its sensor within the gate ``min(5 sigma,
-dc / 4)``; a crossing is charged one gate after it is passed. Hypotheses more than
-``prune`` nats below the best are dropped. Declared when the mass within ``min(resolution,
-8 sigma)`` of the best reaches 1 - alpha (and, with a prior, the events alone give it
-1 - prior_confirm), at the latest detection confirmed as a mark (``anchor``); ``failed`` by
-the tail test of ``robust_model``.
+dc / 4)``; a crossing is charged one gate after it is passed (a late detection is not a
+miss). Hypotheses more than ``prune`` nats below the best are dropped. Declared when the
+mass within ``min(resolution, 8 sigma)`` of the best reaches 1 - alpha (and, with a prior,
+the events alone give it 1 - prior_confirm), at the latest detection confirmed as a mark
+(``anchor``); ``failed`` by the tail test of ``robust_model``.
 """
 from __future__ import annotations
 
@@ -44,16 +44,9 @@ class Observation:
 
 
 class RobustFilter(InitFilter):
-    """Posterior over the initial length L0 on a grid, scored against an error model.
-
-    Each grid point is a hypothesis about L0 (the length at travel 0). Its log-likelihood
-    ratio against "every detection is spurious" is the sum over the (mark, sensor) pairs
-    its path has crossed of log q (the mark was missed) plus, for a detection matched to a
-    crossing (same sensor, within a gate of the predicted position), the gain
-    log(1 + (1-q) g / (q lambda)), g being the colour probability times the Gaussian of the
-    position error. Crossings are charged one gate after they are passed, so a detection
-    slightly late is not a miss. Hypotheses far below the best are pruned. The posterior of
-    the best hypothesis is the mass of the grid points around it.
+    """Posterior over the initial length L0 on a grid, scored against an error model (the
+    equations are in the module docstring). Each grid point is a hypothesis about L0, the
+    length at travel 0; the posterior of the best is the mass of the grid points around it.
     """
 
     method = 'robust'
