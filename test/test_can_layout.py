@@ -1,5 +1,5 @@
 """``cable-vernier can-layout``: the frame table comes from the DBC (read independently here
-with cantools), for the shipped file and a replacement, and the README shows it verbatim."""
+with cantools), for the shipped file and a replacement, and doc/can.md shows it verbatim."""
 import json
 from pathlib import Path
 
@@ -52,8 +52,9 @@ def test_replacement_dbc_and_a_missing_one(capsys, tmp_path):
     assert code == 2 and 'dbc: no such file' in err
 
 
-def test_readme_shows_the_generated_table(capsys):
+def test_the_can_page_shows_the_generated_table(capsys):
     _, out, _ = run(capsys, '--markdown')
-    readme = (ROOT / 'README.md').read_text(encoding='utf-8')
-    section = readme.split('<!-- section: can -->')[1].split('<!-- /section: can -->')[0]
-    assert out.strip() in section, 'README: paste `cable-vernier can-layout --markdown`'
+    page = (ROOT / 'doc' / 'can.md').read_text(encoding='utf-8')
+    block = page.split('<!-- generated: can-layout -->')[1]
+    block = block.split('<!-- /generated: can-layout -->')[0]
+    assert block.strip() == out.strip(), 'doc/can.md is stale: run `python test/test_docs.py`'
