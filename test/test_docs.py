@@ -25,21 +25,6 @@ def all_text():
     return '\n'.join(read(p) for p in PAGES)
 
 
-def bridge_table(parameters):
-    """can_bridge's parameter table, in the columns of ros.params.markdown_table."""
-    lines = ['| parameter | type | unit | range | default | meaning |',
-             '| --- | --- | --- | --- | --- | --- |']
-    for name, (default, unit, text, low, high) in parameters.items():
-        value = default[0] if isinstance(default, list) else default
-        kind = {int: 'int', float: 'double', str: 'string'}[type(value)]
-        kind += '[]' if isinstance(default, list) else ''
-        span = '' if low is None else (f'[{low}, {high}]' if isinstance(default, int)
-                                       else f'[{low:g}, {high:g}]')
-        lines.append(f'| `{name}` | {kind}, read-only | {unit} | {span} | `{default!r}` '
-                     f'| {text} |')
-    return '\n'.join(lines)
-
-
 def generated_tables():
     """NAME -> the Markdown the code generates for that block."""
     from cable_vernier import cli
@@ -47,7 +32,8 @@ def generated_tables():
     from cable_vernier.config_file import load_config
     from cable_vernier.core.simulator import SimScenario
     from cable_vernier.ros import estimator_node, sim_node
-    from cable_vernier.ros.params import CONFIG_FILE, geometry_specs, markdown_table
+    from cable_vernier.pipeline.parameters import markdown_table
+    from cable_vernier.ros.params import CONFIG_FILE, geometry_specs
 
     config = load_config('paper29')
     scenario = SimScenario.from_mapping({}, config)
@@ -59,7 +45,7 @@ def generated_tables():
         'params-winch-estimator': markdown_table(estimator_node.NODE_SPECS),
         'params-winch-sim': markdown_table([*sim_node.NODE_SPECS, sim_node.SCENARIO,
                                             *sim_node.scenario_specs(scenario, 0.0)]),
-        'params-can-bridge': bridge_table(PARAMETERS),
+        'params-can-bridge': markdown_table(PARAMETERS),
         'can-layout': out.getvalue().strip(),
     }
 
