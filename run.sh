@@ -3,6 +3,9 @@
 # (ROS 2 Jazzy wheels, the package in editable mode, test tools) and runs a job.
 #   ./run.sh demo [ARGS]   set up, then run the main job (see README)
 #   ./run.sh test [ARGS]   set up, then run the whole test suite (pytest ARGS)
+#   ./run.sh test-under-load [ARGS]
+#                          the same with busy background processes (LOAD_PROCESSES, default 2,
+#                          at niceness LOAD_NICE, default 10): the suite must hold on a busy machine
 #   ./run.sh bench         set up, then run every benchmark in bench/
 #   ./run.sh setup         only set up
 #   ./run.sh cli ARGS      set up, then run `cable-vernier ARGS`
@@ -67,11 +70,23 @@ case "$job" in
   test)
     setup
     confined "$venv/bin/python" -m pytest "$@" ;;
+  test-under-load)
+    setup
+    hogs=()
+    for _ in $(seq "${LOAD_PROCESSES:-2}"); do
+      nice -n "${LOAD_NICE:-10}" "$venv/bin/python" -c 'while True: pass' &
+      hogs+=("$!")
+    done
+    trap 'kill "${hogs[@]}" 2>/dev/null' EXIT
+    echo "run.sh: ${#hogs[@]} busy processes at niceness ${LOAD_NICE:-10}: ${hogs[*]}" >&2
+    status=0
+    ( confined "$venv/bin/python" -m pytest "$@" ) || status=$?
+    exit "$status" ;;
   bench)
     setup
     confined "$venv/bin/python" bench/run_all.py "$@" ;;
   cli)
     setup
     confined "$venv/bin/cable-vernier" "$@" ;;
-  *) echo "usage: ./run.sh demo|test|bench|setup|cli [ARGS]" >&2; exit 2 ;;
+  *) echo "usage: ./run.sh demo|test|test-under-load|bench|setup|cli [ARGS]" >&2; exit 2 ;;
 esac

@@ -165,7 +165,9 @@ def test_drum_velocity_commands_become_drive_frames(channel):
 
 def test_silent_and_faulty_devices_are_reported_per_device(channel):
     with RosContext() as ros:
-        make_bridge(ros, channel, heartbeat_period=0.05, winches=['w0'], winch_ids=[0])
+        # A tolerance of 8 periods (0.4 s): a busy machine may spin the beating loop late.
+        make_bridge(ros, channel, heartbeat_period=0.05, heartbeat_tolerance=8.0,
+                    winches=['w0'], winch_ids=[0])
         diags = Collector(ros.node('monitor'), DiagnosticArray, '/diagnostics')
         device = can.Bus(interface='virtual', channel=channel)
 

@@ -71,13 +71,20 @@ class CanSimNode(SimNode):
             release_devices(self.shared_key, -1)   # closes the bus if nobody else uses it
             raise ConfigError('can.winch_id', exc.message) from None
 
-    def tick(self) -> None:
+    def advance(self, now: float) -> None:
+        """One step over the whole time since the last tick: the devices send one set of
+        frames per tick, and the bridge stamps them on arrival, so a burst of catch-up frames
+        would look like an encoder jump; a late tick is one longer step instead."""
+        dt = now - self.sim_time
+        if dt < self.dt * 0.5:
+            return
+        self.sim_time = now
         previous = self.sample
         self.devices.receive_commands()
-        sample = self.devices.step_winch(self.winch, self.dt)
+        sample = self.devices.step_winch(self.winch, dt)
         self.sample = sample
         self.truth_pub.publish(truth_message(self.get_clock().now().to_msg(),
-                                             self.p['cable_name'], previous, sample, self.dt))
+                                             self.p['cable_name'], previous, sample, dt))
 
     def stop(self) -> None:
         self.winch.command = 0.0

@@ -158,6 +158,10 @@ class SimNode(Node):
         now = self.now()
         if self.sim_time is None or not 0.0 <= now - self.sim_time <= self.MAX_CATCH_UP:
             self.sim_time = now - self.dt
+        self.advance(now)
+
+    def advance(self, now: float) -> None:
+        """Simulate up to ``now`` in steps of 1/rate, each published with its own stamp."""
         command = self.current_command()
         while now - self.sim_time >= self.dt * 0.5:
             self.sim_time += self.dt
