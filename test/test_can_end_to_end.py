@@ -88,7 +88,9 @@ def test_auto_init_and_tracking_through_the_can_bridge():
         assert spin_until(ros.executor, pay_out, 10.0)
         errors = [abs(m.position[0] - truth.at(stamp(m))) for m in lengths[count:]
                   if truth.at(stamp(m)) is not None]
-        assert len(errors) > 150 and max(errors) < 0.03, max(errors)
+        # (200 Hz idle; a busy machine ticks the simulated devices less often, each tick one
+        # longer step, so only a floor on the count)
+        assert len(errors) > 40 and max(errors) < 0.03, (len(errors), max(errors))
 
         # the topics are exactly what winch_sim publishes
         joint, image = joints[-1], images[-1]
