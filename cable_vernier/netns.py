@@ -1,4 +1,4 @@
-"""Keep DDS traffic on this host (DESIGN.md section 5).
+"""Keep DDS traffic on this host (doc/deployment.md, networking).
 
 ``confine_discovery()`` defaults ROS_AUTOMATIC_DISCOVERY_RANGE to LOCALHOST; every module that
 imports rclpy goes through ``cable_vernier.ros`` which calls it first. ``enter_private_netns()``

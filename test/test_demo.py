@@ -1,6 +1,6 @@
 """``cable-vernier demo`` end to end: real nodes over DDS, auto-init through the services,
 tracking against the simulated truth. One winch, a short run and fast drums keep it near
-10 s (the full demo takes about a minute, see README)."""
+10 s (the full demo takes about a minute, see doc/benchmarks.md)."""
 import json
 import os
 from pathlib import Path

@@ -1,7 +1,7 @@
 """The worked numbers of the paper's sections 5.1-5.2 and its Tables 1-3.
 
 Every expected value below is copied from the paper's text (Merlet, CableCon 2019), except
-the errata listed in DESIGN.md, which are marked where they apply.
+the errata listed in doc/design.md, which are marked where they apply.
 """
 from fractions import Fraction
 import math

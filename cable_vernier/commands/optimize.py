@@ -56,7 +56,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     o = parser.add_argument_group('output')
     o.add_argument('--rank', choices=RULES, default='travel',
                    help='ranking rule (default travel: mean cable travel since the last '
-                   'event; see README)')
+                   'event; see doc/design_toolkit.md)')
     o.add_argument('--top', type=positive_int_arg, default=10, metavar='N',
                    help='candidates to list (default 10)')
     o.add_argument('--plot', metavar='FILE',

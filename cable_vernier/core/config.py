@@ -1,7 +1,7 @@
 """Typed winch configuration, validated once, with errors that name the offending key.
 
 Lengths are kept as exact rationals (``Fraction``) parsed from their decimal text, so 2.4 and
-1.83 stay exact when event lengths are compared (DESIGN.md section 2). The core never reads
+1.83 stay exact when event lengths are compared (doc/design.md, conventions). The core never reads
 files: ``WinchConfig.from_mapping`` takes the plain mapping a YAML loader or ROS parameters
 give (see ``cable_vernier.config_file``).
 """

@@ -4,7 +4,7 @@ It outputs what real sensors give (encoder count and unwrapped angle, raw RGB of
 sensor, one timestamp) plus the ground truth (cable length, strain, layer). Nodes, tests and
 the accuracy benchmark all drive this one model.
 
-Physical model (conventions of DESIGN.md and /tmp interfaces):
+Physical model (the conventions of doc/design.md):
 
 - The drum angle ``theta`` increases when paying out. The cable wound on the drum is a
   function of the wound angle ``phi = phi0 - theta`` through layers: layer i (0-based) has
