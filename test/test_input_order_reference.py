@@ -1,5 +1,6 @@
-"""StampOrder.push (written for speed) releases and rejects exactly what its first, plain
-version did, on arbitrary arrivals: ties, skew beyond max_skew, late and backwards inputs,
+"""StampOrder (two queues, written for speed) releases and rejects exactly what its first,
+plain version (one heap, the rule written as tuple comparisons, kept here as the reference)
+did, on arbitrary arrivals: ties, skew beyond max_skew, late and backwards inputs,
 infinities. Not NaN: the first version's tuple comparisons treated one NaN object as equal to
 itself (identity), the new one does not; NaN stamps never reach the order (the conversions
 reject non-finite stamps as bad input before the pipeline pushes them)."""
@@ -11,8 +12,35 @@ from hypothesis import given, settings, strategies as st
 from cable_vernier.core.input_order import COLOURS, ENCODER, Input, StampOrder
 
 
-class ReferenceOrder(StampOrder):
-    """The first implementation of push, kept verbatim as the reference."""
+class ReferenceOrder:
+    """The first implementation, kept verbatim as the reference (a specification, not a
+    second path of the package)."""
+
+    def __init__(self, max_skew):
+        self.max_skew = float(max_skew)
+        self.heap = []
+        self.last = [-math.inf, -math.inf]
+        self.released = (-math.inf, -1)
+        self.seq = 0
+        self.counters = {'backwards': 0, 'late': 0}
+
+    @property
+    def pending(self):
+        return len(self.heap)
+
+    def flush(self):
+        out = [heapq.heappop(self.heap) for _ in range(len(self.heap))]
+        if out:
+            self.released = max(self.released, (out[-1].stamp, out[-1].stream))
+        return out
+
+    def flush_older(self, stamp):
+        out = []
+        while self.heap and self.heap[0].stamp < stamp:
+            item = heapq.heappop(self.heap)
+            self.released = max(self.released, (item.stamp, item.stream))
+            out.append(item)
+        return out
 
     def push(self, stream, stamp, value, extra=None):
         if stream != ENCODER and stream != COLOURS:

@@ -16,11 +16,12 @@ Within a stream, a stamp older than the previous one is rejected as going backwa
 """
 from __future__ import annotations
 
-import heapq
+from collections import deque
 import math
 from typing import Any, NamedTuple
 
 import numpy as np
+
 
 ENCODER = 0
 COLOURS = 1
@@ -40,7 +41,11 @@ class Input(NamedTuple):
 
 
 class StampOrder:
-    """Merges the encoder and colour streams of one winch into stamp order."""
+    """Merges the encoder and colour streams of one winch into stamp order.
+
+    Held inputs are kept as two queues, one per stream: within a stream, accepted stamps never
+    decrease, so each queue is already in (stamp, push) order and the release order is their
+    merge (an encoder input first at equal stamps)."""
 
     def __init__(self, max_skew: float = 0.1) -> None:
         if not max_skew > 0:
@@ -49,7 +54,7 @@ class StampOrder:
         self.reset()
 
     def reset(self) -> None:
-        self.heap: list[Input] = []
+        self.held: tuple[deque[Input], deque[Input]] = (deque(), deque())
         self.last = [-math.inf, -math.inf]       # newest stamp per stream
         self.released: tuple[float, int] = (-math.inf, -1)
         self.seq = 0
@@ -71,8 +76,7 @@ class StampOrder:
             self.counters['late'] += 1
             return [], 'late'
         last[stream] = stamp
-        heap = self.heap
-        heapq.heappush(heap, Input(stamp, stream, self.seq, value, extra))
+        self.held[stream].append(Input(stamp, stream, self.seq, value, extra))
         self.seq += 1
         # Release what no input still to come can precede (see the module docstring): an
         # input at or below the horizon, or one that sorts before the other stream's newest,
@@ -81,17 +85,21 @@ class StampOrder:
         last_encoder, last_colour = last
         # max(last), the same pick with NaN
         horizon = (last_colour if last_colour > last_encoder else last_encoder) - self.max_skew
-        out = []
-        while heap:
-            item = heap[0]
-            item_stamp = item[0]
-            if not item_stamp <= horizon:
-                if item[1] == ENCODER:
-                    if not item_stamp <= last_colour:
-                        break
-                elif not item_stamp < last_encoder:
+        encoders, colours = self.held
+        out: list[Input] = []
+        while True:
+            if encoders and (not colours or encoders[0].stamp <= colours[0].stamp):
+                item_stamp = encoders[0].stamp
+                if not (item_stamp <= horizon or item_stamp <= last_colour):
                     break
-            out.append(heapq.heappop(heap))
+                out.append(encoders.popleft())
+            elif colours:
+                item_stamp = colours[0].stamp
+                if not (item_stamp <= horizon or item_stamp < last_encoder):
+                    break
+                out.append(colours.popleft())
+            else:
+                break
         if out:
             last_out = out[-1]
             key = (last_out.stamp, last_out.stream)
@@ -99,9 +107,16 @@ class StampOrder:
                 self.released = key
         return out, None
 
+    def _pop(self) -> Input:
+        """The first held input in release order (there is one)."""
+        encoders, colours = self.held
+        if encoders and (not colours or encoders[0].stamp <= colours[0].stamp):
+            return encoders.popleft()
+        return colours.popleft()
+
     def flush(self) -> list[Input]:
         """Release everything held (end of a bag, or a stream that went silent)."""
-        out = [heapq.heappop(self.heap) for _ in range(len(self.heap))]
+        out = [self._pop() for _ in range(self.pending)]
         if out:
             self.released = max(self.released, (out[-1].stamp, out[-1].stream))
         return out
@@ -109,15 +124,19 @@ class StampOrder:
     def flush_older(self, stamp: float) -> list[Input]:
         """Release what is older than ``stamp`` (a node's timer when one stream stopped)."""
         out = []
-        while self.heap and self.heap[0].stamp < stamp:
-            item = heapq.heappop(self.heap)
+        encoders, colours = self.held
+        while encoders or colours:
+            first = min(q[0].stamp for q in self.held if q)
+            if not first < stamp:
+                break
+            item = self._pop()
             self.released = max(self.released, (item.stamp, item.stream))
             out.append(item)
         return out
 
     @property
     def pending(self) -> int:
-        return len(self.heap)
+        return len(self.held[0]) + len(self.held[1])
 
 
 class BatchOrder:
