@@ -12,11 +12,10 @@ tracks. Timed on the same bag in the same run (best of REPEATS):
   (``BagReader.decoder``: the fast JointState / Image path, rosbags for anything else);
 - read_blocks: every message read with rosbags in blocks, the way replay reads (the floor
   of replay's reading);
-- replay: ``cable_vernier.bag.replay`` without an output bag (the block path: layouts
-  decoded as arrays, BatchOrder, LengthEstimator.feed, error statistics);
+- replay: ``cable_vernier.bag.replay`` without an output bag (messages read in blocks, each
+  topic's layouts decoded and converted as arrays, then every message through the node's
+  WinchPipeline one by one; error statistics);
 - replay_out: the same, writing cable_length, vernier_events and /diagnostics into a bag;
-- replay_per_message / replay_out_per_message: the same replay one message at a time (the
-  node's path, the reference the block path equals; the replay before the block path);
 - pipeline_only: the node's WinchPipeline (conversions, StampOrder, estimator) fed the already
   deserialized messages (no bag reading);
 - estimator_only: the core estimator fed the already converted inputs one by one (no bag);
@@ -244,36 +243,28 @@ def main():
             decoded, _ = best(lambda: read_decode(path))
             blocks, _ = best(lambda: read_blocks(path))
             full, (report, _) = best(lambda: replay_bag(path, config=config))
-            single, (single_report, _) = best(lambda: replay_bag(path, config=config,
-                                                                 per_message=True))
             out = os.path.join(work, f'out_{name}')
 
-            def with_output(per_message=False):
+            def with_output():
                 shutil.rmtree(out, ignore_errors=True)
-                return replay_bag(path, config=config, out=out, per_message=per_message)
-            full_out, _ = best(with_output)
-            single_out, _ = best(lambda: with_output(True))
+                return replay_bag(path, config=config, out=out)
+            full_out, (out_report, _) = best(with_output)
             winch = report['winches'][0]
-            assert report == single_report   # the same replay, whichever path
+            assert report == out_report   # the output bag changes nothing
             entry = {}
             for key, seconds in (('read_deserialize', bare), ('read_only', raw_read),
                                  ('read_decode', decoded), ('replay', full),
-                                 ('replay_out', full_out), ('read_blocks', blocks),
-                                 ('replay_per_message', single),
-                                 ('replay_out_per_message', single_out)):
+                                 ('replay_out', full_out), ('read_blocks', blocks)):
                 entry.update(timing(key, seconds))
             entry.update({
-                'replay_speedup_vs_per_message': round(single / full, 2),
                 'replay_vs_bare_time': round(full / bare, 2),
                 'messages_read': count, 'lengths': winch['samples'],
                 'initialized_at': winch['initialized_at'],
             })
             result['storages'][name] = entry
             print(f'bench_replay {name}: bare {DURATION / bare:.1f}x, read+decode '
-                  f'{DURATION / decoded:.1f}x, replay '
-                  f'{DURATION / full:.1f}x (per message {DURATION / single:.1f}x), with '
-                  f'output {DURATION / full_out:.1f}x (per message '
-                  f'{DURATION / single_out:.1f}x) real time', file=progress)
+                  f'{DURATION / decoded:.1f}x, replay {DURATION / full:.1f}x, with output '
+                  f'{DURATION / full_out:.1f}x real time', file=progress)
         messages = deserialized(os.path.join(work, 'bag_mcap'))
         piped, _ = best(lambda: pipeline_only(config, messages))
         result.update(timing('pipeline_only', piped))

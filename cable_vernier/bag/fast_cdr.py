@@ -290,37 +290,68 @@ def image_layouts(data: list[bytes], max_sequence: int = _DEFAULT_MAX_SEQUENCE
                          lambda f: [(f[8], f[9])])
 
 
+class JointStateEncoder:
+    """Little-endian CDR of sensor_msgs/JointState messages that share a frame_id, joint names
+    and array sizes, byte for byte what rosbags' ``serialize_cdr`` writes (zero padding): the
+    bytes are built once with zeros, then each message is its stamp and numbers packed in at
+    their offsets. Raises (struct.error, UnicodeEncodeError, ...) where rosbags would too."""
+
+    def __init__(self, frame_id: str, names: list[str], counts: tuple[int, int, int]) -> None:
+        out = bytearray(b'\x00\x01\x00\x00')
+        out += _STAMP_STRING.pack(0, 0, len(frame_id.encode()) + 1)
+        out += frame_id.encode()
+        out += b'\x00'
+        out += bytes(-len(out) & 3)
+        out += _UINT32.pack(len(names))
+        for name in names:
+            out += bytes(-len(out) & 3)
+            data = name.encode()
+            out += _UINT32.pack(len(data) + 1)
+            out += data
+            out += b'\x00'
+        spans = []
+        for count in counts:
+            out += bytes(-len(out) & 3)
+            out += _UINT32.pack(count)
+            if count:
+                out += bytes(-(len(out) - 4) & 7)
+            spans.append((len(out), count))
+            out += bytes(8 * count)
+        self.template = bytes(out)
+        self.counts = tuple(counts)
+        (p, n_p), (v, n_v), (e, n_e) = spans
+        # the message as pieces: fixed bytes between the packed stamp and numbers
+        t = self.template
+        self.pieces = (t[:4], t[12:p], t[p + 8 * n_p:v], t[v + 8 * n_v:e], t[e + 8 * n_e:])
+        self.numbers = struct.Struct(f'<{n_p}d'), struct.Struct(f'<{n_v}d'), \
+            struct.Struct(f'<{n_e}d')
+
+    def encode(self, sec: int, nanosec: int, position: Any, velocity: Any, effort: Any
+               ) -> bytes:
+        """One message; the arrays must have this encoder's sizes."""
+        if (len(position), len(velocity), len(effort)) != self.counts:
+            raise ValueError('array sizes differ from the encoder\'s')
+        head, a, b, c, tail = self.pieces
+        pack_p, pack_v, pack_e = self.numbers
+        return b''.join((head, _SEC_NANOSEC.pack(sec, nanosec), a, pack_p.pack(*position), b,
+                         pack_v.pack(*velocity), c, pack_e.pack(*effort), tail))
+
+
+_SEC_NANOSEC = struct.Struct('<iI')
+
+
 def encode_joint_state(sec: int, nanosec: int, frame_id: str, names: list[str],
                        position: Any, velocity: Any, effort: Any) -> bytes:
-    """Little-endian CDR of a sensor_msgs/JointState, byte for byte what rosbags'
-    ``serialize_cdr`` writes (zero padding), for replay's cable_length output. Raises
-    (struct.error, UnicodeEncodeError, ...) where rosbags would too or could differ; callers
-    fall back to rosbags."""
-    out = bytearray(b'\x00\x01\x00\x00')
-    out += _STAMP_STRING.pack(sec, nanosec, len(frame_id.encode()) + 1)
-    out += frame_id.encode()
-    out += b'\x00'
-    out += bytes(-len(out) & 3)
-    out += _UINT32.pack(len(names))
-    for name in names:
-        out += bytes(-len(out) & 3)
-        data = name.encode()
-        out += _UINT32.pack(len(data) + 1)
-        out += data
-        out += b'\x00'
+    """Little-endian CDR of one sensor_msgs/JointState (see :class:`JointStateEncoder`)."""
+    arrays = []
     for values in (position, velocity, effort):
         if isinstance(values, np.ndarray):
             if values.ndim != 1:
                 raise ValueError('not a sequence')
-            packed = values.astype('<f8', copy=False).tobytes()
-        else:   # a short tuple or list of floats (replay's one length)
-            packed = struct.pack(f'<{len(values)}d', *values)
-        out += bytes(-len(out) & 3)
-        out += _UINT32.pack(len(packed) // 8)
-        if packed:
-            out += bytes(-(len(out) - 4) & 7)
-            out += packed
-    return bytes(out)
+            values = values.astype(np.float64, copy=False).tolist()
+        arrays.append(values)
+    encoder = JointStateEncoder(frame_id, names, tuple(len(v) for v in arrays))
+    return encoder.encode(sec, nanosec, *arrays)
 
 
 def fast_decoder(msgtype: str, typestore: Any) -> Callable[[bytes], Any] | None:

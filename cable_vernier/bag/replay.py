@@ -29,13 +29,13 @@ from typing import Any, Iterable
 import numpy as np
 
 from cable_vernier.bag.errors import MissingTopicError
-from cable_vernier.bag.fast_cdr import encode_joint_state
+from cable_vernier.bag.fast_cdr import JointStateEncoder
 from cable_vernier.bag.io import BagReader, BagWriter, message_class
+from cable_vernier.bag.replay_blocks import Converted, OK, TopicBlock, UNDECODABLE
 from cable_vernier.core.config import WinchConfig
 from cable_vernier.core.errors import ConfigError
 from cable_vernier.core.estimator import EstimatorParams
 from cable_vernier.core.sequences import format_sequence
-from cable_vernier.pipeline.conversions import joint_state_to_angle
 from cable_vernier.pipeline.diagnostics import diagnostic_status
 from cable_vernier.pipeline.winch import Output, WinchPipeline
 
@@ -48,6 +48,7 @@ DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
 # Same layout as the node's vernier_events: one row per event, accepted 1.0 / 0.0.
 EVENT_FIELDS = ('stamp', 'sensor', 'mark', 'colour', 'rho', 'residual', 'accepted')
 DEFAULT_MAX_SKEW = 0.1   # s, StampOrder: a stream lagging more no longer holds the other
+BLOCK = 8192             # messages read, decoded and converted at once
 
 
 def topic_in(namespace: str, name: str) -> str:
@@ -107,9 +108,12 @@ class WinchRun:
     undecodable: int = 0
     first_stamp: float | None = None
     next_diagnostics: float | None = None
+    encoders: dict[str, JointStateEncoder] = field(default_factory=dict)   # by frame_id
 
     def __post_init__(self) -> None:
         s = self.setup
+        self.length_topic = topic_in(s.namespace, 'cable_length')
+        self.events_topic = topic_in(s.namespace, 'vernier_events')
         self.pipeline = WinchPipeline(s.config, s.drum_joint, s.params, s.max_skew)
         if s.initial_length > 0.0:
             self.pipeline.estimator.set_length(s.initial_length, s.initial_length_sigma)
@@ -117,6 +121,14 @@ class WinchRun:
     @property
     def namespace(self) -> str:
         return self.setup.namespace
+
+    def length_encoder(self, frame_id: str) -> JointStateEncoder:
+        """The CDR encoder of this winch's cable_length messages with that frame_id."""
+        encoder = self.encoders.get(frame_id)
+        if encoder is None:
+            encoder = self.encoders[frame_id] = JointStateEncoder(
+                frame_id, [self.setup.cable_name], (1, 1, 0))
+        return encoder
 
     @property
     def estimator(self) -> Any:
@@ -256,11 +268,10 @@ class Replay:
     outputs."""
 
     def __init__(self, bag: BagReader, setups: Iterable[WinchSetup],
-                 writer: BagWriter | None = None, diagnostics_period: float = 1.0,
-                 per_message: bool = False) -> None:
+                 writer: BagWriter | None = None, diagnostics_period: float = 1.0) -> None:
         self.bag = bag
-        self.per_message = per_message
         self.writer = writer
+        self.pending: list[tuple[str, int, bytes]] = []   # outputs not yet written
         self.diagnostics_period = diagnostics_period
         topics = bag.topics
         self.winches: list[WinchRun] = []
@@ -317,56 +328,68 @@ class Replay:
     # --- the pass ---------------------------------------------------------------------
 
     def run(self) -> dict:
-        """The pass: in blocks of messages with arrays (``replay_blocks``), or, with
-        ``per_message``, one message at a time like the node (the reference)."""
-        if self.per_message:
-            return self.run_per_message()
-        from cable_vernier.bag.replay_blocks import BlockReplay
-        return BlockReplay(self).run()
-
-    def run_per_message(self) -> dict:
+        """The pass: the bag read in blocks, each topic's messages of a block decoded and
+        converted at once (``replay_blocks``), then every message given to its winch's
+        pipeline in storage order, one by one, as the node receives them."""
         bag = self.bag
-        decode = {}
         routes = self.routes
         pause = 2 * max(w.setup.max_skew for w in self.winches) * 1e9 if self.winches else 0
         last_time = None
-        for topic, _, timestamp, data in bag.raw_messages(list(routes)):
-            if last_time is not None and timestamp - last_time > pause:
-                for w in self.winches:  # the node's flush timer would have fired
-                    self.output(w, w.pipeline.flush(), last_time)
-            last_time = timestamp
-            decoder = decode.get(topic)
-            if decoder is None:
-                decoder = decode[topic] = bag.decoder(topic, bag.topics[topic].msgtype)
-            try:
-                msg = decoder(data)
-            except Exception as exc:  # a damaged message: counted, like a bad input
-                for w, _ in routes[topic]:
-                    w.undecodable += 1
-                    w.pipeline.last_reason = f'{topic} at {timestamp} ns does not decode: ' \
-                        f'{type(exc).__name__}'
-                continue
-            for w, what in routes[topic]:
-                if what == 'joint':
-                    self.output(w, w.pipeline.on_joint_state(msg), timestamp)
-                elif what == 'colour':
-                    self.output(w, w.pipeline.on_color_readings(msg), timestamp)
-                elif what == 'truth':
-                    self.on_truth(w, msg)
-                elif len(msg.position):
-                    w.recorded.append((msg.header.stamp.sec * 1_000_000_000
-                                       + msg.header.stamp.nanosec, float(msg.position[0])))
+        for conns, times, data in bag.raw_columns(list(routes), BLOCK):
+            # Per topic: the positions of its messages in the block, then their conversions.
+            where: dict[str, list[int]] = {}
+            for k, connection in enumerate(conns):
+                where.setdefault(connection.topic, []).append(k)
+            uses: list[Any] = [None] * len(times)   # per message: [(winch, what, converted)]
+            local = [0] * len(times)                 # per message: index in its topic
+            for topic, positions in where.items():
+                block = TopicBlock(bag, topic, [times[k] for k in positions],
+                                   [data[k] for k in positions])
+                converted = [(w, what, self.convert(block, w, what))
+                             for w, what in routes[topic]]
+                for i, k in enumerate(positions):
+                    uses[k] = converted
+                    local[k] = i
+            for k, timestamp in enumerate(times):
+                if last_time is not None and timestamp - last_time > pause:
+                    for w in self.winches:  # the node's flush timer would have fired
+                        self.output(w, w.pipeline.flush(), last_time)
+                last_time = timestamp
+                i = local[k]
+                for w, what, c in uses[k]:
+                    self.on_message(w, what, c.status[i], c.result[i], c.header[i], timestamp)
+            self.write_pending()
         for w in self.winches:
             self.output(w, w.pipeline.flush(), last_time or 0)
+        self.write_pending()
         return self.report()
 
-    def on_truth(self, w: WinchRun, msg: Any) -> None:
-        result = joint_state_to_angle(msg, w.setup.cable_name)
-        if isinstance(result, str) and len(msg.name) == 1:
-            result = joint_state_to_angle(msg, msg.name[0])  # another cable_name in the sim
-        if not isinstance(result, str):
+    def convert(self, block: TopicBlock, w: WinchRun, what: str) -> Converted:
+        if what == 'joint':
+            return block.angles(w.setup.drum_joint)
+        if what == 'colour':
+            return block.readings(w.setup.config.mast.sensors)
+        if what == 'truth':   # a message with one joint is the truth, whatever its name
+            return block.angles(w.setup.cable_name, single_name=True)
+        return block.first_positions()
+
+    def on_message(self, w: WinchRun, what: str, status: int, result: Any, header: Any,
+                   timestamp: int) -> None:
+        """One message of the bag for one winch, received at ``timestamp`` (ns)."""
+        if status == UNDECODABLE:   # a damaged message: counted, like a bad input
+            w.undecodable += 1
+            w.pipeline.last_reason = result
+        elif what == 'joint':
+            self.output(w, w.pipeline.on_angle(result, header), timestamp)
+        elif what == 'colour':
+            self.output(w, w.pipeline.on_readings(result), timestamp)
+        elif status != OK:
+            return
+        elif what == 'truth':
             w.truth_stamps.append(result[0])
             w.truth.append(result[1])
+        else:
+            w.recorded.append(result)
 
     def output(self, w: WinchRun, out: Output, timestamp: int) -> None:
         """What the node publishes for one input, written at that input's receive time."""
@@ -376,45 +399,45 @@ class Replay:
             w.first_stamp = stamp
             w.next_diagnostics = stamp + self.diagnostics_period
         writer = self.writer
-        for sample, header in out.lengths:
+        for sample, (sec, nanosec, frame_id) in out.lengths:
             w.stamps.append(sample.stamp)
             w.lengths.append(sample.length)
-            w.length_ns.append(header.stamp.sec * 1_000_000_000 + header.stamp.nanosec)
+            w.length_ns.append(sec * 1_000_000_000 + nanosec)
             if writer is not None:
-                self.write_length(w, timestamp, header.stamp.sec, header.stamp.nanosec,
-                                  header.frame_id, sample.length, sample.velocity)
+                self.pending.append((w.length_topic, timestamp, w.length_encoder(frame_id).encode(
+                    sec, nanosec, (sample.length,), (sample.velocity,), ())))
         if out.events:
             w.events += len(out.events)
             if writer is not None:
-                self.write_events(w, timestamp, out.events)
+                self.pending.append((w.events_topic, timestamp, self.serialize(
+                    self.events_message(out.events), FLOAT64_ARRAY)))
         if w.next_diagnostics is not None and stamp is not None and \
                 stamp >= w.next_diagnostics:
             w.next_diagnostics += self.diagnostics_period * (math.floor(
                 (stamp - w.next_diagnostics) / self.diagnostics_period) + 1)
             if writer is not None:
-                self.write_diagnostics(w, timestamp, stamp)
+                self.pending.append(('/diagnostics', timestamp, self.serialize(
+                    self.diagnostics_message(w, stamp), DIAGNOSTIC_ARRAY)))
 
     # --- outputs ----------------------------------------------------------------------
 
+    def serialize(self, message: Any, msgtype: str) -> bytes:
+        return self.writer.typestore.serialize_cdr(message, msgtype)
+
+    def write_pending(self) -> None:
+        """The outputs kept since the last call, in their order (runs of one topic at once)."""
+        pending = self.pending
+        start = 0
+        for k in range(1, len(pending) + 1):
+            if k == len(pending) or pending[k][0] != pending[start][0]:
+                run = pending[start:k]
+                self.writer.write_raw_many(run[0][0], [t for _, t, _ in run],
+                                           [d for _, _, d in run])
+                start = k
+        pending.clear()
+
     def stamp_msg(self, sec: int, nanosec: int) -> Any:
         return self.Time(sec=int(sec), nanosec=int(nanosec))
-
-    def write_length(self, w: WinchRun, timestamp: int, sec: int, nanosec: int,
-                     frame_id: str, length: float, velocity: float) -> None:
-        topic = topic_in(w.namespace, 'cable_length')
-        try:  # rosbags' bytes, built directly (serializing a message object is the slow part)
-            data = encode_joint_state(int(sec), int(nanosec), frame_id, [w.setup.cable_name],
-                                      (float(length),), (float(velocity),), ())
-        except Exception:  # anything odd: rosbags serializes it (or says why it cannot)
-            data = None
-        if data is not None:
-            self.writer.write_raw(topic, timestamp, data)
-            return
-        msg = self.JointState(
-            header=self.Header(stamp=self.stamp_msg(sec, nanosec), frame_id=frame_id),
-            name=[w.setup.cable_name], position=np.array([float(length)]),
-            velocity=np.array([float(velocity)]), effort=np.zeros(0))
-        self.writer.write(topic, timestamp, msg)
 
     def events_message(self, events: list) -> Any:
         width = len(EVENT_FIELDS)
@@ -428,10 +451,6 @@ class Replay:
             data_offset=0)
         return self.Float64MultiArray(layout=layout, data=data)
 
-    def write_events(self, w: WinchRun, timestamp: int, events: list) -> None:
-        self.writer.write(topic_in(w.namespace, 'vernier_events'), timestamp,
-                          self.events_message(events))
-
     def diagnostics_message(self, w: WinchRun, stamp: float) -> Any:
         level, message, values = w.pipeline.diagnostic(w.counters)
         name = topic_in(w.namespace, 'winch_estimator').lstrip('/')
@@ -442,9 +461,6 @@ class Replay:
         header = self.Header(stamp=self.stamp_msg(ns // 1_000_000_000, ns % 1_000_000_000),
                              frame_id='')
         return self.DiagnosticArray(header=header, status=[status])
-
-    def write_diagnostics(self, w: WinchRun, timestamp: int, stamp: float) -> None:
-        self.writer.write('/diagnostics', timestamp, self.diagnostics_message(w, stamp))
 
     # --- report -----------------------------------------------------------------------
 
@@ -469,11 +485,9 @@ class Replay:
 
 def replay_bag(path: str | Path, setups: Iterable[WinchSetup] | None = None,
                config: WinchConfig | None = None, out: str | Path | None = None,
-               out_storage: str = 'mcap', per_message: bool = False
-               ) -> tuple[dict, list[WinchRun]]:
+               out_storage: str = 'mcap') -> tuple[dict, list[WinchRun]]:
     """Replay a bag: every winch found (or the given setups); outputs into ``out`` if given.
-    Returns the report and the per-winch runs (lengths in ``run.lengths``). ``per_message``:
-    the node's one-message-at-a-time path (the reference the block path must equal)."""
+    Returns the report and the per-winch runs (lengths in ``run.lengths``)."""
     with BagReader(path) as bag:
         if setups is None:
             if config is None:
@@ -481,7 +495,7 @@ def replay_bag(path: str | Path, setups: Iterable[WinchSetup] | None = None,
             setups = [WinchSetup(ns, config) for ns in find_winches(bag)]
         writer = BagWriter(out, out_storage).open() if out is not None else None
         try:
-            replay = Replay(bag, setups, writer, per_message=per_message)
+            replay = Replay(bag, setups, writer)
             report = replay.run()
         finally:
             if writer is not None:

@@ -42,9 +42,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--plot', metavar='FILE', help='PNG of the error against '
                         'true_cable_length (or of the length when the bag has no truth)')
     parser.add_argument('--json', action='store_true', help='machine-readable output')
-    parser.add_argument('--per-message', action='store_true',
-                        help='one message at a time, as the live node does (about 4x slower; '
-                        'the default block replay gives the same results)')
 
 
 def per_namespace(values: list[str] | None, option: str, convert) -> tuple[object, dict]:
@@ -120,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
             setups.append(setup)
         writer = BagWriter(args.out, args.storage).open() if args.out else None
         try:
-            replay = Replay(bag, setups, writer, per_message=args.per_message)
+            replay = Replay(bag, setups, writer)
             report = replay.run()
         finally:
             if writer is not None:

@@ -70,16 +70,25 @@ class WinchPipeline:
     def on_joint_state(self, msg: Any, now: float | None = None) -> Output:
         """One joint_states message; ``now`` is the receiver's clock (s) for the stamp check
         (the node's clock live, the bag's receive time in replay; None: no check)."""
-        self.counters['joint_states'] += 1
         result = joint_state_to_angle(msg, self.drum_joint)
+        return self.on_angle(result, None if isinstance(result, str) else msg.header, now)
+
+    def on_color_readings(self, msg: Any, now: float | None = None) -> Output:
+        return self.on_readings(image_to_readings(msg, self.config.mast.sensors), now)
+
+    def on_angle(self, result: tuple[float, float] | str, header: Any,
+                 now: float | None = None) -> Output:
+        """A joint_states message converted (``joint_state_to_angle``'s result; replay
+        converts many at once); ``header`` is passed to its lengths."""
+        self.counters['joint_states'] += 1
         if isinstance(result, str):
             return self.bad('bad_joint_states', result)
         stamp, angle = result
-        return self.push(ENCODER, stamp, angle, msg.header, 'joint_states', now)
+        return self.push(ENCODER, stamp, angle, header, 'joint_states', now)
 
-    def on_color_readings(self, msg: Any, now: float | None = None) -> Output:
+    def on_readings(self, result: tuple[float, Any] | str, now: float | None = None) -> Output:
+        """A color_readings message converted (``image_to_readings``'s result)."""
         self.counters['color_readings'] += 1
-        result = image_to_readings(msg, self.config.mast.sensors)
         if isinstance(result, str):
             return self.bad('bad_color_readings', result)
         stamp, readings = result
