@@ -327,22 +327,26 @@ def test_shared_joint_states_with_a_drum_joint_per_winch(tmp_path, capsys):
         assert shared == alone.lengths and shared
 
 
+BAD_INPUTS = ('bad_joint_states', 'bad_color_readings', 'undecodable', 'unread',
+              'stamp_backwards', 'stamp_late')
+
+
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
 def test_damaged_bytes_give_a_bag_error_or_counted_bad_input_never_a_crash(tmp_path, storage):
-    """Random byte ranges of the storage file overwritten: replay either runs (damaged
-    messages counted) or stops with a BagError naming the bag; no other exception."""
+    """Random byte ranges of the storage file overwritten. Per damaged bag, one of: a BagError
+    naming the bag; bad inputs counted and the last one named; or, with nothing counted, every
+    input read (the damage missed them, or changed a number in one: a colour byte, a truth
+    value, which no storage format here can tell). Never another exception,
+    and every length stays within 10 mm of the bag's true_cable_length (the clean replay's
+    max error is about 3 mm)."""
     from cable_vernier.bag.errors import BagError
-    clean = tmp_path / 'clean'
-    with Writer(clean, version=9, storage_plugin=PLUGINS[storage]) as writer:
-        js = writer.add_connection('/w1/joint_states', JS, typestore=STORE)
-        im = writer.add_connection('/w1/color_readings', IMAGE, typestore=STORE)
-        for t, j, c, _ in sim_messages(seconds=0.4):
-            writer.write(js, int(t * 1e9), STORE.serialize_cdr(j, JS))
-            writer.write(im, int(t * 1e9) + 1, STORE.serialize_cdr(c, IMAGE))
+    clean = write_bag(tmp_path / 'clean', storage)
+    reference, clean_runs = replay_bag(clean, config=CONFIG)
+    assert reference['winches'][0]['max'] < 0.005 and reference['winches'][0]['samples'] > 1000
     storage_file = next(p for p in clean.iterdir() if p.suffix in ('.mcap', '.db3'))
     original = storage_file.read_bytes()
     rng = np.random.default_rng(7)
-    outcomes = set()
+    outcomes = []
     for case in range(12):
         damaged = tmp_path / f'damaged{case}'
         damaged.mkdir()
@@ -353,12 +357,53 @@ def test_damaged_bytes_give_a_bag_error_or_counted_bad_input_never_a_crash(tmp_p
         raw[start:start + length] = rng.integers(0, 256, size=length, dtype=np.uint8).tobytes()
         (damaged / storage_file.name).write_bytes(bytes(raw))
         try:
-            replay_bag(damaged, config=CONFIG)
-            outcomes.add('ran')
+            report, runs = replay_bag(damaged, config=CONFIG)
         except BagError as exc:
             assert str(damaged) in str(exc)
-            outcomes.add('error')
-    assert outcomes   # both outcomes are fine; anything else raised fails the test
+            outcomes.append('error')
+            continue
+        w = report['winches'][0]
+        assert w['max'] is None or w['max'] < 0.01, (case, w)
+        if any(w['counters'][k] for k in BAD_INPUTS):
+            assert w['last_bad_input'], (case, w)
+            outcomes.append('counted')
+        else:   # every input read: the damage missed them, or changed a number in one
+            for key in ('joint_states', 'color_readings'):
+                assert w['counters'][key] == reference['winches'][0]['counters'][key], case
+            outcomes.append('unharmed' if runs[0].lengths == clean_runs[0].lengths
+                            else 'number changed')
+    # the cases exercise what they should (fixed seed): damage that is counted, at least
+    assert outcomes.count('counted') >= 4, outcomes
+
+
+def test_truth_stamps_stepping_back_are_left_out_and_reported(tmp_path, capsys):
+    """A second run recorded on top of the first (its clock stepped back 3 s, another cable
+    length): the estimator rejects its inputs as going backwards, so the lengths are the
+    first run's and right; the truth is read with the same rule, the samples left out are
+    counted, and the command warns."""
+    first = sim_messages(seed=1)
+    second = sim_messages(seed=2, seconds=2.9, velocity=12.0, start=first[-1][0] - 3.0)
+    path = tmp_path / 'restarted'
+    with Writer(path, version=9, storage_plugin=PLUGINS['mcap']) as writer:
+        conns = {name: writer.add_connection(f'/w1/{name}', msgtype, typestore=STORE)
+                 for name, msgtype in (('joint_states', JS), ('color_readings', IMAGE),
+                                       ('true_cable_length', JS))}
+        receive = 0
+        for t, js, im, tr in first + second:
+            receive += 2_000_000
+            for k, (name, msg, msgtype) in enumerate((('joint_states', js, JS),
+                                                      ('color_readings', im, IMAGE),
+                                                      ('true_cable_length', tr, JS))):
+                writer.write(conns[name], receive + k, STORE.serialize_cdr(msg, msgtype))
+    report, runs = replay_bag(path, config=CONFIG)
+    w = report['winches'][0]
+    assert w['counters']['stamp_backwards'] == 2 * len(second)
+    assert w['samples'] > 1000 and runs[0].lengths == [x for _, x in direct_lengths()]
+    assert w['truth_backwards'] == len(second)
+    assert w['max'] < 0.005          # the lengths are right; two runs' truths made ~1 m
+    assert main(['replay', str(path)]) == 0
+    out = capsys.readouterr().out
+    assert f'warning: {len(second)} true_cable_length samples' in out
 
 
 def test_replay_runs_without_rclpy(mcap_bag):

@@ -106,6 +106,7 @@ class WinchRun:
     recorded: list[tuple[int, float]] = field(default_factory=list)
     events: int = 0
     undecodable: int = 0
+    unread: int = 0        # messages the bag's metadata counts but the storage did not give
     first_stamp: float | None = None
     next_diagnostics: float | None = None
     encoders: dict[str, JointStateEncoder] = field(default_factory=dict)   # by frame_id
@@ -137,7 +138,8 @@ class WinchRun:
     @property
     def counters(self) -> dict[str, int]:
         return {**self.pipeline.counters, 'undecodable': self.undecodable,
-                'lengths_published': len(self.lengths), 'events': self.events}
+                'unread': self.unread, 'lengths_published': len(self.lengths),
+                'events': self.events}
 
 
 REPLAY_KEYS = ('config_file', 'drum_joint', 'cable_name', 'initial_length',
@@ -233,21 +235,33 @@ def setup_from_parameters(namespace: str, values: dict[str, Any], base: WinchCon
 
 def error_stats(stamps: list[float], lengths: list[float], truth_stamps: list[float],
                 truth: list[float]) -> dict[str, float | int | None]:
-    """RMS, p99 and max of |length - truth|, truth interpolated at the length stamps (only
-    inside the truth's time span)."""
-    if not truth_stamps or not stamps:
-        return {'compared': 0, 'rms': None, 'p99': None, 'max': None}
-    ts = np.asarray(truth_stamps)
-    order = np.argsort(ts, kind='stable')
-    ts = ts[order]
-    tv = np.asarray(truth)[order]
-    t = np.asarray(stamps)
+    """RMS, p99 and max of |length - truth|, the estimate sorted by stamp and the truth
+    interpolated at its stamps (only inside the truth's time span).
+
+    The truth is read with the rule the estimator's inputs are (``StampOrder``): a sample
+    stamped before the newest one seen is dropped, and counted in ``truth_backwards``. A
+    clock that steps back (a simulator restarted, another run recorded on top) would
+    otherwise interleave two runs' truths, and the figures would measure that, not the
+    lengths."""
+    ts = np.asarray(truth_stamps, dtype=np.float64)
+    forward = ts >= np.concatenate(([-math.inf], np.maximum.accumulate(ts)[:-1])) \
+        if ts.size else np.zeros(0, dtype=bool)
+    backwards = int(ts.size - np.count_nonzero(forward))
+    none = {'compared': 0, 'rms': None, 'p99': None, 'max': None, 'truth_backwards': backwards}
+    if not forward.any() or not stamps:
+        return none
+    ts = ts[forward]
+    tv = np.asarray(truth, dtype=np.float64)[forward]
+    order = np.argsort(np.asarray(stamps, dtype=np.float64), kind='stable')
+    t = np.asarray(stamps, dtype=np.float64)[order]
     inside = (t >= ts[0]) & (t <= ts[-1])
     if not inside.any():
-        return {'compared': 0, 'rms': None, 'p99': None, 'max': None}
-    errors = np.abs(np.asarray(lengths)[inside] - np.interp(t[inside], ts, tv))
+        return none
+    errors = np.abs(np.asarray(lengths, dtype=np.float64)[order][inside]
+                    - np.interp(t[inside], ts, tv))
     return {'compared': int(errors.size), 'rms': float(np.sqrt(np.mean(errors ** 2))),
-            'p99': float(np.percentile(errors, 99)), 'max': float(errors.max())}
+            'p99': float(np.percentile(errors, 99)), 'max': float(errors.max()),
+            'truth_backwards': backwards}
 
 
 def recorded_comparison(w: 'WinchRun') -> dict[str, Any] | None:
@@ -335,11 +349,14 @@ class Replay:
         routes = self.routes
         pause = 2 * max(w.setup.max_skew for w in self.winches) * 1e9 if self.winches else 0
         last_time = None
+        read = dict.fromkeys(routes, 0)
         for conns, times, data in bag.raw_columns(list(routes), BLOCK):
             # Per topic: the positions of its messages in the block, then their conversions.
             where: dict[str, list[int]] = {}
             for k, connection in enumerate(conns):
                 where.setdefault(connection.topic, []).append(k)
+            for topic, positions in where.items():
+                read[topic] += len(positions)
             uses: list[Any] = [None] * len(times)   # per message: [(winch, what, converted)]
             local = [0] * len(times)                 # per message: index in its topic
             for topic, positions in where.items():
@@ -361,8 +378,20 @@ class Replay:
             self.write_pending()
         for w in self.winches:
             self.output(w, w.pipeline.flush(), last_time or 0)
+            self.check_unread(w, read)
         self.write_pending()
         return self.report()
+
+    def check_unread(self, w: WinchRun, read: dict[str, int]) -> None:
+        """Inputs the bag's metadata counts but its storage did not give (a damaged chunk
+        skipped): counted and named, never a silently shorter replay."""
+        for topic in (w.joint_topic, w.colour_topic):
+            expected = self.bag.topics[topic].count
+            if read[topic] < expected:
+                w.unread += expected - read[topic]
+                w.pipeline.last_reason = (f'{topic}: {expected - read[topic]} of the '
+                                          f'{expected} messages the bag metadata counts '
+                                          'could not be read')
 
     def convert(self, block: TopicBlock, w: WinchRun, what: str) -> Converted:
         if what == 'joint':
@@ -475,7 +504,8 @@ class Replay:
             winches.append({
                 'namespace': w.namespace, 'samples': len(w.lengths), 'compared':
                 stats['compared'], 'rms': stats['rms'], 'p99': stats['p99'],
-                'max': stats['max'], 'initialized_at': initialized,
+                'max': stats['max'], 'truth_backwards': stats['truth_backwards'],
+                'initialized_at': initialized,
                 'final_state': str(getattr(state, 'value', state)),
                 'final_length': w.estimator.length, 'truth': w.truth_topic is not None,
                 'counters': w.counters, 'last_bad_input': w.pipeline.last_reason,

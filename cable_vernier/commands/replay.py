@@ -145,7 +145,7 @@ def print_table(report: dict) -> None:
         init = '-' if w['initialized_at'] is None else f'{w["initialized_at"]:.2f}'
         bad = {k: v for k, v in w['counters'].items()
                if v and k not in ('joint_states', 'color_readings', 'lengths_published',
-                                  'events')}
+                                  'events', 'joint_states_used')}
         print(f'{w["namespace"]:<16} {w["samples"]:>8} {init:>9} {mm(w["rms"]):>8} '
               f'{mm(w["p99"]):>8} {mm(w["max"]):>8}  {w["final_state"]}'
               + (f'  bad input: {bad}' if bad else ''))
@@ -156,6 +156,10 @@ def print_table(report: dict) -> None:
                 f'{rec["matched"]} of {rec["samples"]} stamps in common, max difference '
                 f'{mm(rec["max_difference"])} mm')
             print(f'{w["namespace"]}: against the recorded {rec["topic"]}: {verdict}')
+        if w.get('truth_backwards'):
+            print(f'{w["namespace"]}: warning: {w["truth_backwards"]} true_cable_length '
+                  'samples stamped before a newer one were left out of the error figures '
+                  '(the truth\'s clock stepped back)')
     if not any(w['truth'] for w in report['winches']):
         print('(no true_cable_length in the bag: no error figures)')
     if 'out' in report:
