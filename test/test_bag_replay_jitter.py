@@ -1,11 +1,10 @@
-"""Block replay against per-message replay on bags whose messages arrive with jitter:
-within-stream reordering (backwards stamps), late inputs with a small max_skew, colour
-clocks offset from the encoder's, a pause, bad messages, both storages. Outputs must be the
-same message for message (several inputs released by one message give one vernier_events
-message, as the node sends them)."""
+"""Replay against the node's pipeline fed message by message (rosbags' decoder) on bags
+whose messages arrive with jitter: within-stream reordering (backwards stamps), late inputs
+with a small max_skew, colour clocks offset from the encoder's, a pause, bad messages, both
+storages: the same lengths and counters; outputs written once per message that released
+them (several inputs released by one message give one vernier_events message, as the node
+sends them)."""
 from __future__ import annotations
-
-import shutil
 
 import numpy as np
 import pytest
@@ -13,9 +12,9 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 
 from cable_vernier.bag.io import BagReader, BagWriter
 from cable_vernier.bag.replay import Replay, WinchSetup
-from cable_vernier.bag.replay_blocks import BlockReplay
 from cable_vernier.core.simulator import SimScenario, WinchSimulator
-from test_bag_replay_blocks import bad_message, CONFIG, IMAGE, image, joint_state, JS, STORE
+from test_bag_replay_blocks import (bad_message, CONFIG, IMAGE, image, joint_state, JS,
+                                    reference, STORE)
 
 
 def jittery_bag(path, seed, storage, seconds=6.0):
@@ -50,33 +49,24 @@ def jittery_bag(path, seed, storage, seconds=6.0):
     return path
 
 
-def replay(path, out, per_message, block, skew):
-    writer = BagWriter(out, 'mcap').open()
-    try:
-        with BagReader(path) as bag:
-            run = Replay(bag, [WinchSetup('/w', CONFIG, max_skew=skew)], writer,
-                         per_message=per_message)
-            report = run.run() if per_message else BlockReplay(run, block).run()
-    finally:
-        writer.close()
-    with BagReader(out) as bag:
-        written = [(t, s, bytes(d)) for t, _, s, d in bag.raw_messages()]
-    w = run.winches[0]
-    return report, written, (w.stamps, w.lengths, w.length_ns)
-
-
-@pytest.mark.parametrize('seed,storage,skew,block', [
-    (14, StoragePlugin.SQLITE3, 0.002, 8192), (1, StoragePlugin.MCAP, 0.002, 500),
-    (4, StoragePlugin.MCAP, 0.002, 37), (10, StoragePlugin.SQLITE3, 0.02, 61)])
-def test_jittery_arrivals(tmp_path, seed, storage, skew, block):
+@pytest.mark.parametrize('seed,storage,skew', [
+    (14, StoragePlugin.SQLITE3, 0.002), (1, StoragePlugin.MCAP, 0.002),
+    (4, StoragePlugin.MCAP, 0.002), (10, StoragePlugin.SQLITE3, 0.02)])
+def test_jittery_arrivals(tmp_path, seed, storage, skew):
     path = jittery_bag(tmp_path / 'bag', seed, storage)
-    expected = replay(path, tmp_path / 'a', True, block, skew)
-    got = replay(path, tmp_path / 'b', False, block, skew)
-    counters = expected[0]['winches'][0]['counters']
-    assert counters['stamp_backwards'] and counters['undecodable']
-    assert counters['stamp_late'] or skew > 0.002
-    assert expected[0]['winches'][0]['samples'] > 200
-    assert got[0] == expected[0]
-    assert got[2] == expected[2]
-    assert got[1] == expected[1]
-    shutil.rmtree(tmp_path / 'a')
+    setups = [WinchSetup('/w', CONFIG, max_skew=skew)]
+    with BagWriter(tmp_path / 'out', 'mcap') as writer, BagReader(path) as bag:
+        run = Replay(bag, setups, writer)
+        report = run.run()
+    (lengths, counters), = reference(path, setups)
+    got = report['winches'][0]['counters']
+    assert got['stamp_backwards'] and got['undecodable']
+    assert got['stamp_late'] or skew > 0.002
+    assert report['winches'][0]['samples'] > 200
+    assert run.winches[0].lengths == lengths
+    assert {k: got[k] for k in counters} == counters
+    with BagReader(tmp_path / 'out') as bag:
+        written = [(t, s) for t, _, s, _ in bag.raw_messages()]
+    assert sum(t.endswith('cable_length') for t, _ in written) == len(lengths)
+    events = [s for t, s in written if t.endswith('vernier_events')]
+    assert len(events) == len(set(events))   # one message per releasing input message
