@@ -42,9 +42,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--plot', metavar='FILE', help='PNG of the error against '
                         'true_cable_length (or of the length when the bag has no truth)')
     parser.add_argument('--json', action='store_true', help='machine-readable output')
-    parser.add_argument('--per-message', action='store_true',
-                        help='one message at a time, as the live node does (about 4x slower; '
-                        'the default block replay gives the same results)')
 
 
 def per_namespace(values: list[str] | None, option: str, convert) -> tuple[object, dict]:
@@ -120,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
             setups.append(setup)
         writer = BagWriter(args.out, args.storage).open() if args.out else None
         try:
-            replay = Replay(bag, setups, writer, per_message=args.per_message)
+            replay = Replay(bag, setups, writer)
             report = replay.run()
         finally:
             if writer is not None:
@@ -148,7 +145,7 @@ def print_table(report: dict) -> None:
         init = '-' if w['initialized_at'] is None else f'{w["initialized_at"]:.2f}'
         bad = {k: v for k, v in w['counters'].items()
                if v and k not in ('joint_states', 'color_readings', 'lengths_published',
-                                  'events')}
+                                  'events', 'joint_states_used')}
         print(f'{w["namespace"]:<16} {w["samples"]:>8} {init:>9} {mm(w["rms"]):>8} '
               f'{mm(w["p99"]):>8} {mm(w["max"]):>8}  {w["final_state"]}'
               + (f'  bad input: {bad}' if bad else ''))
@@ -159,6 +156,10 @@ def print_table(report: dict) -> None:
                 f'{rec["matched"]} of {rec["samples"]} stamps in common, max difference '
                 f'{mm(rec["max_difference"])} mm')
             print(f'{w["namespace"]}: against the recorded {rec["topic"]}: {verdict}')
+        if w.get('truth_backwards'):
+            print(f'{w["namespace"]}: warning: {w["truth_backwards"]} true_cable_length '
+                  'samples stamped before a newer one were left out of the error figures '
+                  '(the truth\'s clock stepped back)')
     if not any(w['truth'] for w in report['winches']):
         print('(no true_cable_length in the bag: no error figures)')
     if 'out' in report:
