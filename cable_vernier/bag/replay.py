@@ -37,7 +37,7 @@ from cable_vernier.core.errors import ConfigError
 from cable_vernier.core.estimator import EstimatorParams
 from cable_vernier.core.sequences import format_sequence
 from cable_vernier.pipeline.diagnostics import diagnostic_status
-from cable_vernier.pipeline.winch import Output, WinchPipeline
+from cable_vernier.pipeline.winch import DEFAULT_STAMP_TOLERANCE, Output, WinchPipeline
 
 log = logging.getLogger(__name__)
 
@@ -86,6 +86,7 @@ class WinchSetup:
     initial_length_sigma: float = 0.001
     params: EstimatorParams | None = None
     max_skew: float = DEFAULT_MAX_SKEW
+    stamp_tolerance: float = DEFAULT_STAMP_TOLERANCE   # s; 0 = no check (as the node)
 
 
 @dataclass
@@ -110,12 +111,17 @@ class WinchRun:
     first_stamp: float | None = None
     next_diagnostics: float | None = None
     encoders: dict[str, JointStateEncoder] = field(default_factory=dict)   # by frame_id
+    # The node checks stamps against its clock; replay against the receive times, when they
+    # are on the stamps' clock (decided on the first block: ``clock_check``).
+    clock_check: bool | None = None
+    clock_offset: float | None = None      # median stamp - receive time of that block, s
 
     def __post_init__(self) -> None:
         s = self.setup
         self.length_topic = topic_in(s.namespace, 'cable_length')
         self.events_topic = topic_in(s.namespace, 'vernier_events')
-        self.pipeline = WinchPipeline(s.config, s.drum_joint, s.params, s.max_skew)
+        self.pipeline = WinchPipeline(s.config, s.drum_joint, s.params, s.max_skew,
+                                      s.stamp_tolerance)
         if s.initial_length > 0.0:
             self.pipeline.estimator.set_length(s.initial_length, s.initial_length_sigma)
 
@@ -364,6 +370,9 @@ class Replay:
                                    [data[k] for k in positions])
                 converted = [(w, what, self.convert(block, w, what))
                              for w, what in routes[topic]]
+                for w, what, c in converted:
+                    if what == 'joint' and w.clock_check is None:
+                        decide_clock_check(w, c, block.times)
                 for i, k in enumerate(positions):
                     uses[k] = converted
                     local[k] = i
@@ -409,9 +418,11 @@ class Replay:
             w.undecodable += 1
             w.pipeline.last_reason = result
         elif what == 'joint':
-            self.output(w, w.pipeline.on_angle(result, header), timestamp)
+            now = timestamp * 1e-9 if w.clock_check else None
+            self.output(w, w.pipeline.on_angle(result, header, now), timestamp)
         elif what == 'colour':
-            self.output(w, w.pipeline.on_readings(result), timestamp)
+            now = timestamp * 1e-9 if w.clock_check else None
+            self.output(w, w.pipeline.on_readings(result, now), timestamp)
         elif status != OK:
             return
         elif what == 'truth':
@@ -509,8 +520,27 @@ class Replay:
                 'final_state': str(getattr(state, 'value', state)),
                 'final_length': w.estimator.length, 'truth': w.truth_topic is not None,
                 'counters': w.counters, 'last_bad_input': w.pipeline.last_reason,
+                'stamp_check': bool(w.clock_check), 'clock_offset': w.clock_offset,
                 'recorded': recorded_comparison(w)})
         return {'bag': self.bag.name, 'winches': winches}
+
+
+def decide_clock_check(w: WinchRun, c: Any, times: list[int]) -> None:
+    """Whether replay checks stamps against the receive times, as the node against its
+    clock: yes when the median (stamp - receive time) of the winch's first joint_states block
+    is within stamp_tolerance (a bag recorded on the stamps' clock); no when the recorder ran
+    on another clock (system time under use_sim_time, another tool), said in the report."""
+    offsets = sorted(c.result[i][0] - times[i] * 1e-9 for i in range(len(times))
+                     if c.status[i] == OK)
+    if not offsets:
+        return
+    w.clock_offset = offsets[len(offsets) // 2]
+    tolerance = w.setup.stamp_tolerance
+    w.clock_check = tolerance > 0.0 and abs(w.clock_offset) <= tolerance
+    if tolerance > 0.0 and not w.clock_check:
+        log.warning('%s: the bag was recorded on another clock than the stamps (median '
+                    'offset %.3f s): stamp_tolerance is not applied in replay',
+                    w.namespace, w.clock_offset)
 
 
 def replay_bag(path: str | Path, setups: Iterable[WinchSetup] | None = None,

@@ -15,6 +15,9 @@ from cable_vernier.core.input_order import COLOURS, ENCODER, StampOrder
 from cable_vernier.pipeline.conversions import image_to_readings, joint_state_to_angle
 from cable_vernier.pipeline.diagnostics import ERROR, OK, WARN
 
+# s: an input stamped further than this from the receiver's clock is refused (node default)
+DEFAULT_STAMP_TOLERANCE = 5.0
+
 
 class Output:
     """What one input released: lengths (each with the header of its joint_states message)

@@ -27,7 +27,7 @@ from cable_vernier.core.estimator import EstimatorParams
 from cable_vernier.pipeline.parameters import ParamSpec
 from cable_vernier.ros.params import declare_all, load_winch_config, validate_change
 from cable_vernier.pipeline.diagnostics import diagnostic_status, ERROR, WARN
-from cable_vernier.pipeline.winch import Output, WinchPipeline
+from cable_vernier.pipeline.winch import DEFAULT_STAMP_TOLERANCE, Output, WinchPipeline
 from cable_vernier.ros.runner import run_nodes
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -76,9 +76,9 @@ NODE_SPECS = [
     ParamSpec('diagnostics_period', 1.0, 's', 'period of /diagnostics', 0.01, 3600.0, True),
     ParamSpec('input_timeout', 1.0, 's', 'diagnostics warn when no joint_states came, or none '
               'was used, for this long', 0.01, 3600.0),
-    ParamSpec('stamp_tolerance', 5.0, 's', 'inputs stamped further than this from the node '
-              'clock are refused as bad input (counter stamp_far); 0 = no check', 0.0, 1e9,
-              True),
+    ParamSpec('stamp_tolerance', DEFAULT_STAMP_TOLERANCE, 's', 'inputs stamped further than '
+              'this from the node clock are refused as bad input (counter stamp_far); '
+              '0 = no check', 0.0, 1e9, True),
     ParamSpec('queue_depth', 1000, '', 'depth of the input subscriptions (reliable, keep '
               'last)', 1, 100000, True),
     ParamSpec('best_effort_inputs', False, '', 'subscribe the inputs best effort (sensor-data '
