@@ -39,14 +39,14 @@ from dataclasses import dataclass, field, replace
 from enum import Enum
 import logging
 import math
-from typing import Any, Mapping, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from cable_vernier.core.colors import ColourClassifier
 from cable_vernier.core.config import WinchConfig
-from cable_vernier.core.errors import ConfigError
 from cable_vernier.core.events import EventTable
+from cable_vernier.core.tracking.params import EstimatorParams
 
 LOG = logging.getLogger(__name__)
 TWO_PI = 2.0 * math.pi
@@ -101,107 +101,6 @@ class VernierEvent:
     residual: float                   # m, rho minus the prediction before the update
     accepted: bool
     reason: str = ''                  # why it was rejected / what it was used for
-
-
-@dataclass
-class EstimatorParams:
-    """Tuning of the estimator; every length in m, angle in rad, time in s."""
-
-    init_method: str = 'robust'
-    misread: float = 0.02             # expected rates, for the identification filter
-    miss: float = 0.02
-    spurious: float = 0.01
-    odometry_sigma_rel: float = 0.05  # relative error of encoder x nominal radius (layers)
-    coiled_at_zero: float | None = None   # cable on the drum at rho = 0; None: layers learned
-    path_length: float | None = None  # cable from the drum to the exit A; None: mast height
-    boundary_sigma: float = 0.3       # m, uncertainty of a predicted (never seen) layer change
-    colour_latency: float = 0.0       # s, subtracted from colour stamps
-    background: tuple[int, int, int] = (25, 25, 25)
-    colour_enter: float = 0.35
-    colour_leave: float = 0.5
-    event_sigma: float = 0.002        # m, standard deviation of a detected mark centre
-    gate_sigmas: float = 4.0
-    gate_min: float = 0.01            # m
-    gate_max_fraction: float = 0.3    # of dc: gate never wider than this
-    length_noise: float = 5e-8        # m^2 per m travelled (random walk of the length)
-    radius_noise: float = 1e-10       # m^2 per m travelled (random walk of the radius)
-    # Without coiled_at_zero the layer changes are not predicted: the radius must follow
-    # them from the events, so it walks faster and starts wider (any of a few layers).
-    radius_noise_no_layers: float = 1e-7
-    strain_min_events: int = 1        # events tracked before the strain model may win
-    radius_sigma_rel: float = 0.01    # prior of an unseen layer's radius
-    strain_sigma: float = 0.01        # prior of the strain
-    # Largest strain that may take over an identification's confirmation from the
-    # strain-free model: a length one Vernier step off (0.4 m) fits the strain model too,
-    # with e ~ -0.4 m / L and the radius off (-2.9 % and +17 % were seen at 14 m).
-    strain_max: float = 0.02
-    strain_noise: float = 1e-10       # per s (random walk of the strain)
-    lost_after: int = 4               # consecutive rejected events (from >= 2 sensors)
-    # Nats by which the colours must favour the tracked length shifted by whole marks
-    # (same timing, only colours differ) to drop it: a wrong whole-mark identification
-    # is dropped after ~3 events that tell them apart; the right one reaches it with
-    # probability <= e^-11.5 = 1e-5 per shift (the rates as modelled). 0 turns it off.
-    shift_alarm: float = 11.5
-    # An identification is published only once every shift is this many nats less likely
-    # than it (one event telling each apart), on top of confirm_events.
-    shift_confirm: float = 3.0
-    dead_after: int = 3               # expected events a sensor missed in a row
-    health_margin: float = 0.05       # m past an expected event before calling it missed
-    stuck_travel: float = 0.15        # m of cable travel with a mark seen continuously
-    max_velocity: float = 60.0        # rad/s; a faster encoder step is a jump -> lost
-    jump_tolerance: float = 0.5       # rad allowed beyond max_velocity * dt
-    encoder_buffer: int = 4000        # encoder samples kept for time alignment
-    colour_buffer: int = 4000         # colour readings waiting for the encoder
-    # A prior at least this good starts tracking (published once confirmed by events), a
-    # worse one goes to the identification filter. 0: every prior goes to the filter,
-    # because a stale prior one mark (dc) off passed a 2-event confirmation.
-    prior_track_sigma: float = 0.0
-    blend_min: float = 0.03           # m; a layer change known worse is crossed in 3 steps
-    confirm_events: int = 2           # events that must fit an identified length before use
-    # An identified length is published only once the strain model knows it to this, m: a
-    # strained cable shifts every event by e L, which the plain model takes for the length
-    # (0.3 % on a 45 m cable: 0.14 m) until the events of a whole sensor cycle show it.
-    declare_sigma: float = 0.01
-    score_memory: float = 0.98        # forgetting of the model log-likelihoods, per event
-    strain_switch: float = 6.0        # nats by which the strain model must win to be used
-
-    @classmethod
-    def from_mapping(cls, data: Mapping[str, Any] | None, prefix: str = 'estimator'
-                     ) -> 'EstimatorParams':
-        """Validated parameters from a mapping (a scenario's ``estimator:`` section)."""
-        if data is None:
-            return cls()
-        if not isinstance(data, Mapping):
-            raise ConfigError(prefix, 'must be a mapping')
-        defaults = cls()
-        values: dict[str, Any] = {}
-        for key, value in data.items():
-            name = f'{prefix}.{key}'
-            if key not in cls.__dataclass_fields__:
-                raise ConfigError(name, f'unknown key (expected one of '
-                                  f'{sorted(cls.__dataclass_fields__)})')
-            default = getattr(defaults, key)
-            if key == 'init_method':
-                if value not in ('window', 'elimination', 'robust'):
-                    raise ConfigError(name, "must be 'window', 'elimination' or 'robust'")
-            elif key == 'background':
-                if (not isinstance(value, (list, tuple)) or len(value) != 3 or not all(
-                        isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 255
-                        for v in value)):
-                    raise ConfigError(name, 'must be three integers 0..255')
-                value = tuple(value)
-            elif value is None and key in ('coiled_at_zero', 'path_length'):
-                pass
-            elif isinstance(default, int) and not isinstance(default, bool):
-                if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                    raise ConfigError(name, f'must be a positive integer (got {value!r})')
-            else:
-                if (isinstance(value, bool) or not isinstance(value, (int, float))
-                        or not math.isfinite(value) or value < 0):
-                    raise ConfigError(name, f'must be a non-negative number (got {value!r})')
-                value = float(value)
-            values[key] = value
-        return cls(**values)
 
 
 @dataclass

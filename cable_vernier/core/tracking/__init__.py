@@ -1,0 +1,11 @@
+"""Cable-length tracking, one job per module (nothing is imported here: no import cost).
+
+- ``params``: EstimatorParams, validated on construction, and its parameter table;
+- ``kalman``: the length track, a Kalman filter on [length, radius, strain];
+- ``mark_index``: the mark geometry (the lever (K - k1) dc + b) and the lookup tables;
+- ``pulses``: colour readings -> mark pulses -> events (returned);
+- ``layers``: the drum / layer model;
+- ``health``: sensor health (dead / stuck);
+- ``evidence``: the whole-mark shift evidence and the confirmation of an identification;
+- ``estimator``: LengthEstimator, the state machine composing them.
+"""
