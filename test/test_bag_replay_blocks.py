@@ -182,8 +182,6 @@ def test_block_replay_is_the_per_message_replay(bag, tmp_path):
     for mine, theirs in zip(got[1], expected[1]):
         assert mine == theirs
     assert len(got[2]) == len(expected[2]) and got[2] == expected[2]
-    for w in got[3].winches:
-        assert w.pipeline.estimator.fed_as_arrays > 0.5 * w.counters['lengths_published']
 
 
 EXPECTED = {}

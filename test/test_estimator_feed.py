@@ -1,7 +1,9 @@
 """LengthEstimator.feed (the batch entry point replay uses) against the per-input calls the
-live node makes: every length sample, event, counter and transition must be the same, float
-for float, on simulator runs with misreads, missed and spurious marks, a dead sensor,
-reversals, layer changes and bad inputs mixed in."""
+live node makes: feed is a driver loop over those calls, so this checks the loop (indices,
+events popped per input, rows and angles by reference, batches cut anywhere): every length
+sample, event, counter and transition must be the same, float for float, on simulator runs
+with misreads, missed and spurious marks, a dead sensor, reversals, layer changes and bad
+inputs mixed in."""
 from __future__ import annotations
 
 import math
@@ -166,7 +168,6 @@ def test_feed_is_the_per_input_path_with_layers_and_bad_inputs(seed):
     rng = np.random.default_rng(seed)
     cuts = sorted(set(rng.integers(1, len(items), 6).tolist()))
     reference, fast = same(items, params, cuts)
-    assert fast.fed_as_arrays > 0.5 * len(items)   # the array path did most of it
     c = reference.counters
     # The run went through what it is meant to exercise.
     assert c['events_used'] > 20 and c['bad_input'] > 0 and c['sensor_failures'] >= 1
@@ -188,8 +189,7 @@ def test_feed_when_a_wrong_drum_geometry_is_dropped(error):
 def test_feed_without_layer_geometry_and_colour_readings_between_encoder_samples():
     # Colour stamps 0.3 ms after their encoder sample: every reading waits for the next one.
     items, _ = sim_inputs(3, 10.0, colour_offset=3e-4, bad=False)
-    _, fast = same(items, EstimatorParams(), [len(items) // 3, len(items) // 2 + 1])
-    assert fast.fed_as_arrays > 0.5 * len(items)
+    same(items, EstimatorParams(), [len(items) // 3, len(items) // 2 + 1])
 
 
 def test_feed_with_colour_latency_slowly():
@@ -197,8 +197,7 @@ def test_feed_with_colour_latency_slowly():
     and at 4 rad/s the identification filter is fed every few samples, not every one."""
     items, sc = sim_inputs(6, 16.0, bad=False, speed=4.0)
     params = EstimatorParams(colour_latency=0.0013, coiled_at_zero=62.0, path_length=16.0)
-    reference, fast = same(items, params, [len(items) // 4], min_samples=200)
-    assert fast.fed_as_arrays > 0.5 * len(items)
+    same(items, params, [len(items) // 4], min_samples=200)
 
 
 def test_feed_from_a_length_set_by_hand_one_batch():

@@ -338,8 +338,6 @@ class LengthEstimator:
         self._gate_max = p.gate_max_fraction * self.dc
         self.transitions: list[tuple[float, str, str, str]] = []
         self.counters: dict[str, int] = {}
-        # Inputs feed() did as arrays (not a counter of the estimator's: never published).
-        self.fed_as_arrays = 0
         # coiled_at_zero given but contradicted by the events (kept across resets)
         self.geometry_dropped = False
         self.reset()
@@ -1522,333 +1520,33 @@ class LengthEstimator:
 
     # Batch input -------------------------------------------------------------------------
     def feed(self, kinds: Any, stamps: Any, refs: Any, angles: Any, rows: Any) -> FeedResult:
-        """Inputs in their processing order, exactly as ``on_encoder`` / ``on_colours``
-        called one by one (then ``pop_events`` after each), but cheaper.
+        """Inputs in their processing order, through ``on_encoder`` / ``on_colours`` one by
+        one (then ``pop_events`` after each): a driver loop, no second implementation.
 
         Input ``i`` is an encoder sample when ``kinds[i] == 0`` (angle ``angles[refs[i]]``),
         else a colour reading (``rows[refs[i]]``: one (sensors, 3) RGB or (sensors,) id row;
         ``rows`` an array of rows, or a list when they differ).
-        A stretch of encoder samples that cross nothing (no layer threshold, no
-        sensor-health limit, no jump) with colour readings that show no mark is done with
-        array arithmetic, while tracking (published or confirming) and while identifying
-        (the odometry fed to the identification filter, call for call): the same float
-        operations in the same order as the per-input code, so every length, velocity and
-        sigma is the same float. Anything else (marks in view, events, bad inputs, a stuck
-        sensor's open mark) goes through the per-input calls.
         """
-        kinds = np.asarray(kinds)
-        stamps = np.asarray(stamps, dtype=np.float64)
-        refs = np.asarray(refs, dtype=np.int64)
-        n = int(kinds.shape[0])
-        p = self.params
-        enc_pos = np.flatnonzero(kinds == 0)
-        col_pos = np.flatnonzero(kinds != 0)
-        e_t = stamps[enc_pos]
-        e_a = np.asarray(angles, dtype=np.float64)[refs[enc_pos]] if enc_pos.size \
-            else np.zeros(0)
-        c_t = stamps[col_pos] - p.colour_latency
-        if self._times:
-            t0, a0 = float(self._times[-1]), float(self._angles[-1])
-        else:
-            t0 = a0 = math.nan
-        prev_t = np.concatenate(([t0], e_t[:-1]))
-        prev_a = np.concatenate(([a0], e_a[:-1]))
-        dt = e_t - prev_t
-        dtheta = e_a - prev_a
-        with np.errstate(invalid='ignore', divide='ignore'):
-            e_ok = ((e_t > prev_t) & np.isfinite(e_t) & np.isfinite(e_a)
-                    & ~(np.abs(dtheta) > p.max_velocity * dt + p.jump_tolerance))
-            rate = 0.2 * dtheta / dt          # the velocity filter's input (on_encoder)
-        step = np.abs(dtheta)
-        c0 = self._last_colour_stamp
-        prev_c = np.concatenate(([c0], c_t[:-1]))
-        # A reading not newer than the newest encoder sample before it is processed at once;
-        # a newer one waits for the next sample (no effect either way while no mark is in
-        # view), as long as that sample is not older and the wait stays in colour_buffer.
-        after = np.searchsorted(enc_pos, col_pos)
-        before = after - 1
-        enc_before = np.where(before >= 0, e_t[np.maximum(before, 0)] if e_t.size else t0, t0)
-        last = after >= enc_pos.size
-        enc_after = np.where(last, math.inf, e_t[np.minimum(after, max(enc_pos.size - 1, 0))]
-                             if e_t.size else math.inf)
-        waiting = np.arange(col_pos.size) - np.searchsorted(
-            col_pos, np.where(before >= 0, enc_pos[np.maximum(before, 0)] if enc_pos.size
-                              else -1, -1)) + 1
-        c_ok = np.isfinite(c_t) & (c_t > prev_c) & (
-            (c_t <= enc_before) | ((c_t <= enc_after) & (waiting < p.colour_buffer)))
-        if col_pos.size:
-            c_ok &= self._quiet_rows(rows, refs[col_pos])
-        plain = np.zeros(n, dtype=bool)
-        plain[enc_pos] = e_ok
-        plain[col_pos] = c_ok
-        enc_list = enc_pos.tolist()
-        col_list = col_pos.tolist()
-        kind_list = kinds.tolist()
-        stamp_list = stamps.tolist()
-        ref_list = refs.tolist()
-        index_parts: list[Any] = []
-        stamp_parts: list[Any] = []
-        length_parts: list[Any] = []
-        velocity_parts: list[Any] = []
-        sigma_parts: list[Any] = []
-        single: list[tuple[int, LengthSample]] = []
+        kind_list = np.asarray(kinds).tolist()
+        stamp_list = np.asarray(stamps, dtype=np.float64).tolist()
+        ref_list = np.asarray(refs, dtype=np.int64).tolist()
+        angle_list = angles.tolist() if isinstance(angles, np.ndarray) else angles
+        on_encoder = self.on_encoder
+        on_colours = self.on_colours
+        index: list[int] = []
+        samples: list[LengthSample] = []
         events: list[tuple[int, list[VernierEvent]]] = []
-
-        def flush_single() -> None:
-            if single:
-                index_parts.append(np.array([i for i, _ in single], dtype=np.int64))
-                columns = np.array([s for _, s in single], dtype=np.float64).reshape(-1, 4)
-                stamp_parts.append(columns[:, 0])
-                length_parts.append(columns[:, 1])
-                velocity_parts.append(columns[:, 2])
-                sigma_parts.append(columns[:, 3])
-                single.clear()
-
-        i = 0
-        while i < n:
-            end = i
-            mode = self._plain_mode() if plain[i] else None
-            if mode is not None:
-                ek = bisect_left(enc_list, i)
-                ck = bisect_left(col_list, i)
-                last_t = float(e_t[ek - 1]) if ek else t0
-                last_a = float(e_a[ek - 1]) if ek else a0
-                last_c = float(c_t[ck - 1]) if ck else c0
-                if (last_t == self._times[-1] and last_a == self._angles[-1]
-                        and last_c == self._last_colour_stamp):
-                    end = self._plain_end(i, n, plain, enc_pos, ek, e_a, mode)
-            if end > i:
-                ek = bisect_left(enc_list, i)
-                ej = bisect_left(enc_list, end)
-                ck = bisect_left(col_list, i)
-                if mode == 'init' and ej > ek:
-                    # Odometry for the identification filter; a filter failure ends the
-                    # stretch at that sample (what follows sees the new filter).
-                    ej = self._plain_init(e_t, e_a, rate, enc_pos, c_t, col_pos, ek, ej)
-                    end = min(end, int(enc_pos[ej - 1]) + 1 if ej < bisect_left(
-                        enc_list, end) else end)
-                cj = bisect_left(col_list, end)
-                if ej > ek and mode != 'init':
-                    flush_single()
-                    self._plain_encoder(e_t[ek:ej], e_a[ek:ej], step[ek:ej], rate[ek:ej],
-                                        enc_pos[ek:ej], index_parts, stamp_parts,
-                                        length_parts, velocity_parts, sigma_parts,
-                                        mode == 'track')
-                if cj > ck:
-                    self._last_colour_stamp = float(c_t[cj - 1])
-                    self.counters['colour_readings'] += cj - ck
-                    # Readings after the stretch's last encoder sample and newer than it
-                    # wait for the next one, as on_colours leaves them.
-                    newest = self._times[-1]
-                    first = ck if ej == ek else bisect_left(col_list, int(enc_pos[ej - 1]))
-                    for j in range(max(first, ck), cj):
-                        stamp = float(c_t[j])
-                        if stamp > newest:
-                            self._pending.append((stamp, [0] * self.sensors))
-                self.fed_as_arrays += end - i
-                i = end
-                continue
-            if kind_list[i] == 0:
-                sample = self.on_encoder(stamp_list[i], angles[ref_list[i]])
+        for i, (kind, stamp, ref) in enumerate(zip(kind_list, stamp_list, ref_list)):
+            if kind == 0:
+                sample = on_encoder(stamp, angle_list[ref])
                 if sample is not None:
-                    single.append((i, sample))
+                    index.append(i)
+                    samples.append(sample)
             else:
-                self.on_colours(stamp_list[i], rows[ref_list[i]])
+                on_colours(stamp, rows[ref])
             if self._events_out:
                 events.append((i, self._events_out))
                 self._events_out = []
-            i += 1
-        flush_single()
-        if index_parts:
-            result = FeedResult(np.concatenate(index_parts), np.concatenate(stamp_parts),
-                                np.concatenate(length_parts), np.concatenate(velocity_parts),
-                                np.concatenate(sigma_parts), events)
-        else:
-            empty = np.zeros(0)
-            result = FeedResult(np.zeros(0, dtype=np.int64), empty, empty, empty, empty,
-                                events)
-        return result
-
-    def _plain_mode(self) -> str | None:
-        """What a stretch of plain inputs would do now: 'track' (lengths published),
-        'confirm' (tracked, not yet published), 'init' (odometry for the identification
-        filter), or None (a mark in view, something held: one input at a time)."""
-        if (self._pending or self._pulses_on or self._anchor_at_first_sample
-                or not self._times or any(self.classifier.state)):
-            return None
-        if self._tracking:
-            if self._confirm_left:
-                return 'confirm'
-            return 'track' if self.state is EstimatorState.TRACKING else None
-        if self._filter is not None and self.state in (EstimatorState.INITIALIZING,
-                                                       EstimatorState.LOST):
-            return 'init'
-        return None
-
-    def _quiet_rows(self, rows: Any, refs: np.ndarray) -> np.ndarray:
-        """Colour rows that classify as no mark from the no-mark state (background only)."""
-        quiet = np.zeros(refs.shape[0], dtype=bool)
-        if not isinstance(rows, np.ndarray):
-            # Rows of several shapes (a list): one at a time, only the plain uint8 ones.
-            for j, ref in enumerate(refs.tolist()):
-                row = rows[ref]
-                if isinstance(row, np.ndarray) and row.dtype == np.uint8:
-                    quiet[j] = bool(self._quiet_rows(row[np.newaxis], np.zeros(1, np.int64))[0])
-            return quiet
-        if rows.dtype != np.uint8 or rows.shape[0] == 0:
-            return quiet
-        picked = rows[refs]
-        if rows.ndim == 3 and rows.shape[1:] == (self.sensors, 3):
-            diff = picked.astype(np.int64) - np.array(self.classifier.background, np.int64)
-            distance = (diff * diff).sum(axis=2)
-            return (distance <= self.classifier.enter2).all(axis=1)
-        if rows.ndim == 2 and rows.shape[1] == self.sensors:
-            return (picked == 0).all(axis=1)
-        return quiet
-
-    def _plain_end(self, i: int, n: int, plain: np.ndarray, enc_pos: np.ndarray, ek: int,
-                   e_a: np.ndarray, mode: str) -> int:
-        """End of the stretch from input ``i`` that changes nothing but the odometry: plain
-        inputs whose encoder samples (when tracking) stay inside the health limits (once
-        published) and cross no layer threshold of either track (in growing windows)."""
-        if mode == 'init':
-            bad = np.flatnonzero(~plain[i:])
-            return i + int(bad[0]) if bad.size else n
-        track = self._active
-        if mode == 'track':
-            lo, hi = self._health_lo, self._health_hi
-        else:
-            lo, hi = -math.inf, math.inf
-        width = 64
-        start = i
-        while True:
-            stop = min(n, start + width)
-            ok = plain[start:stop].copy()
-            ej = int(np.searchsorted(enc_pos, stop))
-            if ej > ek:
-                angle = e_a[ek:ej]
-                rho = track.rho_a + track.r * (angle - track.theta_a)
-                good = (lo <= rho) & (rho <= hi)
-                if self._bounds:
-                    for other in self._tracks:
-                        bounds = other.bounds
-                        pos = other.pos
-                        there = other.rho_a + other.r * (angle - other.theta_a)
-                        if pos < len(bounds):
-                            good &= ~(there < bounds[pos])
-                        if pos > 0:
-                            good &= ~(there > bounds[pos - 1])
-                ok[enc_pos[ek:ej] - start] &= good
-            bad = np.flatnonzero(~ok)
-            if bad.size:
-                return start + int(bad[0])
-            if stop == n:
-                return n
-            start = stop
-            ek = ej
-            width *= 4
-
-    def _plain_encoder(self, stamps: np.ndarray, angles: np.ndarray, step: np.ndarray,
-                       rate: np.ndarray, index: np.ndarray, index_parts: list,
-                       stamp_parts: list, length_parts: list, velocity_parts: list,
-                       sigma_parts: list, publish: bool) -> None:
-        """Encoder samples of a plain stretch: on_encoder's tracking path, as arrays."""
-        track = self._active
-        r = track.r
-        travel = np.cumsum(np.concatenate(([self._travel], step * r)))[1:]
-        self._travel = float(travel[-1])
-        velocities = self._plain_odometry(stamps, angles, rate)
-        if not publish:
-            return
-        d = angles - track.theta_a
-        rho = track.rho_a + track.r * d
-        p00, p01, _, p11, _, _ = track.P
-        var = (p00 + 2.0 * d * p01 + d * d * p11
-               + self.params.length_noise * (travel - track.travel_a))
-        if self._doubt is not None:     # as _sigma_at
-            residual, since = self._doubt
-            doubt = residual + self.cable_diameter / track.r * np.abs(travel - since)
-            var = var + doubt * doubt
-        positive = var > 0.0
-        sigma = np.where(positive, np.sqrt(np.where(positive, var, 0.0)), 0.0)
-        index_parts.append(index)
-        stamp_parts.append(stamps)
-        length_parts.append(rho)
-        velocity_parts.append(track.r * np.array(velocities))
-        sigma_parts.append(sigma)
-
-    def _plain_odometry(self, stamps: np.ndarray, angles: np.ndarray, rate: np.ndarray
-                        ) -> list[float]:
-        """What every accepted encoder sample does: the angle buffers, the velocity filter,
-        the sample counter. Returns the velocities after each sample."""
-        velocity = self._velocity
-        velocities = []
-        for x in rate.tolist():
-            velocity = 0.8 * velocity + x
-            velocities.append(velocity)
-        self._velocity = velocity
-        self._times.extend(stamps.tolist())
-        self._angles.extend(angles.tolist())
-        self.counters['encoder_samples'] += int(stamps.shape[0])
-        return velocities
-
-    def _plain_init(self, e_t: np.ndarray, e_a: np.ndarray, rate: np.ndarray,
-                    enc_pos: np.ndarray, c_t: np.ndarray, col_pos: np.ndarray, ek: int,
-                    ej: int) -> int:
-        """Encoder samples ek..ej of a plain stretch while identifying: on_encoder's
-        odometry path (angle at the colour stream's time, travel, the filter fed every
-        2 mm), as arrays. Returns where the stretch ends (after a filter failure, at that
-        sample)."""
-        stamps = e_t[ek:ej]
-        angles = e_a[ek:ej]
-        m = ej - ek
-        # The newest colour stamp before each sample (the stretch's own colours included).
-        before = np.searchsorted(col_pos, enc_pos[ek:ej]) - 1
-        colour = np.where(before >= 0, c_t[np.maximum(before, 0)] if c_t.size else 0.0,
-                          self._last_colour_stamp)
-        # _angle_at(colour) over the angle buffer as it is at each sample (bounded deque).
-        old_t = np.array(self._times, dtype=np.float64)
-        old_a = np.array(self._angles, dtype=np.float64)
-        times = np.concatenate((old_t, stamps))
-        values = np.concatenate((old_a, angles))
-        maxlen = self._times.maxlen or len(times)
-        end = old_t.size + 1 + np.arange(m)                  # buffer end after each sample
-        first = np.maximum(0, end - maxlen)
-        count = end - first
-        found = np.searchsorted(times, colour, side='right')
-        where = np.minimum(found - first, count - 1)         # _angle_at's i
-        usable = found - first > 0                           # not before the buffer
-        safe = np.maximum(first + where, 0)
-        i_prev = np.maximum(safe - 1, 0)
-        t0 = times[i_prev]
-        t1 = times[safe]
-        with np.errstate(invalid='ignore', divide='ignore'):
-            weight = (colour - t0) / (t1 - t0)
-            inside = values[i_prev] + weight * (values[safe] - values[i_prev])
-        at = np.where(where == 0, values[first], np.where(colour >= t1, values[safe], inside))
-        own = ~(colour < stamps)                             # no need to look back
-        angle = np.where(own, angles, at)
-        valid = own | usable
-        travel = (angle - self._filter_origin) * self._odometry_radius()
-        fed = self._filter_fed
-        calls = []
-        for k, (ok, value) in enumerate(zip(valid.tolist(), travel.tolist())):
-            if ok and abs(value - fed) > 0.002:
-                fed = value
-                calls.append((k, value))
-        velocities_from = 0
-        for k, value in calls:
-            try:
-                self._filter.on_odometry(value)
-            except Exception as exc:  # noqa: BLE001 - foreign filter: never crash
-                # As on_encoder: the samples up to this one are in, then a new filter.
-                self._plain_odometry(stamps[velocities_from:k + 1], angles[velocities_from:k + 1],
-                                     rate[ek + velocities_from:ek + k + 1])
-                self._filter_fed = value
-                LOG.warning('initialization filter failed on odometry: %s', exc)
-                self._filter = self._make_filter()
-                self._filter_origin = float(angle[k])
-                return ek + k + 1
-            self._filter_fed = value
-        self._plain_odometry(stamps, angles, rate[ek:ej])
-        return ej
+        columns = np.array(samples, dtype=np.float64).reshape(-1, 4)
+        return FeedResult(np.array(index, dtype=np.int64), columns[:, 0], columns[:, 1],
+                          columns[:, 2], columns[:, 3], events)
