@@ -46,6 +46,7 @@ import numpy as np
 from cable_vernier.core.colors import ColourClassifier
 from cable_vernier.core.config import WinchConfig
 from cable_vernier.core.events import EventTable
+from cable_vernier.core.tracking.kalman import LengthTrack
 from cable_vernier.core.tracking.params import EstimatorParams
 
 LOG = logging.getLogger(__name__)
@@ -174,117 +175,6 @@ class _SimpleInitFilter:
 
     def initial_length(self) -> float | None:
         return self._hyp[0] if self.identified else None
-
-
-class _Track:
-    """One Kalman filter on x = [rho_a, r, e] at the anchor angle (see the module doc).
-
-    ``strain`` False fixes e = 0 (its variance stays 0, so updates never move it).
-    """
-
-    __slots__ = ('rho_a', 'theta_a', 't_a', 'r', 'e', 'P', 'travel_a', 'layer', 'score',
-                 'rejects', 'reject_sensors', 'strain', 'crossing', 'name', 'bounds',
-                 'steps', 'pos', 'fits', 'misfits')
-
-    def __init__(self, name: str, strain: bool) -> None:
-        self.name = name
-        self.strain = strain
-        # Thresholds (decreasing lengths, at this track's strain) where the radius steps,
-        # and what lies below each: (layer or -1 inside a change, change index, fraction).
-        self.bounds: list[float] = []
-        self.steps: list[tuple[int, int, float]] = [(0, -1, 0.0)]
-        self.pos = 0
-        self.start(math.nan, 1.0, 0.0, 0.0, 0.1, 1e-6, 0.0, 0.0, 0)
-
-    def start(self, length: float, var: float, theta: float, stamp: float, r: float,
-              var_r: float, var_e: float, travel: float, layer: int,
-              lever: float = 0.0) -> None:
-        """Start at ``length``; ``lever`` is the L of the event that gave it, if any.
-
-        A length identified from an event is its nominal rho = rho - e L: with the strain
-        model the true length is uncertain by L * sigma_e too, correlated with e.
-        """
-        self.rho_a = length
-        self.theta_a = theta
-        self.t_a = stamp
-        self.r = r
-        self.e = 0.0
-        if self.strain:
-            self.P = [var + lever * lever * var_e, 0.0, lever * var_e, var_r, 0.0, var_e]
-        else:
-            self.P = [var, 0.0, 0.0, var_r, 0.0, 0.0]
-        self.travel_a = travel        # total travel at the anchor
-        self.layer = layer
-        self.score = 0.0
-        self.rejects = 0
-        self.reject_sensors: set[int] = set()
-        self.fits = 0                 # events accepted / rejected since the start
-        self.misfits = 0
-        self.crossing: tuple[int, int] | None = None
-
-    def predict(self, theta: float) -> float:
-        return self.rho_a + self.r * (theta - self.theta_a)
-
-    def variance(self, theta: float, travel: float, length_noise: float) -> float:
-        p00, p01, _, p11, _, _ = self.P
-        d = theta - self.theta_a
-        return p00 + 2.0 * d * p01 + d * d * p11 + length_noise * (travel - self.travel_a)
-
-    def move_anchor(self, theta: float, stamp: float, travel: float,
-                    params: 'EstimatorParams') -> None:
-        """Predict the state to drum angle ``theta`` (process noise for the travel so far)."""
-        d = theta - self.theta_a
-        p00, p01, p02, p11, p12, p22 = self.P
-        moved = max(0.0, travel - self.travel_a)
-        # x' = F x with F = [[1, d, 0], [0, 1, 0], [0, 0, 1]], plus travel/time noise.
-        self.P = [p00 + 2.0 * d * p01 + d * d * p11 + params.length_noise * moved,
-                  p01 + d * p11, p02 + d * p12, p11 + params.radius_noise * moved, p12,
-                  p22 + (params.strain_noise * max(0.0, stamp - self.t_a) if self.strain
-                         else 0.0)]
-        self.rho_a += self.r * d
-        self.theta_a = theta
-        self.t_a = stamp
-        self.travel_a = travel
-
-    def innovation(self, theta: float, rho_nominal: float, L: float, travel: float,
-                   params: 'EstimatorParams') -> tuple[float, float]:
-        """(residual, its variance) of an event: rho_nominal = rho(theta) - e L."""
-        d = theta - self.theta_a
-        p00, p01, p02, p11, p12, p22 = self.P
-        ph0 = p00 + d * p01 - L * p02
-        ph1 = p01 + d * p11 - L * p12
-        ph2 = p02 + d * p12 - L * p22
-        s = (ph0 + d * ph1 - L * ph2 + params.length_noise * max(0.0, travel - self.travel_a)
-             + params.event_sigma ** 2)
-        residual = rho_nominal + self.e * L - self.predict(theta)
-        return residual, s
-
-    def update(self, theta: float, stamp: float, rho_nominal: float, L: float, travel: float,
-               params: 'EstimatorParams') -> None:
-        self.move_anchor(theta, stamp, travel, params)
-        p00, p01, p02, p11, p12, p22 = self.P
-        a0 = p00 - L * p02
-        a1 = p01 - L * p12
-        a2 = p02 - L * p22
-        s = a0 - L * a2 + params.event_sigma ** 2
-        innovation = rho_nominal - (self.rho_a - self.e * L)
-        self.rho_a += a0 / s * innovation
-        self.r += a1 / s * innovation
-        self.e += a2 / s * innovation
-        self.P = [p00 - a0 * a0 / s, p01 - a0 * a1 / s, p02 - a0 * a2 / s,
-                  p11 - a1 * a1 / s, p12 - a1 * a2 / s, max(0.0, p22 - a2 * a2 / s)]
-
-    def reject_run(self, sensor: int, outlier: bool = False) -> None:
-        """A rejected event; ``outlier``: far from every event of its colour (a misread
-        or spurious detection, not a misfit of the model)."""
-        self.rejects += 1
-        self.misfits += not outlier
-        self.reject_sensors.add(sensor)
-
-    def accept_run(self) -> None:
-        self.fits += 1
-        self.rejects = 0
-        self.reject_sensors.clear()
 
 
 class LengthEstimator:
@@ -438,7 +328,7 @@ class LengthEstimator:
         self._settling = False        # confirmed; waiting for the strain to be known
         self._settle_strain = True    # whether to wait for it (not after a tracked prior)
         self._events_tracked = 0
-        self._tracks = [_Track('no strain', False), _Track('strain', True)]
+        self._tracks = [LengthTrack('no strain', False), LengthTrack('strain', True)]
         self._active = self._tracks[0]
         self._travel = 0.0            # m of cable travelled in total while tracking
         self._accepted: deque[tuple[float, float, int]] = deque(maxlen=24)
@@ -488,7 +378,7 @@ class LengthEstimator:
     def strain_sigma(self) -> float | None:
         if self.state != EstimatorState.TRACKING:
             return None
-        return math.sqrt(max(self._tracks[1].P[5], 0.0))
+        return math.sqrt(max(self._tracks[1].strain_variance, 0.0))
 
     @property
     def strain_compensated(self) -> bool:
@@ -660,7 +550,7 @@ class LengthEstimator:
             track.pos = sum(1 for b in track.bounds if length < b)
             here, _, _ = track.steps[track.pos]
             if here < 0:
-                track.r, track.P[3] = self._step_radius(track.pos, track)
+                track.set_radius(*self._step_radius(track.pos, track))
         self._filter = None
         self._prior = None
         self._health_index = self._index_above(length)
@@ -738,7 +628,7 @@ class LengthEstimator:
                 for track in self._tracks:
                     bounds = track.bounds
                     pos = track.pos
-                    rho = track.rho_a + track.r * (angle - track.theta_a)
+                    rho = track.predict(angle)
                     if ((pos < len(bounds) and rho < bounds[pos])
                             or (pos > 0 and rho > bounds[pos - 1])):
                         self._check_crossing(track, angle)
@@ -750,19 +640,10 @@ class LengthEstimator:
             tracking = self._tracking
         if tracking and not self._confirm_left:
             track = self._active
-            d = angle - track.theta_a
-            rho = track.rho_a + track.r * d
+            rho = track.predict(angle)
             if not self._health_lo <= rho <= self._health_hi:
                 self._check_health(rho)
-            p00, p01, _, p11, _, _ = track.P
-            var = (p00 + 2.0 * d * p01 + d * d * p11
-                   + self.params.length_noise * (self._travel - track.travel_a))
-            if self._doubt is not None:     # as _sigma_at
-                residual, since = self._doubt
-                doubt = residual + self.cable_diameter / track.r * abs(self._travel - since)
-                var += doubt * doubt
-            return LengthSample(stamp, rho, track.r * self._velocity,
-                                math.sqrt(var) if var > 0.0 else 0.0)
+            return LengthSample(stamp, rho, track.r * self._velocity, self._sigma_at(angle))
         if self._filter is not None and not self._pulses_on:
             # Odometry only up to the colour stream's time and never inside a pulse, so an
             # event (a pulse centre, in the past) never goes back on the filter's travel.
@@ -803,9 +684,9 @@ class LengthEstimator:
             self._filter_fed = 0.0
             self._transition(self.state, 'encoder jump: identification restarted', stamp)
 
-    def _check_crossing(self, track: _Track, angle: float) -> None:
+    def _check_crossing(self, track: LengthTrack, angle: float) -> None:
         """Step the radius when the length crosses a threshold of a layer change."""
-        rho = track.rho_a + track.r * (angle - track.theta_a)
+        rho = track.predict(angle)
         pos = track.pos
         bounds = track.bounds
         if pos < len(bounds) and rho < bounds[pos]:
@@ -813,7 +694,7 @@ class LengthEstimator:
         elif pos > 0 and rho > bounds[pos - 1]:
             self._cross(track, pos - 1, bounds[pos - 1], angle)
 
-    def _step_radius(self, pos: int, track: _Track) -> tuple[float, float]:
+    def _step_radius(self, pos: int, track: LengthTrack) -> tuple[float, float]:
         """Radius and variance below threshold ``pos - 1``: a layer's, or a blend inside an
         uncertain change (the expected radius, given where the change may be)."""
         layer, index, fraction = track.steps[pos]
@@ -823,7 +704,7 @@ class LengthEstimator:
         r_b, var_b = self._layer_prior(index + 1)
         return (1.0 - fraction) * r_a + fraction * r_b, max(var_a, var_b)
 
-    def _cross(self, track: _Track, new_pos: int, bound: float, angle: float) -> None:
+    def _cross(self, track: LengthTrack, new_pos: int, bound: float, angle: float) -> None:
         """Move the anchor to the threshold and take the radius beyond it."""
         old_layer = track.layer
         r_old = track.r
@@ -831,18 +712,16 @@ class LengthEstimator:
         track.move_anchor(theta_b, self._times[-1], self._travel, self._kf)
         here, _, _ = track.steps[track.pos]
         if here >= 0 and track is self._active and not self._confirm_left:
-            self._learned_radius[here] = (track.r, track.P[3])
+            self._learned_radius[here] = (track.r, track.radius_variance)
         threshold = min(track.pos, new_pos)
         _, index, _ = track.steps[threshold + 1]
         track.pos = new_pos
         r_new, var_new = self._step_radius(new_pos, track)
-        p00, _, p02, _, _, p22 = track.P
         # Until learned, where the change is stays uncertain: an angle error there turns
         # into a length error of (r_new - r_old) * angle (shared by its thresholds).
         parts = sum(1 for _, i, _ in track.steps[1:] if i == index)
         angle_var = self._bound_var[index] / (r_old * r_old) / max(parts, 1)
-        track.P = [p00 + (r_new - r_old) ** 2 * angle_var, 0.0, p02, var_new, 0.0, p22]
-        track.r = r_new
+        track.step_radius(r_new, var_new, angle_var)
         layer, _, _ = track.steps[new_pos]
         if layer >= 0 and layer != old_layer:
             track.layer = layer
@@ -1113,7 +992,7 @@ class LengthEstimator:
             self._transition(EstimatorState.INITIALIZING,
                              'identification failed (no consistent hypothesis): restarted', t)
 
-    def _match(self, track: _Track, theta: float, rhos: list[float], marks: list[int]
+    def _match(self, track: LengthTrack, theta: float, rhos: list[float], marks: list[int]
                ) -> tuple[int, float, float, float, float]:
         """Nearest candidate for a track: (index, L, residual, variance, gate)."""
         p = self.params
@@ -1221,7 +1100,7 @@ class LengthEstimator:
             # Not from an unconfirmed identification: a wrong one (or a strained cable
             # under the strain-free model) fits its radius to the wrong events, and the
             # next identification's odometry would use it (20 % off was seen).
-            self._learned_radius[here] = (active.r, active.P[3])
+            self._learned_radius[here] = (active.r, active.radius_variance)
         self._learn_boundary()
         self._health_limits()
 
@@ -1254,7 +1133,7 @@ class LengthEstimator:
                 return True
         return False
 
-    def _layer_change(self, track: _Track, theta: float, stamp: float,
+    def _layer_change(self, track: LengthTrack, theta: float, stamp: float,
                       residual: float) -> bool:
         """Without drum geometry: does a layer change since the last event explain a
         residual too large for the current radius? The radius steps by one cable diameter at
@@ -1268,16 +1147,13 @@ class LengthEstimator:
         pitch = self.cable_diameter
         noise = 3.0 * math.sqrt(2.0) * self.params.event_sigma
         track.move_anchor(x, stamp, self._travel, self._kf)
-        track.r += dr
-        track.P[0] += (noise / 3.0) ** 2
-        track.P[3] = max(track.P[3], (0.1 * pitch) ** 2)
-        track.P[1] = track.P[4] = 0.0
+        track.jump_radius(dr, (noise / 3.0) ** 2, (0.1 * pitch) ** 2)
         if track is self._active:
             self.counters['layer_changes'] += 1
             LOG.info('layer change detected at angle %.3f: radius %+.4f m', x, dr)
         return True
 
-    def _layer_step(self, track: _Track, theta: float,
+    def _layer_step(self, track: LengthTrack, theta: float,
                     residual: float) -> tuple[float, float] | None:
         """(angle x, radius step dr) of a one-diameter layer change between the anchor and
         ``theta`` that explains ``residual``, or None."""
@@ -1293,7 +1169,7 @@ class LengthEstimator:
             return None
         return x, dr
 
-    def _far_from_bounds(self, track: _Track, angle: float) -> bool:
+    def _far_from_bounds(self, track: LengthTrack, angle: float) -> bool:
         """Is the length at ``angle`` further from every predicted layer change than their
         uncertainty allows?"""
         rho = track.predict(angle)
@@ -1326,7 +1202,7 @@ class LengthEstimator:
             track.pos = 0
             track.layer = 0
             # The radius is no longer tied to a layer: it may be a diameter off.
-            track.P[3] = max(track.P[3], (0.1 * pitch) ** 2)
+            track.widen_radius((0.1 * pitch) ** 2)
         self.geometry_dropped = True
 
     def _select_track(self, t: float) -> None:
@@ -1350,7 +1226,7 @@ class LengthEstimator:
         if active.rejects >= 2 and other.rejects == 0 and other.score > active.score:
             self._switch(other, t, 'events consistent only with this model')
 
-    def _switch(self, track: _Track, t: float, reason: str) -> None:
+    def _switch(self, track: LengthTrack, t: float, reason: str) -> None:
         LOG.info('tracking with the %s model at t=%.3f: %s', track.name, t, reason)
         self.counters['model_switches'] += 1
         self._active = track
@@ -1360,7 +1236,7 @@ class LengthEstimator:
         self._accepted.clear()
         track.crossing = None
 
-    def _track_bounds(self, track: _Track) -> None:
+    def _track_bounds(self, track: LengthTrack) -> None:
         """Thresholds of the layer changes as lengths under the track's strain.
 
         The drum holds material length, hence the strain. A change whose position is still
