@@ -33,7 +33,6 @@ shows a mark over too long a travel or without drum motion is 'stuck'; both are 
 """
 from __future__ import annotations
 
-from bisect import bisect_left
 from collections import deque
 from dataclasses import dataclass, field, replace
 from enum import Enum
@@ -46,7 +45,9 @@ import numpy as np
 from cable_vernier.core.colors import ColourClassifier
 from cable_vernier.core.config import WinchConfig
 from cable_vernier.core.events import EventTable
+from cable_vernier.core.tracking.health import SensorHealth
 from cable_vernier.core.tracking.kalman import LengthTrack
+from cable_vernier.core.tracking.mark_index import MarkIndex
 from cable_vernier.core.tracking.params import EstimatorParams
 
 LOG = logging.getLogger(__name__)
@@ -186,39 +187,19 @@ class LengthEstimator:
         self.sensors = config.mast.sensors
         self.marks = config.cable.marks
         self.dc = float(config.cable.mark_spacing)
-        self.dm = float(config.mast.sensor_spacing)
         self.h = float(config.mast.height)
-        self.b = float(config.cable.dead_length)
         self.mark_width = float(config.cable.mark_width)
         self.nominal_radius = config.drum.radius
         self.cable_diameter = config.drum.cable_diameter
         self.path_length = p.path_length if p.path_length is not None else self.h
-        table = EventTable.from_config(config)
-        rho = (table.rho / table.scale).astype(float)
-        # (sensor, colour) -> (sorted rho list, marks), for matching by colour and length.
-        self._by_key: dict[tuple[int, int], tuple[list[float], list[int]]] = {}
-        for r, m, s in zip(rho.tolist(), table.mark.tolist(), table.sensor.tolist()):
-            key = (int(s), int(config.cable.sequence[int(m) - 1]))
-            rl, ml = self._by_key.setdefault(key, ([], []))
-            rl.append(float(r))
-            ml.append(int(m))
-        self._all_rho = rho.tolist()
-        self._all_sensor = [int(s) for s in table.sensor.tolist()]
-        self._all_mark = [int(m) for m in table.mark.tolist()]
-        # sensor -> (sorted nominal rho, colour, lever L) of the marks it sees.
-        self._by_sensor: dict[int, tuple[list[float], list[int], list[float]]] = {}
-        for r, m, s in zip(self._all_rho, self._all_mark, self._all_sensor):
-            rl, cl, ll = self._by_sensor.setdefault(s, ([], [], []))
-            rl.append(r)
-            cl.append(int(config.cable.sequence[m - 1]))
-            ll.append((self.marks - m) * self.dc + self.b)
+        self.index = MarkIndex(config, EventTable.from_config(config))
         # Log-likelihood of a seen colour given the predicted one: equal, or not (a misread
         # spread over the palette's other colours; also when no mark is predicted).
         m = min(max(p.misread, 1e-3), 0.5)
         self._ll_same = math.log(1.0 - m)
         self._ll_other = math.log(m / max(1, len(config.palette) - 1))
-        self.rho_min = float(rho[0])
-        self.rho_max = float(rho[-1])
+        self.rho_min = self.index.rho_min
+        self.rho_max = self.index.rho_max
         self.classifier = ColourClassifier(config.palette, self.sensors, p.background,
                                            p.colour_enter, p.colour_leave)
         self._layer_bounds, self._layer_radius = self._nominal_layers()
@@ -310,11 +291,9 @@ class LengthEstimator:
         self._bounds = list(self._layer_bounds)
         self._bound_var = [p.boundary_sigma ** 2] * len(self._bounds)
         self._learned_radius: dict[int, tuple[float, float]] = {}
+        self.health = SensorHealth(self.sensors, self.index, p.health_margin, p.dead_after,
+                                   self.mark_width, self.counters)
         self._clear_tracking()
-        self._health = ['ok'] * self.sensors
-        self._missed = [0] * self.sensors
-        self._last_missed = [-1] * self.sensors     # event index last counted as missed
-        self._pulse_travel = [-math.inf] * self.sensors
         self._velocity = 0.0
         self._last_reason = ''
         self._last_length: float | None = None
@@ -336,9 +315,7 @@ class LengthEstimator:
         self._doubt: tuple[float, float] | None = None   # (residual, travel) since then
         # Colour log-likelihood of the tracked length shifted by k marks against it.
         self._shift_llr = {k: 0.0 for k in range(1 - self.marks, self.marks) if k}
-        self._health_index = 0
-        self._health_lo = math.inf
-        self._health_hi = -math.inf
+        self.health.clear_position()
 
     @property
     def _r(self) -> float:
@@ -411,7 +388,7 @@ class LengthEstimator:
             return 0
 
     def sensor_health(self) -> list[str]:
-        return list(self._health)
+        return list(self.health.state)
 
     def pop_events(self) -> list[VernierEvent]:
         out = self._events_out
@@ -443,7 +420,7 @@ class LengthEstimator:
         out['confirming'] = int(self.confirming)
         out['shift_margin'] = self.shift_margin
         out['hypotheses_alive'] = self.hypotheses_alive
-        for i, h in enumerate(self._health):
+        for i, h in enumerate(self.health.state):
             out[f'sensor_{i + 1}'] = h
         out.update(self.counters)
         return out
@@ -533,7 +510,7 @@ class LengthEstimator:
             except Exception as exc:  # noqa: BLE001 - a foreign module: fall back, loudly
                 LOG.warning('initialization filter %r unavailable (%s); using the fallback',
                             p.init_method, exc)
-        return _SimpleInitFilter(self.config, self._by_key, p.odometry_sigma_rel)
+        return _SimpleInitFilter(self.config, self.index.by_key, p.odometry_sigma_rel)
 
     def _start_tracking(self, length: float, sigma: float, theta: float, stamp: float,
                         reason: str, lever: float = 0.0, confirm: bool = False,
@@ -553,8 +530,7 @@ class LengthEstimator:
                 track.set_radius(*self._step_radius(track.pos, track))
         self._filter = None
         self._prior = None
-        self._health_index = self._index_above(length)
-        self._health_limits()
+        self.health.place(length, self._active.e)
         if confirm and p.confirm_events > 0:
             # Identified: published once the next events fit it (a wrong identification, or
             # a strain that moved every event, shows there, not in the published length).
@@ -641,8 +617,9 @@ class LengthEstimator:
         if tracking and not self._confirm_left:
             track = self._active
             rho = track.predict(angle)
-            if not self._health_lo <= rho <= self._health_hi:
-                self._check_health(rho)
+            health = self.health
+            if not health.lo <= rho <= health.hi:
+                health.check(rho, track.e, self._travel)
             return LengthSample(stamp, rho, track.r * self._velocity, self._sigma_at(angle))
         if self._filter is not None and not self._pulses_on:
             # Odometry only up to the colour stream's time and never inside a pulse, so an
@@ -741,69 +718,6 @@ class LengthEstimator:
         return math.sqrt(var) if var > 0.0 else 0.0
 
     # Sensor health -----------------------------------------------------------------------
-    def _index_above(self, rho: float) -> int:
-        """Index of the first table event above ``rho``."""
-        lo, hi = 0, len(self._all_rho)
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if self._all_rho[mid] <= rho:
-                lo = mid + 1
-            else:
-                hi = mid
-        return lo
-
-    def _check_health(self, rho: float) -> None:
-        """Count expected events each sensor missed once the length is past them."""
-        if self._health_lo <= rho <= self._health_hi:
-            return
-        i = self._health_index
-        n = len(self._all_rho)
-        margin = self.params.health_margin
-        while i < n and rho > self._event_length(i) + margin:
-            self._expected(i)
-            i += 1
-        while i > 0 and rho < self._event_length(i - 1) - margin:
-            i -= 1
-            self._expected(i)
-        self._health_index = i
-        self._health_limits()
-
-    def _health_limits(self) -> None:
-        """Lengths between which no expected event is passed (cached for the 1 kHz path)."""
-        i = self._health_index
-        margin = self.params.health_margin
-        self._health_hi = (self._event_length(i) + margin if i < len(self._all_rho)
-                           else math.inf)
-        self._health_lo = self._event_length(i - 1) - margin if i > 0 else -math.inf
-
-    def _event_length(self, i: int) -> float:
-        mark = self._all_mark[i]
-        return self._all_rho[i] + self._active.e * ((self.marks - mark) * self.dc + self.b)
-
-    def _expected(self, i: int) -> None:
-        k = self._all_sensor[i] - 1
-        window = 2.0 * self.params.health_margin + self.mark_width + 0.05
-        if self._travel - self._pulse_travel[k] <= window:
-            return
-        if self._last_missed[k] == i:
-            # The cable going back and forth over one mark that this sensor does not see
-            # (a dirty mark) is one missed mark, not one per passage.
-            return
-        self._last_missed[k] = i
-        self._missed[k] += 1
-        if self._missed[k] >= self.params.dead_after and self._health[k] == 'ok':
-            self._set_health(k, 'dead', f'missed {self._missed[k]} expected events')
-
-    def _set_health(self, k: int, value: str, reason: str) -> None:
-        if self._health[k] == value:
-            return
-        if value != 'ok':
-            self.counters['sensor_failures'] += 1
-            LOG.warning('sensor %d %s: %s', k + 1, value, reason)
-        else:
-            LOG.info('sensor %d recovered: %s', k + 1, reason)
-        self._health[k] = value
-
     # Colour readings ---------------------------------------------------------------------
     def on_colours(self, stamp: float, readings: Any) -> None:
         try:
@@ -903,7 +817,7 @@ class LengthEstimator:
                         pulse.theta_max = theta
                     if not pulse.void and pulse.theta_max - pulse.theta_min > max_angle:
                         pulse.void = 'stuck'
-                        self._set_health(k, 'stuck', 'mark seen over too long a travel')
+                        self.health.set(k, 'stuck', 'mark seen over too long a travel')
                     continue
                 self._end_pulse(k, pulse)
             if colour:
@@ -915,7 +829,7 @@ class LengthEstimator:
                 pulse.t_rise = pulse.t_last = t
                 pulse.void = '' if self._moving(t, theta) else 'no motion'
                 if pulse.void:
-                    self._set_health(k, 'stuck', 'mark appeared without drum motion')
+                    self.health.set(k, 'stuck', 'mark appeared without drum motion')
 
     def _end_pulse(self, k: int, pulse: _Pulse) -> None:
         pulse.on = False
@@ -923,12 +837,11 @@ class LengthEstimator:
         if pulse.void != 'stuck':
             # The sensor sees marks: an event discarded below (no motion, a reversal inside
             # the mark) is not a missed one.
-            self._pulse_travel[k] = self._travel
-            self._missed[k] = 0
+            self.health.saw_mark(k, self._travel)
         if pulse.void:
             self.counters['pulses_discarded'] += 1
             if pulse.void == 'no motion':
-                self._set_health(k, 'stuck', 'mark appeared without drum motion')
+                self.health.set(k, 'stuck', 'mark appeared without drum motion')
             return
         lo = min(pulse.theta_rise, pulse.theta_last)
         hi = max(pulse.theta_rise, pulse.theta_last)
@@ -973,14 +886,14 @@ class LengthEstimator:
             # event's exact length (the filter's may carry odometry error from an older
             # anchor), then bring it to now.
             sigma = max(sigma or 0.0, self.params.event_sigma)
-            rhos = self._by_key.get((sensor, colour), ([], []))[0]
+            rhos = self.index.by_key.get((sensor, colour), ([], []))[0]
             nearest = min(rhos, key=lambda r: abs(r - length), default=None)
             if nearest is not None and abs(nearest - length) <= 3.0 * sigma + 0.01:
                 length, sigma = nearest, self.params.event_sigma
             theta_now = self._angles[-1]
             length += (theta_now - theta) * self._layer_prior(self._layer_of(length))[0]
             # Distance from B of the mark that gave the length (eq. 3), for the strain.
-            lever = length + self.h - sensor * self.dm
+            lever = self.index.lever_at(length, sensor)
             self._start_tracking(length, sigma, theta_now, self._times[-1],
                                  f'identified after {self.counters["events_during_init"]} '
                                  'events', lever, confirm=True)
@@ -996,15 +909,8 @@ class LengthEstimator:
                ) -> tuple[int, float, float, float, float]:
         """Nearest candidate for a track: (index, L, residual, variance, gate)."""
         p = self.params
-        rho_pred = track.predict(theta)
-        e = track.e
-        best = 0
-        best_res = math.inf
-        for i, r in enumerate(rhos):
-            res = r + e * ((self.marks - marks[i]) * self.dc + self.b) - rho_pred
-            if abs(res) < abs(best_res):
-                best, best_res = i, res
-        L = (self.marks - marks[best]) * self.dc + self.b
+        best, _ = self.index.nearest(rhos, marks, track.e, track.predict(theta))
+        L = self.index.lever(marks[best])
         res, s = track.innovation(theta, rhos[best], L, self._travel, self._kf)
         gate = min(self._gate_max, max(p.gate_min, p.gate_sigmas * math.sqrt(max(s, 1e-12))))
         return best, L, res, s, gate
@@ -1012,14 +918,13 @@ class LengthEstimator:
     def _track_event(self, t: float, sensor: int, colour: int, theta: float) -> None:
         p = self.params
         k = sensor - 1
-        self._pulse_travel[k] = self._travel
-        self._missed[k] = 0
-        candidates = self._by_key.get((sensor, colour))
+        self.health.saw_mark(k, self._travel)
+        candidates = self.index.by_key.get((sensor, colour))
         if not candidates:
             self._reject(t, sensor, 0, colour, math.nan, math.nan, 'no such event')
             return
         rhos, marks = candidates
-        healthy = self._health[k] == 'ok'
+        healthy = self.health.ok(k)
         if healthy and self._shift_evidence(sensor, colour, theta, t):
             return
         results = {}
@@ -1080,7 +985,7 @@ class LengthEstimator:
                          f'outside the gate ({res:+.4f} m, gate {gate:.4f} m)')
             return
         if not healthy:
-            self._set_health(k, 'ok', 'consistent event')
+            self.health.set(k, 'ok', 'consistent event')
         self.counters['events_used'] += 1
         self._events_out.append(VernierEvent(t, sensor, mark, colour, rho_event, res, True,
                                              'used'))
@@ -1102,7 +1007,7 @@ class LengthEstimator:
             # next identification's odometry would use it (20 % off was seen).
             self._learned_radius[here] = (active.r, active.radius_variance)
         self._learn_boundary()
-        self._health_limits()
+        self.health.limits(self._active.e)
 
     def _strain_unsettled(self, theta: float, t: float) -> bool:
         """Before publishing an identified length: is it still uncertain through the strain?
@@ -1273,7 +1178,7 @@ class LengthEstimator:
         self._events_out.append(VernierEvent(t, sensor, mark, colour, rho, residual, False,
                                              reason))
         active = self._active
-        if self._health[sensor - 1] != 'ok' or not active.reject_sensors:
+        if not self.health.ok(sensor - 1) or not active.reject_sensors:
             return
         if self._confirm_left and active.rejects >= 2:
             if self._strain_explains_confirmation():
@@ -1292,19 +1197,6 @@ class LengthEstimator:
             self._lose(f'{active.rejects} inconsistent events in a row from sensors '
                        f'{sorted(active.reject_sensors)}', t)
 
-    def _mark_colour_at(self, sensor: int, rho: float, e: float) -> int | None:
-        """Colour of the mark ``sensor`` sees at length ``rho`` (strain ``e``), None if
-        no mark is within a quarter of dc."""
-        rl, cl, ll = self._by_sensor.get(sensor, ((), (), ()))
-        i = bisect_left(rl, rho)
-        best, best_gap = None, 0.25 * self.dc
-        for j in (i - 1, i):
-            if 0 <= j < len(rl):
-                gap = abs(rl[j] + e * ll[j] - rho)
-                if gap < best_gap:
-                    best, best_gap = cl[j], gap
-        return best
-
     def _colour_ll(self, predicted: int | None, seen: int) -> float:
         return self._ll_same if predicted == seen else self._ll_other
 
@@ -1319,10 +1211,10 @@ class LengthEstimator:
         """
         active = self._active
         rho = active.predict(theta)
-        own = self._colour_ll(self._mark_colour_at(sensor, rho, active.e), colour)
+        own = self._colour_ll(self.index.colour_at(sensor, rho, active.e), colour)
         llr = self._shift_llr
         for shift in llr:
-            other = self._mark_colour_at(sensor, rho + shift * self.dc, active.e)
+            other = self.index.colour_at(sensor, rho + shift * self.dc, active.e)
             llr[shift] += self._colour_ll(other, colour) - own
         shift, worst = max(llr.items(), key=lambda kv: kv[1])
         if self.params.shift_alarm <= 0 or worst < self.params.shift_alarm:

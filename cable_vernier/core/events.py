@@ -1,6 +1,7 @@
 """The sensor-event table of eq. (4): every cable length at which a mark faces a sensor.
 
-rho = (K - k1)*dc + (k - 1)*dm (+ offset when the dead length is not h - dm), marks
+rho = (K - k1)*dc + (k - 1)*dm (+ offset when the dead length is not h - dm; the formula is
+``core.tracking.mark_index.event_rho``, beside the mark lever L(k1) = (K - k1) dc + b), marks
 k1 = 1..K (mark K nearest the platform), sensors k = 1..kmax (sensor 1 lowest). Only
 rho > 0 counts: the pair (K, 1) at rho = 0 is not an event (DESIGN.md section 2).
 
@@ -15,6 +16,8 @@ import math
 from typing import TYPE_CHECKING
 
 import numpy as np
+
+from cable_vernier.core.tracking.mark_index import event_rho
 
 if TYPE_CHECKING:
     from cable_vernier.core.config import WinchConfig
@@ -68,7 +71,7 @@ class EventTable:
         off_t = int(self.offset * self.scale)
         k1, k = np.meshgrid(np.arange(1, marks + 1, dtype=np.int64),
                             np.arange(1, sensors + 1, dtype=np.int64), indexing='ij')
-        rho = (marks - k1) * dc_t + (k - 1) * dm_t + off_t
+        rho = event_rho(marks, k1, k, dc_t, dm_t, off_t)
         keep = rho > 0
         rho, k1, k = rho[keep], k1[keep], k[keep]
         # Ties: lowest sensor first, so listings are stable.
