@@ -34,7 +34,7 @@ shows a mark over too long a travel or without drum motion is 'stuck'; both are 
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from enum import Enum
 import logging
 import math
@@ -49,6 +49,7 @@ from cable_vernier.core.tracking.health import SensorHealth
 from cable_vernier.core.tracking.kalman import LengthTrack
 from cable_vernier.core.tracking.mark_index import MarkIndex
 from cable_vernier.core.tracking.params import EstimatorParams
+from cable_vernier.core.tracking.pulses import angle_at, PulseDetector, PulseEnd, Stuck
 
 LOG = logging.getLogger(__name__)
 TWO_PI = 2.0 * math.pi
@@ -103,20 +104,6 @@ class VernierEvent:
     residual: float                   # m, rho minus the prediction before the update
     accepted: bool
     reason: str = ''                  # why it was rejected / what it was used for
-
-
-@dataclass
-class _Pulse:
-    on: bool = False
-    colour: int = 0
-    votes: dict = field(default_factory=dict)
-    theta_rise: float = 0.0
-    theta_last: float = 0.0
-    t_rise: float = 0.0
-    t_last: float = 0.0
-    theta_min: float = 0.0
-    theta_max: float = 0.0
-    void: str = ''
 
 
 class _SimpleInitFilter:
@@ -210,6 +197,8 @@ class LengthEstimator:
         self.transitions: list[tuple[float, str, str, str]] = []
         self.counters: dict[str, int] = {}
         # coiled_at_zero given but contradicted by the events (kept across resets)
+        self.pulses = PulseDetector(self.sensors, self.mark_width, self.nominal_radius,
+                                    config.drum.counts_per_rev)
         self.geometry_dropped = False
         self.reset()
 
@@ -280,8 +269,7 @@ class LengthEstimator:
         self._angles: deque[float] = deque(maxlen=p.encoder_buffer)
         self._pending: deque[tuple[float, Any]] = deque()
         self._last_colour_stamp = -math.inf
-        self._pulses = [_Pulse() for _ in range(self.sensors)]
-        self._pulses_on = 0
+        self.pulses.reset()
         self._events_out: list[VernierEvent] = []
         self.classifier.reset()
         self._filter: Any = None
@@ -621,11 +609,11 @@ class LengthEstimator:
             if not health.lo <= rho <= health.hi:
                 health.check(rho, track.e, self._travel)
             return LengthSample(stamp, rho, track.r * self._velocity, self._sigma_at(angle))
-        if self._filter is not None and not self._pulses_on:
+        if self._filter is not None and not self.pulses.on:
             # Odometry only up to the colour stream's time and never inside a pulse, so an
             # event (a pulse centre, in the past) never goes back on the filter's travel.
             if self._last_colour_stamp < stamp:
-                angle = self._angle_at(self._last_colour_stamp)
+                angle = angle_at(self._times, self._angles, self._last_colour_stamp)
                 if angle is None:
                     return None
             travel = (angle - self._filter_origin) * self._odometry_radius()
@@ -647,8 +635,7 @@ class LengthEstimator:
         self._times.append(stamp)
         self._angles.append(angle)
         self._pending.clear()
-        self._pulses = [_Pulse() for _ in range(self.sensors)]
-        self._pulses_on = 0
+        self.pulses.reset()
         if self._tracking and not self._confirm_left:
             self._lose(f'encoder jump of {dtheta:.3f} rad in {dt:.4f} s', stamp)
         elif self._tracking:
@@ -762,100 +749,34 @@ class LengthEstimator:
             return ids
         return None
 
-    def _angle_at(self, t: float) -> float | None:
-        times = self._times
-        angles = self._angles
-        n = len(times)
-        if n == 0 or t < times[0]:
-            return None
-        i = n - 1
-        while i > 0 and times[i - 1] > t:
-            i -= 1
-        if i == 0:
-            return angles[0]
-        t0 = times[i - 1]
-        t1 = times[i]
-        if t >= t1:
-            return angles[i]
-        w = (t - t0) / (t1 - t0)
-        return angles[i - 1] + w * (angles[i] - angles[i - 1])
-
-    def _moving(self, t: float, theta: float) -> bool:
-        """Whether the drum turned in the 0.2 s before t (more than encoder quantization).
-
-        Several instants, not only t - 0.2 s: across a reversal the drum can come back to the
-        angle it had 0.2 s before while it never stood still."""
-        threshold = 2.5 * TWO_PI / self.config.drum.counts_per_rev
-        for back in (0.2, 0.15, 0.1, 0.05):
-            before = self._angle_at(t - back)
-            if before is None:
-                return True
-            if abs(theta - before) > threshold:
-                return True
-        return False
-
     def _colour_at(self, t: float, ids: list[int]) -> None:
-        if not self._pulses_on and not any(ids):
+        if not self.pulses.on and not any(ids):
             return                    # the common case: no mark anywhere, nothing open
-        theta = self._angle_at(t)
+        theta = angle_at(self._times, self._angles, t)
         if theta is None:
             self.counters['colour_too_old'] += 1
             return
         radius = self._r if self._tracking else self._odometry_radius()
         max_angle = (self.params.stuck_travel + self.mark_width) / radius
-        for k in range(self.sensors):
-            colour = ids[k]
-            pulse = self._pulses[k]
-            if pulse.on:
-                if colour == pulse.colour or (colour and colour in pulse.votes):
-                    pulse.votes[colour] = pulse.votes.get(colour, 0) + 1
-                    pulse.theta_last = theta
-                    pulse.t_last = t
-                    if theta < pulse.theta_min:
-                        pulse.theta_min = theta
-                    elif theta > pulse.theta_max:
-                        pulse.theta_max = theta
-                    if not pulse.void and pulse.theta_max - pulse.theta_min > max_angle:
-                        pulse.void = 'stuck'
-                        self.health.set(k, 'stuck', 'mark seen over too long a travel')
-                    continue
-                self._end_pulse(k, pulse)
-            if colour:
-                self._pulses_on += 1
-                pulse.on = True
-                pulse.colour = colour
-                pulse.votes = {colour: 1}
-                pulse.theta_rise = pulse.theta_last = pulse.theta_min = pulse.theta_max = theta
-                pulse.t_rise = pulse.t_last = t
-                pulse.void = '' if self._moving(t, theta) else 'no motion'
-                if pulse.void:
-                    self.health.set(k, 'stuck', 'mark appeared without drum motion')
+        for found in self.pulses.reading(t, theta, ids, max_angle, self._times, self._angles):
+            if isinstance(found, Stuck):
+                self.health.set(found.k, 'stuck', found.reason)
+            else:
+                self._end_pulse(found)
 
-    def _end_pulse(self, k: int, pulse: _Pulse) -> None:
-        pulse.on = False
-        self._pulses_on -= 1
-        if pulse.void != 'stuck':
+    def _end_pulse(self, end: PulseEnd) -> None:
+        k = end.k
+        if end.void != 'stuck':
             # The sensor sees marks: an event discarded below (no motion, a reversal inside
             # the mark) is not a missed one.
             self.health.saw_mark(k, self._travel)
-        if pulse.void:
+        if end.void:
             self.counters['pulses_discarded'] += 1
-            if pulse.void == 'no motion':
+            if end.void == 'no motion':
                 self.health.set(k, 'stuck', 'mark appeared without drum motion')
             return
-        lo = min(pulse.theta_rise, pulse.theta_last)
-        hi = max(pulse.theta_rise, pulse.theta_last)
-        tol = 0.25 * self.mark_width / self.nominal_radius
-        if pulse.theta_max > hi + tol or pulse.theta_min < lo - tol:
-            # The drum reversed inside the mark: its centre is not between the edges.
-            self.counters['pulses_discarded'] += 1
-            return
-        colour = max(pulse.votes, key=pulse.votes.get)
-        theta_c = 0.5 * (pulse.theta_rise + pulse.theta_last)
-        t_c = 0.5 * (pulse.t_rise + pulse.t_last)
-        self._on_event(t_c, k + 1, colour, theta_c)
+        self._on_event(end.stamp, k + 1, end.colour, end.theta)
 
-    # Events ------------------------------------------------------------------------------
     # Events ------------------------------------------------------------------------------
     def _on_event(self, t: float, sensor: int, colour: int, theta: float) -> None:
         state = self.state

@@ -1,0 +1,162 @@
+"""Colour pulses: per sensor, a mark seen from its rising to its falling edge -> one event.
+
+A colour reading at time t is placed on the drum at the encoder angle interpolated there
+(``angle_at``). A pulse opens when a sensor sees a colour and closes when it sees another
+(or none); its event is at the centre of its edges,
+
+    theta_c = (theta_rise + theta_fall) / 2,   t_c = (t_rise + t_fall) / 2,
+
+with the colour most often seen. A pulse gives no event (void) when
+
+- 'no motion': it opened while the drum had not turned (``moving``) over the 0.2 s before;
+- 'stuck': it spans more than ``max_angle`` = (stuck_travel + mark_width) / r of drum;
+- 'reversed': the drum went beyond its edges by more than mark_width / (4 r_nominal) (a
+  reversal inside the mark: the centre is not between the edges).
+
+``PulseDetector.reading`` returns what a reading found, in order (the caller acts on each,
+so an event of sensor 1 is handled before sensor 2's): ``Stuck`` (flag a sensor) and
+``PulseEnd`` (a closed pulse, with its event unless void).
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+import math
+from typing import NamedTuple, Union
+
+TWO_PI = 2.0 * math.pi
+
+
+def angle_at(times: deque[float], angles: deque[float], t: float) -> float | None:
+    """Drum angle at time ``t``, linear between encoder samples (the last one after them);
+    None before the first one kept."""
+    n = len(times)
+    if n == 0 or t < times[0]:
+        return None
+    i = n - 1
+    while i > 0 and times[i - 1] > t:
+        i -= 1
+    if i == 0:
+        return angles[0]
+    t0 = times[i - 1]
+    t1 = times[i]
+    if t >= t1:
+        return angles[i]
+    w = (t - t0) / (t1 - t0)
+    return angles[i - 1] + w * (angles[i] - angles[i - 1])
+
+
+def moving(times: deque[float], angles: deque[float], t: float, theta: float,
+           threshold: float) -> bool:
+    """Whether the drum turned by more than ``threshold`` in the 0.2 s before t.
+
+    Several instants, not only t - 0.2 s: across a reversal the drum can come back to the
+    angle it had 0.2 s before while it never stood still."""
+    for back in (0.2, 0.15, 0.1, 0.05):
+        before = angle_at(times, angles, t - back)
+        if before is None:
+            return True
+        if abs(theta - before) > threshold:
+            return True
+    return False
+
+
+@dataclass
+class Pulse:
+    """The open mark of one sensor."""
+
+    on: bool = False
+    colour: int = 0
+    votes: dict[int, int] = field(default_factory=dict)
+    theta_rise: float = 0.0
+    theta_last: float = 0.0
+    t_rise: float = 0.0
+    t_last: float = 0.0
+    theta_min: float = 0.0
+    theta_max: float = 0.0
+    void: str = ''
+
+
+class Stuck(NamedTuple):
+    """Sensor ``k`` (0-based) shows a mark that does not move."""
+
+    k: int
+    reason: str
+
+
+class PulseEnd(NamedTuple):
+    """A closed pulse of sensor ``k`` (0-based): its event (``void`` '') or why none."""
+
+    k: int
+    void: str                 # '', 'no motion', 'stuck' or 'reversed'
+    stamp: float = math.nan   # s, t_c
+    theta: float = math.nan   # rad, theta_c
+    colour: int = 0
+
+
+Finding = Union[Stuck, PulseEnd]
+
+
+class PulseDetector:
+    """Open pulses of every sensor; ``on`` counts them."""
+
+    def __init__(self, sensors: int, mark_width: float, nominal_radius: float,
+                 counts_per_rev: int) -> None:
+        self.sensors = sensors
+        self.mark_width = mark_width
+        self.nominal_radius = nominal_radius
+        # More than encoder quantization: the drum turned.
+        self.still = 2.5 * TWO_PI / counts_per_rev
+        self.reset()
+
+    def reset(self) -> None:
+        self.pulses = [Pulse() for _ in range(self.sensors)]
+        self.on = 0
+
+    def reading(self, t: float, theta: float, ids: list[int], max_angle: float,
+                times: deque[float], angles: deque[float]) -> list[Finding]:
+        """One colour reading (class ids per sensor) at ``t``, drum angle ``theta``."""
+        found: list[Finding] = []
+        for k in range(self.sensors):
+            colour = ids[k]
+            pulse = self.pulses[k]
+            if pulse.on:
+                if colour == pulse.colour or (colour and colour in pulse.votes):
+                    pulse.votes[colour] = pulse.votes.get(colour, 0) + 1
+                    pulse.theta_last = theta
+                    pulse.t_last = t
+                    if theta < pulse.theta_min:
+                        pulse.theta_min = theta
+                    elif theta > pulse.theta_max:
+                        pulse.theta_max = theta
+                    if not pulse.void and pulse.theta_max - pulse.theta_min > max_angle:
+                        pulse.void = 'stuck'
+                        found.append(Stuck(k, 'mark seen over too long a travel'))
+                    continue
+                found.append(self._end(k, pulse))
+            if colour:
+                self.on += 1
+                pulse.on = True
+                pulse.colour = colour
+                pulse.votes = {colour: 1}
+                pulse.theta_rise = pulse.theta_last = pulse.theta_min = pulse.theta_max = theta
+                pulse.t_rise = pulse.t_last = t
+                pulse.void = '' if moving(times, angles, t, theta, self.still) else 'no motion'
+                if pulse.void:
+                    found.append(Stuck(k, 'mark appeared without drum motion'))
+        return found
+
+    def _end(self, k: int, pulse: Pulse) -> PulseEnd:
+        pulse.on = False
+        self.on -= 1
+        if pulse.void:
+            return PulseEnd(k, pulse.void)
+        lo = min(pulse.theta_rise, pulse.theta_last)
+        hi = max(pulse.theta_rise, pulse.theta_last)
+        tol = 0.25 * self.mark_width / self.nominal_radius
+        if pulse.theta_max > hi + tol or pulse.theta_min < lo - tol:
+            return PulseEnd(k, 'reversed')
+        colour = max(pulse.votes, key=pulse.votes.__getitem__)
+        theta_c = 0.5 * (pulse.theta_rise + pulse.theta_last)
+        t_c = 0.5 * (pulse.t_rise + pulse.t_last)
+        return PulseEnd(k, '', t_c, theta_c, colour)
