@@ -154,8 +154,9 @@ def same(items, params: EstimatorParams, cuts: list[int], set_length: float | No
     # and the state the next input meets
     for name in ('_pending', '_times', '_angles'):
         assert list(getattr(fast, name)) == list(getattr(reference, name)), name
-    for name in ('_velocity', '_travel', '_last_colour_stamp', '_filter_fed', '_pulses_on'):
+    for name in ('_velocity', '_travel', '_last_colour_stamp', '_filter_fed'):
         assert getattr(fast, name) == getattr(reference, name), name
+    assert fast.pulses.on == reference.pulses.on
     assert fast.classifier.state == reference.classifier.state
     return reference, fast
 
