@@ -245,7 +245,7 @@ def test_radius_is_tracked_per_layer_across_a_layer_change():
     # The change was crossed three times: its position was learned. Truth: 62 m minus
     # 49.6 turns; the nominal prediction (62.5 m minus 50 turns) is over 0.3 m off.
     true_bound = sc.drum.coiled_at_zero - sim.coiled(2 * math.pi * 49.6)
-    nominal_bound = est._layer_bounds[0]
+    nominal_bound = est.layers.nominal[0]
     assert abs(nominal_bound - true_bound) > 0.3
     assert abs(model['bounds'][0] - true_bound) < 0.1
     assert model['bound_sigma'][0] < est.params.boundary_sigma / 3

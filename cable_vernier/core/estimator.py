@@ -47,12 +47,12 @@ from cable_vernier.core.config import WinchConfig
 from cable_vernier.core.events import EventTable
 from cable_vernier.core.tracking.health import SensorHealth
 from cable_vernier.core.tracking.kalman import LengthTrack
+from cable_vernier.core.tracking.layers import LayerModel
 from cable_vernier.core.tracking.mark_index import MarkIndex
 from cable_vernier.core.tracking.params import EstimatorParams
 from cable_vernier.core.tracking.pulses import angle_at, PulseDetector, PulseEnd, Stuck
 
 LOG = logging.getLogger(__name__)
-TWO_PI = 2.0 * math.pi
 
 
 class EstimatorState(str, Enum):
@@ -189,9 +189,11 @@ class LengthEstimator:
         self.rho_max = self.index.rho_max
         self.classifier = ColourClassifier(config.palette, self.sensors, p.background,
                                            p.colour_enter, p.colour_leave)
-        self._layer_bounds, self._layer_radius = self._nominal_layers()
+        self.layers = LayerModel(config.drum, p.coiled_at_zero, self.path_length,
+                                 p.boundary_sigma, p.radius_sigma_rel, p.blend_min,
+                                 p.event_sigma)
         # What the tracking filters use: the radius walks faster without layer geometry.
-        self._kf = (p if self._layer_bounds
+        self._kf = (p if self.layers.nominal
                     else replace(p, radius_noise=max(p.radius_noise, p.radius_noise_no_layers)))
         self._gate_max = p.gate_max_fraction * self.dc
         self.transitions: list[tuple[float, str, str, str]] = []
@@ -201,60 +203,6 @@ class LengthEstimator:
                                     config.drum.counts_per_rev)
         self.geometry_dropped = False
         self.reset()
-
-    # Layers ------------------------------------------------------------------------------
-    def _nominal_layers(self) -> tuple[list[float], list[float]]:
-        """Lengths at which the layer changes (decreasing) and each layer's nominal radius."""
-        drum = self.config.drum
-        radii = [drum.radius + i * drum.cable_diameter for i in range(64)]
-        coiled0 = self.params.coiled_at_zero
-        if coiled0 is None:
-            return [], radii
-        bounds = []
-        content = 0.0
-        for i in range(63):
-            content += TWO_PI * drum.turns_per_layer * radii[i]
-            bound = coiled0 - content
-            bounds.append(bound)
-            if bound < -5.0:
-                break
-        return bounds, radii
-
-    def _layer_of(self, rho: float) -> int:
-        layer = 0
-        for bound in self._bounds:
-            if rho < bound:
-                layer += 1
-            else:
-                break
-        return layer
-
-    def _layer_prior(self, layer: int) -> tuple[float, float]:
-        """Radius (effective) and its variance for a layer: learned, else from neighbours."""
-        if not self._bounds and layer in self._learned_radius:
-            # Without geometry the cable may have changed layer since it was learned.
-            r, var = self._learned_radius[layer]
-            return r, max(var, self.cable_diameter ** 2)
-        if layer in self._learned_radius:
-            return self._learned_radius[layer]
-        nominal = self._layer_radius[min(layer, len(self._layer_radius) - 1)]
-        if not self._bounds and not self._learned_radius:
-            # No drum geometry to say which layer: a few cable diameters either way.
-            spread = 2.0 * self.cable_diameter
-            return (nominal + 0.5 * spread,
-                    (self.params.radius_sigma_rel * nominal) ** 2 + spread ** 2)
-        # Shift the nominal radius by what the nearest learned layer taught us.
-        if self._learned_radius:
-            near = min(self._learned_radius, key=lambda i: abs(i - layer))
-            r_near, _ = self._learned_radius[near]
-            pitch = self.cable_diameter
-            others = [i for i in self._learned_radius if i != near]
-            if others:
-                other = min(others, key=lambda i: abs(i - near))
-                pitch = (self._learned_radius[other][0] - r_near) / (other - near)
-            value = r_near + (layer - near) * pitch
-            return value, (self.params.radius_sigma_rel * value) ** 2
-        return nominal, (self.params.radius_sigma_rel * nominal) ** 2
 
     # Public API --------------------------------------------------------------------------
     def reset(self) -> None:
@@ -276,9 +224,7 @@ class LengthEstimator:
         self._filter_origin = 0.0
         self._filter_fed = 0.0
         self._prior: tuple[float, float, float] | None = None
-        self._bounds = list(self._layer_bounds)
-        self._bound_var = [p.boundary_sigma ** 2] * len(self._bounds)
-        self._learned_radius: dict[int, tuple[float, float]] = {}
+        self.layers.reset()
         self.health = SensorHealth(self.sensors, self.index, p.health_margin, p.dead_after,
                                    self.mark_width, self.counters)
         self._clear_tracking()
@@ -385,10 +331,11 @@ class LengthEstimator:
 
     def layer_model(self) -> dict[str, list[float]]:
         """Layer changes (m of cable length, learned where seen) and learned radii (m)."""
-        return {'bounds': list(self._bounds),
-                'bound_sigma': [math.sqrt(v) for v in self._bound_var],
-                'radii': [self._learned_radius.get(i, (math.nan, 0.0))[0]
-                          for i in range(len(self._bounds) + 1)]}
+        layers = self.layers
+        return {'bounds': list(layers.bounds),
+                'bound_sigma': [math.sqrt(v) for v in layers.bound_var],
+                'radii': [layers.learned.get(i, (math.nan, 0.0))[0]
+                          for i in range(len(layers.bounds) + 1)]}
 
     def status(self) -> dict[str, str | float | int]:
         out: dict[str, str | float | int] = {
@@ -404,7 +351,7 @@ class LengthEstimator:
         out['strain_compensated'] = int(self.strain_compensated)
         out['layer'] = self._layer
         out['layer_geometry'] = ('dropped' if self.geometry_dropped
-                                 else 'predicted' if self._layer_bounds else 'learned')
+                                 else 'predicted' if self.layers.nominal else 'learned')
         out['confirming'] = int(self.confirming)
         out['shift_margin'] = self.shift_margin
         out['hypotheses_alive'] = self.hypotheses_alive
@@ -433,7 +380,7 @@ class LengthEstimator:
             return
         if sigma <= self.params.prior_track_sigma:
             t = self._times[-1] if self._times else 0.0
-            r, _ = self._layer_prior(self._layer_of(length))
+            r, _ = self.layers.prior(self.layers.layer_of(length))
             theta = self._angles[-1] if self._angles else angle
             # Tracked from the prior but published only once events fit it: a state file
             # goes stale when the drum turned while the node was down (0.3 m off was
@@ -469,13 +416,13 @@ class LengthEstimator:
         """The layer of the last known length if any (after a loss the cable is still
         about there), else the mid-range layer; without drum geometry, the last learned
         radius, else the nominal one a layer up."""
-        if not self._bounds:
-            if 0 in self._learned_radius:
-                return self._learned_radius[0][0]
+        if not self.layers.bounds:
+            if 0 in self.layers.learned:
+                return self.layers.learned[0][0]
             return self.nominal_radius + self.cable_diameter
         where = (self._last_length if self._last_length is not None
                  else 0.5 * (self.rho_min + self.rho_max))
-        return self._layer_prior(self._layer_of(where))[0]
+        return self.layers.prior(self.layers.layer_of(where))[0]
 
     def _make_filter(self) -> Any:
         p = self.params
@@ -506,16 +453,16 @@ class LengthEstimator:
         p = self.params
         self._clear_tracking()
         self._tracking = True
-        layer = self._layer_of(length)
-        r, var_r = self._layer_prior(layer)
+        layer = self.layers.layer_of(length)
+        r, var_r = self.layers.prior(layer)
         for track in self._tracks:
             track.start(length, sigma * sigma, theta, stamp, r, var_r, p.strain_sigma ** 2,
                         0.0, layer, lever)
-            self._track_bounds(track)
+            self.layers.track_bounds(track, self._theta_now())
             track.pos = sum(1 for b in track.bounds if length < b)
             here, _, _ = track.steps[track.pos]
             if here < 0:
-                track.set_radius(*self._step_radius(track.pos, track))
+                track.set_radius(*self.layers.step_radius(track.pos, track))
         self._filter = None
         self._prior = None
         self.health.place(length, self._active.e)
@@ -588,14 +535,14 @@ class LengthEstimator:
         tracking = self._tracking
         if tracking:
             self._travel += abs(dtheta) * self._active.r
-            if self._bounds:
+            if self.layers.bounds:
                 for track in self._tracks:
                     bounds = track.bounds
                     pos = track.pos
                     rho = track.predict(angle)
                     if ((pos < len(bounds) and rho < bounds[pos])
                             or (pos > 0 and rho > bounds[pos - 1])):
-                        self._check_crossing(track, angle)
+                        self._cross_layers(track, angle)
         pending = self._pending
         if pending:
             while pending and pending[0][0] <= stamp:
@@ -648,53 +595,16 @@ class LengthEstimator:
             self._filter_fed = 0.0
             self._transition(self.state, 'encoder jump: identification restarted', stamp)
 
-    def _check_crossing(self, track: LengthTrack, angle: float) -> None:
-        """Step the radius when the length crosses a threshold of a layer change."""
-        rho = track.predict(angle)
-        pos = track.pos
-        bounds = track.bounds
-        if pos < len(bounds) and rho < bounds[pos]:
-            self._cross(track, pos + 1, bounds[pos], angle)
-        elif pos > 0 and rho > bounds[pos - 1]:
-            self._cross(track, pos - 1, bounds[pos - 1], angle)
+    def _cross_layers(self, track: LengthTrack, angle: float) -> None:
+        """Step the radius when the length crosses thresholds of layer changes."""
+        active = track is self._active
+        changes = self.layers.check_crossing(track, angle, self._times[-1], self._travel,
+                                             self._kf, active and not self._confirm_left)
+        if active:
+            self.counters['layer_changes'] += changes
 
-    def _step_radius(self, pos: int, track: LengthTrack) -> tuple[float, float]:
-        """Radius and variance below threshold ``pos - 1``: a layer's, or a blend inside an
-        uncertain change (the expected radius, given where the change may be)."""
-        layer, index, fraction = track.steps[pos]
-        if layer >= 0:
-            return self._layer_prior(layer)
-        r_a, var_a = self._layer_prior(index)
-        r_b, var_b = self._layer_prior(index + 1)
-        return (1.0 - fraction) * r_a + fraction * r_b, max(var_a, var_b)
-
-    def _cross(self, track: LengthTrack, new_pos: int, bound: float, angle: float) -> None:
-        """Move the anchor to the threshold and take the radius beyond it."""
-        old_layer = track.layer
-        r_old = track.r
-        theta_b = track.theta_a + (bound - track.rho_a) / r_old
-        track.move_anchor(theta_b, self._times[-1], self._travel, self._kf)
-        here, _, _ = track.steps[track.pos]
-        if here >= 0 and track is self._active and not self._confirm_left:
-            self._learned_radius[here] = (track.r, track.radius_variance)
-        threshold = min(track.pos, new_pos)
-        _, index, _ = track.steps[threshold + 1]
-        track.pos = new_pos
-        r_new, var_new = self._step_radius(new_pos, track)
-        # Until learned, where the change is stays uncertain: an angle error there turns
-        # into a length error of (r_new - r_old) * angle (shared by its thresholds).
-        parts = sum(1 for _, i, _ in track.steps[1:] if i == index)
-        angle_var = self._bound_var[index] / (r_old * r_old) / max(parts, 1)
-        track.step_radius(r_new, var_new, angle_var)
-        layer, _, _ = track.steps[new_pos]
-        if layer >= 0 and layer != old_layer:
-            track.layer = layer
-            track.crossing = (index, old_layer)
-            if track is self._active:
-                self.counters['layer_changes'] += 1
-                LOG.debug('layer %d -> %d at rho %.3f', old_layer, layer, bound)
-        # A fast move may cross several thresholds in one sample.
-        self._check_crossing(track, angle)
+    def _theta_now(self) -> float | None:
+        return self._angles[-1] if self._angles else None
 
     def _sigma_at(self, theta: float) -> float:
         var = self._active.variance(theta, self._travel, self.params.length_noise)
@@ -812,7 +722,7 @@ class LengthEstimator:
             if nearest is not None and abs(nearest - length) <= 3.0 * sigma + 0.01:
                 length, sigma = nearest, self.params.event_sigma
             theta_now = self._angles[-1]
-            length += (theta_now - theta) * self._layer_prior(self._layer_of(length))[0]
+            length += (theta_now - theta) * self.layers.prior(self.layers.layer_of(length))[0]
             # Distance from B of the mark that gave the length (eq. 3), for the strain.
             lever = self.index.lever_at(length, sensor)
             self._start_tracking(length, sigma, theta_now, self._times[-1],
@@ -854,12 +764,12 @@ class LengthEstimator:
         for track in self._tracks:
             best, L, res, s, gate = self._match(track, theta, rhos, marks)
             ok = abs(res) <= gate
-            if not ok and healthy and self._bounds and track is self._active:
-                change = self._layer_step(track, theta, res)
-                if change is not None and self._far_from_bounds(track, change[0]):
+            if not ok and healthy and self.layers.bounds and track is self._active:
+                change = self.layers.layer_step(track, theta, res)
+                if change is not None and self.layers.far_from_bounds(track, change[0]):
                     far_change = track.predict(change[0])
                     far_residual = abs(res)
-            if not ok and healthy and not self._bounds:
+            if not ok and healthy and not self.layers.bounds:
                 ok = self._layer_change(track, theta, t, res)
                 if ok:
                     res, s = track.innovation(theta, rhos[best], L, self._travel, self._kf)
@@ -876,7 +786,7 @@ class LengthEstimator:
                 if track is self._active:
                     self._doubt = None
                 if track.strain:
-                    self._track_bounds(track)
+                    self.layers.track_bounds(track, self._theta_now())
             elif healthy:
                 track.reject_run(sensor, abs(res) > self._gate_max)
             results[track.name] = (best, L, res, gate, ok)
@@ -926,8 +836,10 @@ class LengthEstimator:
             # Not from an unconfirmed identification: a wrong one (or a strained cable
             # under the strain-free model) fits its radius to the wrong events, and the
             # next identification's odometry would use it (20 % off was seen).
-            self._learned_radius[here] = (active.r, active.radius_variance)
-        self._learn_boundary()
+            self.layers.learned[here] = (active.r, active.radius_variance)
+        drop = self.layers.refit(active, self._accepted, self._tracks, self._theta_now())
+        if drop is not None:
+            self._drop_layer_geometry(drop, self._times[-1] if self._times else 0.0)
         self.health.limits(self._active.e)
 
     def _strain_unsettled(self, theta: float, t: float) -> bool:
@@ -962,45 +874,14 @@ class LengthEstimator:
     def _layer_change(self, track: LengthTrack, theta: float, stamp: float,
                       residual: float) -> bool:
         """Without drum geometry: does a layer change since the last event explain a
-        residual too large for the current radius? The radius steps by one cable diameter at
-        an angle x between the last event (the anchor) and this one, with
-        residual = dr * (theta - x); if x falls there, the change is taken (the next events
-        confirm it, or they are rejected and the length is lost)."""
-        change = self._layer_step(track, theta, residual)
+        residual too large for the current radius? (``LayerModel.jump``)"""
+        change = self.layers.jump(track, theta, stamp, residual, self._travel, self._kf)
         if change is None:
             return False
-        x, dr = change
-        pitch = self.cable_diameter
-        noise = 3.0 * math.sqrt(2.0) * self.params.event_sigma
-        track.move_anchor(x, stamp, self._travel, self._kf)
-        track.jump_radius(dr, (noise / 3.0) ** 2, (0.1 * pitch) ** 2)
         if track is self._active:
             self.counters['layer_changes'] += 1
-            LOG.info('layer change detected at angle %.3f: radius %+.4f m', x, dr)
+            LOG.info('layer change detected at angle %.3f: radius %+.4f m', *change)
         return True
-
-    def _layer_step(self, track: LengthTrack, theta: float,
-                    residual: float) -> tuple[float, float] | None:
-        """(angle x, radius step dr) of a one-diameter layer change between the anchor and
-        ``theta`` that explains ``residual``, or None."""
-        moved = theta - track.theta_a
-        pitch = self.cable_diameter
-        noise = 3.0 * math.sqrt(2.0) * self.params.event_sigma
-        if abs(moved) * pitch + noise < abs(residual) or abs(moved) < 1e-9:
-            return None
-        dr = math.copysign(pitch, residual * moved)
-        x = theta - residual / dr
-        x = min(max(x, min(track.theta_a, theta)), max(track.theta_a, theta))
-        if abs(residual - dr * (theta - x)) > noise:
-            return None
-        return x, dr
-
-    def _far_from_bounds(self, track: LengthTrack, angle: float) -> bool:
-        """Is the length at ``angle`` further from every predicted layer change than their
-        uncertainty allows?"""
-        rho = track.predict(angle)
-        margin = 4.0 * math.sqrt(max(self._bound_var, default=0.0)) + 0.05
-        return all(abs(rho - b) > margin for b in track.bounds)
 
     def _drop_layer_geometry(self, reason: str, stamp: float) -> None:
         """The layer changes predicted from ``coiled_at_zero`` do not fit the events (a wrong
@@ -1015,20 +896,9 @@ class LengthEstimator:
                     'not used from now on, layer changes are learned from the events',
                     reason, p.coiled_at_zero if p.coiled_at_zero is not None else math.nan)
         self._last_reason = f'layer geometry dropped at t={stamp:.3f}: {reason}'
-        self._layer_bounds = []
-        self._bounds = []
-        self._bound_var = []
         self._kf = replace(p, radius_noise=max(p.radius_noise, p.radius_noise_no_layers))
-        self._learned_radius.clear()
         self._accepted.clear()
-        pitch = self.cable_diameter
-        for track in self._tracks:
-            track.crossing = None
-            self._track_bounds(track)
-            track.pos = 0
-            track.layer = 0
-            # The radius is no longer tied to a layer: it may be a diameter off.
-            track.widen_radius((0.1 * pitch) ** 2)
+        self.layers.drop(self._tracks, self._theta_now())
         self.geometry_dropped = True
 
     def _select_track(self, t: float) -> None:
@@ -1061,37 +931,6 @@ class LengthEstimator:
         # The lengths kept for learning layer changes came from the other model.
         self._accepted.clear()
         track.crossing = None
-
-    def _track_bounds(self, track: LengthTrack) -> None:
-        """Thresholds of the layer changes as lengths under the track's strain.
-
-        The drum holds material length, hence the strain. A change whose position is still
-        uncertain (never seen) is crossed in three radius steps at its terciles, so the
-        radius follows the expected one instead of betting on the predicted position.
-        """
-        scale = 1.0 + track.e
-        path = self.path_length
-        bounds: list[float] = []
-        steps: list[tuple[int, int, float]] = [(0, -1, 0.0)]
-        spread = self.params.blend_min
-        for i, b in enumerate(self._bounds):
-            rho = scale * (b + path) - path
-            sigma = math.sqrt(self._bound_var[i])
-            if sigma > spread:
-                for offset, fraction in ((0.97, 1.0 / 3.0), (0.0, 2.0 / 3.0), (-0.97, 1.0)):
-                    bounds.append(rho + offset * sigma)
-                    steps.append((i + 1 if fraction == 1.0 else -1, i, fraction))
-            else:
-                bounds.append(rho)
-                steps.append((i + 1, i, 1.0))
-        here, _, _ = track.steps[track.pos] if track.pos < len(track.steps) else (-1, 0, 0)
-        track.bounds = bounds
-        track.steps = steps
-        if here >= 0:
-            track.pos = next((p for p, st in enumerate(steps) if st[0] == here), 0)
-        elif self._angles:
-            rho = track.predict(self._angles[-1])
-            track.pos = sum(1 for b in bounds if rho < b)
 
     def _reject(self, t: float, sensor: int, mark: int, colour: int, rho: float,
                 residual: float, reason: str) -> None:
@@ -1160,52 +999,6 @@ class LengthEstimator:
         plain, strained = self._tracks
         return (self._active is plain and strained.misfits == 0 and strained.fits >= 2
                 and abs(strained.e) <= self.params.strain_max)
-
-    def _learn_boundary(self) -> None:
-        """After a layer change, refit where it was from the events on both sides."""
-        active = self._active
-        crossing = active.crossing
-        if crossing is None:
-            return
-        index, old = crossing
-        new = active.layer
-        side_new = [(th, rho) for th, rho, layer in self._accepted if layer == new]
-        side_old = [(th, rho) for th, rho, layer in self._accepted if layer == old]
-        if len(side_new) < 6:
-            return
-        active.crossing = None
-        if len(side_old) < 3:
-            return
-        r_old = self._learned_radius.get(old, (active.r, 0.0))[0]
-        r_new = active.r
-        if abs(r_new - r_old) < 0.2 * self.cable_diameter:
-            # The radius did not change where the geometry said the layer would.
-            self._drop_layer_geometry(
-                f'no layer change at the predicted {self._bounds[index]:.3f} m (radius '
-                f'{r_old:.5f} -> {r_new:.5f} m)', self._times[-1] if self._times else 0.0)
-            return
-        c_old = sum(rho - r_old * th for th, rho in side_old) / len(side_old)
-        c_new = sum(rho - r_new * th for th, rho in side_new) / len(side_new)
-        theta_fit = (c_old - c_new) / (r_new - r_old)
-        rho_fit = c_old + r_old * theta_fit
-        var_fit = (self.params.event_sigma ** 2 * (1.0 / len(side_old) + 1.0 / len(side_new))
-                   / (r_new - r_old) ** 2) * r_old * r_old
-        # Back to zero strain, where the layer changes are kept.
-        rho_fit = (rho_fit + self.path_length) / (1.0 + active.e) - self.path_length
-        prior = self._bounds[index]
-        var_prior = self._bound_var[index]
-        if abs(rho_fit - prior) > 4.0 * math.sqrt(var_prior + var_fit) + 0.05:
-            # Not proof against the geometry: a strained cable shifts the fit too.
-            LOG.warning('layer change %d refit at %.3f m, far from %.3f m: ignored', index,
-                        rho_fit, prior)
-            return
-        var = 1.0 / (1.0 / var_prior + 1.0 / var_fit)
-        self._bounds[index] = var * (prior / var_prior + rho_fit / var_fit)
-        self._bound_var[index] = var
-        for track in self._tracks:
-            self._track_bounds(track)
-        LOG.debug('layer change %d learned at %.4f m (+- %.4f)', index, self._bounds[index],
-                  math.sqrt(var))
 
     # Batch input -------------------------------------------------------------------------
     def feed(self, kinds: Any, stamps: Any, refs: Any, angles: Any, rows: Any) -> FeedResult:
