@@ -45,6 +45,7 @@ import numpy as np
 from cable_vernier.core.colors import ColourClassifier
 from cable_vernier.core.config import WinchConfig
 from cable_vernier.core.events import EventTable
+from cable_vernier.core.tracking.evidence import Evidence
 from cable_vernier.core.tracking.health import SensorHealth
 from cable_vernier.core.tracking.kalman import LengthTrack
 from cable_vernier.core.tracking.layers import LayerModel
@@ -180,11 +181,8 @@ class LengthEstimator:
         self.cable_diameter = config.drum.cable_diameter
         self.path_length = p.path_length if p.path_length is not None else self.h
         self.index = MarkIndex(config, EventTable.from_config(config))
-        # Log-likelihood of a seen colour given the predicted one: equal, or not (a misread
-        # spread over the palette's other colours; also when no mark is predicted).
-        m = min(max(p.misread, 1e-3), 0.5)
-        self._ll_same = math.log(1.0 - m)
-        self._ll_other = math.log(m / max(1, len(config.palette) - 1))
+        self.evidence = Evidence(self.index, len(config.palette), p.misread, p.confirm_events,
+                                 p.shift_alarm, p.shift_confirm)
         self.rho_min = self.index.rho_min
         self.rho_max = self.index.rho_max
         self.classifier = ColourClassifier(config.palette, self.sensors, p.background,
@@ -236,10 +234,7 @@ class LengthEstimator:
 
     def _clear_tracking(self) -> None:
         self._tracking = False        # the tracking filters run (confirming or tracking)
-        self._confirm_left = 0
-        self._confirm_reason = ''
-        self._settling = False        # confirmed; waiting for the strain to be known
-        self._settle_strain = True    # whether to wait for it (not after a tracked prior)
+        self.evidence.clear()
         self._events_tracked = 0
         self._tracks = [LengthTrack('no strain', False), LengthTrack('strain', True)]
         self._active = self._tracks[0]
@@ -247,8 +242,6 @@ class LengthEstimator:
         self._accepted: deque[tuple[float, float, int]] = deque(maxlen=24)
         self._far_steps: set[int] = set()   # sensors of rejected events fitting a far change
         self._doubt: tuple[float, float] | None = None   # (residual, travel) since then
-        # Colour log-likelihood of the tracked length shifted by k marks against it.
-        self._shift_llr = {k: 0.0 for k in range(1 - self.marks, self.marks) if k}
         self.health.clear_position()
 
     @property
@@ -301,14 +294,12 @@ class LengthEstimator:
         """Nats by which the colours seen since the length was identified (or set) favour it
         over its most likely whole-mark shift; NaN when not tracking. It drops the length
         at -shift_alarm, and an identification is published from +shift_confirm."""
-        if not self._tracking or not self._shift_llr:
-            return math.nan
-        return -max(self._shift_llr.values())
+        return self.evidence.margin if self._tracking else math.nan
 
     @property
     def confirming(self) -> bool:
         """A length was identified and waits for ``confirm_events`` events to fit it."""
-        return self._tracking and self._confirm_left > 0
+        return self._tracking and self.evidence.confirming
 
     @property
     def hypotheses_alive(self) -> int:
@@ -469,9 +460,7 @@ class LengthEstimator:
         if confirm and p.confirm_events > 0:
             # Identified: published once the next events fit it (a wrong identification, or
             # a strain that moved every event, shows there, not in the published length).
-            self._confirm_left = p.confirm_events
-            self._confirm_reason = reason
-            self._settle_strain = settle_strain
+            self.evidence.start(reason, settle_strain)
             LOG.info('length identified at t=%.3f (%s): confirming', stamp, reason)
             return
         self._transition(EstimatorState.TRACKING, reason, stamp)
@@ -549,7 +538,7 @@ class LengthEstimator:
                 t, ids = pending.popleft()
                 self._colour_at(t, ids)
             tracking = self._tracking
-        if tracking and not self._confirm_left:
+        if tracking and not self.evidence.left:
             track = self._active
             rho = track.predict(angle)
             health = self.health
@@ -583,7 +572,7 @@ class LengthEstimator:
         self._angles.append(angle)
         self._pending.clear()
         self.pulses.reset()
-        if self._tracking and not self._confirm_left:
+        if self._tracking and not self.evidence.left:
             self._lose(f'encoder jump of {dtheta:.3f} rad in {dt:.4f} s', stamp)
         elif self._tracking:
             self._unconfirmed('encoder jump while confirming', stamp)
@@ -599,7 +588,7 @@ class LengthEstimator:
         """Step the radius when the length crosses thresholds of layer changes."""
         active = track is self._active
         changes = self.layers.check_crossing(track, angle, self._times[-1], self._travel,
-                                             self._kf, active and not self._confirm_left)
+                                             self._kf, active and not self.evidence.left)
         if active:
             self.counters['layer_changes'] += changes
 
@@ -821,18 +810,14 @@ class LengthEstimator:
         self._events_out.append(VernierEvent(t, sensor, mark, colour, rho_event, res, True,
                                              'used'))
         self._events_tracked += 1
-        if self._confirm_left:
-            self._confirm_left -= 1
-            if not self._confirm_left and self._shift_unrefuted():
-                self._confirm_left = 1        # a whole-mark shift is not refuted yet
-            elif not self._confirm_left and not self._strain_unsettled(theta, t):
-                self._transition(EstimatorState.TRACKING,
-                                 f'{self._confirm_reason}, confirmed by '
-                                 f'{self.params.confirm_events} events', t)
+        evidence = self.evidence
+        if evidence.left and evidence.fitted() and not self._strain_unsettled(theta, t):
+            self._transition(EstimatorState.TRACKING, f'{evidence.reason}, confirmed by '
+                             f'{self.params.confirm_events} events', t)
         active = self._active
         here, _, _ = active.steps[active.pos]
         self._accepted.append((theta, active.rho_a, here))
-        if here >= 0 and not self._confirm_left:
+        if here >= 0 and not self.evidence.left:
             # Not from an unconfirmed identification: a wrong one (or a strained cable
             # under the strain-free model) fits its radius to the wrong events, and the
             # next identification's odometry would use it (20 % off was seen).
@@ -852,24 +837,13 @@ class LengthEstimator:
         """
         p = self.params
         plain, strained = self._tracks
-        if not self._settle_strain:
-            return False
-        var_strained = strained.variance(theta, self._travel, p.length_noise)
-        self._settling = True
-        if var_strained > p.declare_sigma ** 2:
-            self._confirm_left = 1
-            return True
-        if self._active is plain:
-            gap = plain.predict(theta) - strained.predict(theta)
-            var_plain = plain.variance(theta, self._travel, p.length_noise)
-            if abs(gap) > 3.0 * math.sqrt(var_strained + var_plain):
-                self._switch(strained, t, f'strain {strained.e:.2e} significant before the '
-                             'identified length was published')
-                # Confirmed by its own events first (_switch renews only a running count;
-                # this one had reached 0, and a 0 count publishes).
-                self._confirm_left = p.confirm_events
-                return True
-        return False
+        verdict = self.evidence.strain_verdict(plain, strained, self._active, theta,
+                                               self._travel, p.length_noise, p.declare_sigma)
+        if verdict == 'strain':
+            self._switch(strained, t, f'strain {strained.e:.2e} significant before the '
+                         'identified length was published')
+            self.evidence.start_strained()
+        return verdict != 'publish'
 
     def _layer_change(self, track: LengthTrack, theta: float, stamp: float,
                       residual: float) -> bool:
@@ -906,7 +880,7 @@ class LengthEstimator:
         plain, strained = self._tracks
         margin = self.params.strain_switch
         active = self._active
-        if self._confirm_left and not self._settling and active is plain:
+        if self.evidence.left and not self.evidence.settling and active is plain:
             # The first events after an identification confirm it with the strain-free
             # model alone: the strain model's wide prior (e L) would fit a wrong length
             # (one Vernier step off reads as 1 % strain at 40 m).
@@ -926,8 +900,7 @@ class LengthEstimator:
         LOG.info('tracking with the %s model at t=%.3f: %s', track.name, t, reason)
         self.counters['model_switches'] += 1
         self._active = track
-        if self._confirm_left:
-            self._confirm_left = self.params.confirm_events
+        self.evidence.renew()
         # The lengths kept for learning layer changes came from the other model.
         self._accepted.clear()
         track.crossing = None
@@ -940,7 +913,7 @@ class LengthEstimator:
         active = self._active
         if not self.health.ok(sensor - 1) or not active.reject_sensors:
             return
-        if self._confirm_left and active.rejects >= 2:
+        if self.evidence.left and active.rejects >= 2:
             if self._strain_explains_confirmation():
                 # A strained cable: its events sit e L from their nominal lengths, e.g.
                 # 2 cm apart per mark at 1 %, beyond the strain-free model's gate. The
@@ -949,16 +922,13 @@ class LengthEstimator:
                 # as a strain (e L trades against it).
                 self._switch(self._tracks[1], t, f'{active.rejects} events in a row fit only '
                              f'with strain {self._tracks[1].e:.2e} while confirming')
-                self._settling = True
+                self.evidence.settling = True
                 return
             self._unconfirmed(f'{active.rejects} events in a row do not fit', t)
             return
         if active.rejects >= self.params.lost_after and len(active.reject_sensors) >= 2:
             self._lose(f'{active.rejects} inconsistent events in a row from sensors '
                        f'{sorted(active.reject_sensors)}', t)
-
-    def _colour_ll(self, predicted: int | None, seen: int) -> float:
-        return self._ll_same if predicted == seen else self._ll_other
 
     def _shift_evidence(self, sensor: int, colour: int, theta: float, t: float) -> bool:
         """Add this event's colour evidence for the whole-mark shifts of the tracked length;
@@ -970,28 +940,20 @@ class LengthEstimator:
         one with probability alpha). Wrong lengths were published for 4-18 s.
         """
         active = self._active
-        rho = active.predict(theta)
-        own = self._colour_ll(self.index.colour_at(sensor, rho, active.e), colour)
-        llr = self._shift_llr
-        for shift in llr:
-            other = self.index.colour_at(sensor, rho + shift * self.dc, active.e)
-            llr[shift] += self._colour_ll(other, colour) - own
-        shift, worst = max(llr.items(), key=lambda kv: kv[1])
-        if self.params.shift_alarm <= 0 or worst < self.params.shift_alarm:
+        won = self.evidence.colours(sensor, colour, active.predict(theta), active.e)
+        if won is None:
             return False
+        shift, worst = won
         self.counters['events_rejected'] += 1
         reason = (f'the colours favour the length {shift * self.dc:+.1f} m away '
                   f'({shift:+d} marks) by {worst:.1f} nats')
         self._events_out.append(VernierEvent(t, sensor, 0, colour, math.nan, math.nan,
                                              False, reason))
-        if self._confirm_left:
+        if self.evidence.left:
             self._unconfirmed(reason, t)
         else:
             self._lose(reason, t)
         return True
-
-    def _shift_unrefuted(self) -> bool:
-        return any(v > -self.params.shift_confirm for v in self._shift_llr.values())
 
     def _strain_explains_confirmation(self) -> bool:
         """While confirming with the strain-free model: did the strain model fit every
