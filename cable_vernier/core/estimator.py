@@ -45,6 +45,7 @@ import numpy as np
 from cable_vernier.core.colors import ColourClassifier
 from cable_vernier.core.config import WinchConfig
 from cable_vernier.core.events import EventTable
+from cable_vernier.core.initialization import make_filter
 from cable_vernier.core.tracking.evidence import Evidence
 from cable_vernier.core.tracking.health import SensorHealth
 from cable_vernier.core.tracking.kalman import LengthTrack
@@ -105,65 +106,6 @@ class VernierEvent:
     residual: float                   # m, rho minus the prediction before the update
     accepted: bool
     reason: str = ''                  # why it was rejected / what it was used for
-
-
-class _SimpleInitFilter:
-    """Fallback identification (used only if core.initialization is missing or fails).
-
-    Elimination on (sensor, colour) of successive events, hypotheses snapped to the table.
-    """
-
-    def __init__(self, config: WinchConfig, table: dict, odometry_sigma_rel: float) -> None:
-        self.table = table
-        self.rel = odometry_sigma_rel
-        self.reset()
-
-    def reset(self) -> None:
-        self._hyp: list[float] | None = None   # offsets: length = offset + travel
-        self._travel = 0.0
-        self._events = 0
-        self._first_travel = 0.0
-
-    def on_odometry(self, travel: float) -> None:
-        self._travel = travel
-
-    def on_event(self, travel: float, sensor: int, colour: int) -> None:
-        self._travel = travel
-        rhos = self.table.get((sensor, colour), ([], []))[0]
-        if self._hyp is None:
-            self._hyp = [r - travel for r in rhos]
-            self._first_travel = travel
-            self._events = 1
-            return
-        tol = 0.03 + self.rel * abs(travel - self._first_travel)
-        kept = []
-        for offset in self._hyp:
-            predicted = offset + travel
-            best = min(rhos, key=lambda r: abs(r - predicted), default=None)
-            if best is not None and abs(best - predicted) <= tol:
-                kept.append(best - travel)
-        self._hyp = kept
-        self._events += 1
-
-    @property
-    def identified(self) -> bool:
-        return self._hyp is not None and len(self._hyp) == 1 and self._events >= 3
-
-    @property
-    def failed(self) -> bool:
-        return self._hyp is not None and not self._hyp
-
-    def length(self) -> float | None:
-        return self._hyp[0] + self._travel if self.identified else None
-
-    def sigma(self) -> float | None:
-        return 0.005 if self.identified else None
-
-    def hypotheses(self) -> list:
-        return list(self._hyp or [])
-
-    def initial_length(self) -> float | None:
-        return self._hyp[0] if self.identified else None
 
 
 class LengthEstimator:
@@ -394,9 +336,7 @@ class LengthEstimator:
         LOG.info('estimator %s -> %s at t=%.3f: %s', old.value, new.value, stamp, reason)
 
     def _start_filter(self, stamp: float, reason: str) -> None:
-        self._filter = self._make_filter()
-        self._filter_origin = self._angles[-1] if self._angles else 0.0
-        self._filter_fed = 0.0
+        self._new_filter()
         self._transition(EstimatorState.INITIALIZING, reason, stamp)
 
     def _odometry_radius(self) -> float:
@@ -426,17 +366,16 @@ class LengthEstimator:
             theta = self._angles[-1] if self._angles else angle
             kwargs['prior_length'] = length + self._odometry_radius() * (theta - angle)
             kwargs['prior_sigma'] = sigma
-        try:
-            from cable_vernier.core.initialization import make_filter
-        except ImportError:
-            make_filter = None
-        if make_filter is not None:
-            try:
-                return make_filter(p.init_method, self.config, **kwargs)
-            except Exception as exc:  # noqa: BLE001 - a foreign module: fall back, loudly
-                LOG.warning('initialization filter %r unavailable (%s); using the fallback',
-                            p.init_method, exc)
-        return _SimpleInitFilter(self.config, self.index.by_key, p.odometry_sigma_rel)
+        return make_filter(p.init_method, self.config, **kwargs)
+
+    def _new_filter(self, origin: float | None = None) -> None:
+        """A fresh identification filter, its odometry counted from drum angle ``origin``
+        (default: the latest encoder angle, 0 before any)."""
+        self._filter = self._make_filter()
+        if origin is None:
+            origin = self._angles[-1] if self._angles else 0.0
+        self._filter_origin = origin
+        self._filter_fed = 0.0
 
     def _start_tracking(self, length: float, sigma: float, theta: float, stamp: float,
                         reason: str, lever: float = 0.0, confirm: bool = False,
@@ -469,9 +408,7 @@ class LengthEstimator:
         """The identified length did not survive its confirmation: identify again."""
         self.counters['init_restarts'] += 1
         self._clear_tracking()
-        self._filter = self._make_filter()
-        self._filter_origin = self._angles[-1] if self._angles else 0.0
-        self._filter_fed = 0.0
+        self._new_filter()
         self._transition(EstimatorState.INITIALIZING, f'identification not confirmed: {reason}',
                          stamp)
 
@@ -479,9 +416,7 @@ class LengthEstimator:
         self.counters['lost'] += 1
         self._last_length = self.length
         self._clear_tracking()
-        self._filter = self._make_filter()
-        self._filter_origin = self._angles[-1] if self._angles else 0.0
-        self._filter_fed = 0.0
+        self._new_filter()
         self._transition(EstimatorState.LOST, reason, stamp)
 
     # Encoder -----------------------------------------------------------------------------
@@ -559,8 +494,9 @@ class LengthEstimator:
                     self._filter.on_odometry(travel)
                 except Exception as exc:  # noqa: BLE001 - foreign filter: never crash
                     LOG.warning('initialization filter failed on odometry: %s', exc)
-                    self._filter = self._make_filter()
-                    self._filter_origin = angle
+                    self._new_filter(angle)
+                    # As it always was: the odometry fed so far is kept (not 0.0).
+                    self._filter_fed = travel
         return None
 
     def _encoder_jump(self, stamp: float, angle: float, dtheta: float, dt: float) -> None:
@@ -579,9 +515,7 @@ class LengthEstimator:
         elif self.state != EstimatorState.UNINITIALIZED:
             # Odometry since the filter started is meaningless now: start it again.
             self.counters['init_restarts'] += 1
-            self._filter = self._make_filter()
-            self._filter_origin = angle
-            self._filter_fed = 0.0
+            self._new_filter()
             self._transition(self.state, 'encoder jump: identification restarted', stamp)
 
     def _cross_layers(self, track: LengthTrack, angle: float) -> None:
@@ -719,9 +653,7 @@ class LengthEstimator:
                                  'events', lever, confirm=True)
         elif failed:
             self.counters['init_restarts'] += 1
-            self._filter = self._make_filter()
-            self._filter_origin = self._angles[-1]
-            self._filter_fed = 0.0
+            self._new_filter()
             self._transition(EstimatorState.INITIALIZING,
                              'identification failed (no consistent hypothesis): restarted', t)
 
