@@ -1,8 +1,9 @@
 """Colour pulses: per sensor, a mark seen from its rising to its falling edge -> one event.
 
-A colour reading at time t is placed on the drum at the encoder angle interpolated there
-(``angle_at``). A pulse opens when a sensor sees a colour and closes when it sees another
-(or none); its event is at the centre of its edges,
+A reading is classified (``classify``: RGB rows by the colour classifier, or class ids as
+given) into one class id per sensor, 0 for no mark, and placed on the drum at the encoder
+angle interpolated at its time (``angle_at``). A pulse opens when a sensor sees a colour
+and closes when it sees another (or none); its event is at the centre of its edges,
 
     theta_c = (theta_rise + theta_fall) / 2,   t_c = (t_rise + t_fall) / 2,
 
@@ -22,9 +23,34 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass, field
 import math
-from typing import NamedTuple, Union
+from typing import Any, NamedTuple, Union
+
+import numpy as np
+
+from cable_vernier.core.colors import ColourClassifier
 
 TWO_PI = 2.0 * math.pi
+
+
+def classify(classifier: ColourClassifier, sensors: int, readings: Any
+             ) -> tuple[list[int] | None, int]:
+    """Class ids of one reading ((sensors, 3) RGB 0..255, or (sensors,) ids) and how many
+    ids were bad; None when the reading is not one of those."""
+    if not isinstance(readings, np.ndarray):
+        try:
+            readings = np.asarray(readings)
+        except Exception:  # noqa: BLE001 - anything unconvertible is bad input
+            return None, 0
+    shape = readings.shape
+    if readings.dtype.kind not in 'ui':
+        return None, 0
+    if len(shape) == 2 and shape == (sensors, 3):
+        if readings.dtype != np.uint8 and (readings.min() < 0 or readings.max() > 255):
+            return None, 0
+        return classifier.classify_rgb(readings.tolist()), 0
+    if len(shape) == 1 and shape[0] == sensors:
+        return classifier.classify_ids(readings.tolist())
+    return None, 0
 
 
 def angle_at(times: deque[float], angles: deque[float], t: float) -> float | None:

@@ -1,0 +1,847 @@
+"""LengthEstimator: one winch's cable length, the state machine composing the parts.
+
+    uninitialized -> initializing -> tracking -> lost (-> initializing again)
+
+Every transition is logged with its reason (``transitions``). Initializing: the encoder
+odometry (travel = (theta - theta_0) r_odo, fed every 2 mm, only up to the colour stream's
+time) and the events go to an identification filter (``core.initialization``); its length
+is snapped to the event's table length and brought to now. Tracking: two length tracks
+(``kalman``), strain fixed at 0 and estimated; each event is matched to the nearest table
+event of its colour (``mark_index``) and gated,
+
+    |y| <= gate = min(gate_max_fraction dc, max(gate_min, gate_sigmas sqrt(S))),
+
+the event log-likelihoods (forgotten by score_memory per event) choose the track giving the
+length: the strain model once it wins by strain_switch nats, the plain one again within
+1 nat. ``lost_after`` rejections in a row from 2 sensors lose the length. An identified
+length is published once confirmed (``evidence``). Layers: ``layers``; sensor health:
+``health``; colour pulses: ``pulses``; parameters: ``params``.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import replace
+import logging
+import math
+from typing import Any
+
+import numpy as np
+
+from cable_vernier.core.colors import ColourClassifier
+from cable_vernier.core.config import WinchConfig
+from cable_vernier.core.events import EventTable
+from cable_vernier.core.initialization import make_filter
+from cable_vernier.core.tracking.evidence import Evidence
+from cable_vernier.core.tracking.health import SensorHealth
+from cable_vernier.core.tracking.kalman import LengthTrack
+from cable_vernier.core.tracking.layers import LayerModel
+from cable_vernier.core.tracking.mark_index import MarkIndex
+from cable_vernier.core.tracking.params import EstimatorParams
+from cable_vernier.core.tracking.outputs import (EstimatorState, FeedResult, LengthSample,
+                                                 VernierEvent)
+from cable_vernier.core.tracking.pulses import (angle_at, classify, PulseDetector, PulseEnd,
+                                                Stuck)
+
+LOG = logging.getLogger(__name__)
+
+
+class LengthEstimator:
+    """One winch's cable length from the drum angle and the colour sensors."""
+
+    def __init__(self, config: WinchConfig, params: EstimatorParams | None = None) -> None:
+        self.config = config
+        self.params = p = params if params is not None else EstimatorParams()
+        self.sensors = config.mast.sensors
+        self.marks = config.cable.marks
+        self.dc = float(config.cable.mark_spacing)
+        self.h = float(config.mast.height)
+        self.mark_width = float(config.cable.mark_width)
+        self.nominal_radius = config.drum.radius
+        self.cable_diameter = config.drum.cable_diameter
+        self.path_length = p.path_length if p.path_length is not None else self.h
+        self.index = MarkIndex(config, EventTable.from_config(config))
+        self.evidence = Evidence(self.index, len(config.palette), p.misread, p.confirm_events,
+                                 p.shift_alarm, p.shift_confirm)
+        self.rho_min = self.index.rho_min
+        self.rho_max = self.index.rho_max
+        self.classifier = ColourClassifier(config.palette, self.sensors, p.background,
+                                           p.colour_enter, p.colour_leave)
+        self.layers = LayerModel(config.drum, p.coiled_at_zero, self.path_length,
+                                 p.boundary_sigma, p.radius_sigma_rel, p.blend_min,
+                                 p.event_sigma)
+        # What the tracking filters use: the radius walks faster without layer geometry.
+        self._kf = (p if self.layers.nominal
+                    else replace(p, radius_noise=max(p.radius_noise, p.radius_noise_no_layers)))
+        self._gate_max = p.gate_max_fraction * self.dc
+        self.transitions: list[tuple[float, str, str, str]] = []
+        self.counters: dict[str, int] = {}
+        # coiled_at_zero given but contradicted by the events (kept across resets)
+        self.pulses = PulseDetector(self.sensors, self.mark_width, self.nominal_radius,
+                                    config.drum.counts_per_rev)
+        self.geometry_dropped = False
+        self.reset()
+
+    # Public API --------------------------------------------------------------------------
+    def reset(self) -> None:
+        p = self.params
+        self.state = EstimatorState.UNINITIALIZED
+        self.counters = {k: 0 for k in (
+            'encoder_samples', 'colour_readings', 'events_used', 'events_rejected',
+            'events_during_init', 'pulses_discarded', 'bad_input', 'colour_too_old',
+            'colour_dropped', 'encoder_jumps', 'lost', 'init_restarts', 'layer_changes',
+            'sensor_failures', 'model_switches')}
+        self._times: deque[float] = deque(maxlen=p.encoder_buffer)
+        self._angles: deque[float] = deque(maxlen=p.encoder_buffer)
+        self._pending: deque[tuple[float, Any]] = deque()
+        self._last_colour_stamp = -math.inf
+        self.pulses.reset()
+        self._events_out: list[VernierEvent] = []
+        self.classifier.reset()
+        self._filter: Any = None
+        self._filter_origin = 0.0
+        self._filter_fed = 0.0
+        self._prior: tuple[float, float, float] | None = None
+        self.layers.reset()
+        self.health = SensorHealth(self.sensors, self.index, p.health_margin, p.dead_after,
+                                   self.mark_width, self.counters)
+        self._clear_tracking()
+        self._velocity = 0.0
+        self._last_reason = ''
+        self._last_length: float | None = None
+        self._anchor_at_first_sample = False
+        self._odo_radius = self._choose_odometry_radius()
+
+    def _clear_tracking(self) -> None:
+        self._tracking = False        # the tracking filters run (confirming or tracking)
+        self.evidence.clear()
+        self._events_tracked = 0
+        self._tracks = [LengthTrack('no strain', False), LengthTrack('strain', True)]
+        self._active = self._tracks[0]
+        self._travel = 0.0            # m of cable travelled in total while tracking
+        self._accepted: deque[tuple[float, float, int]] = deque(maxlen=24)
+        self._far_steps: set[int] = set()   # sensors of rejected events fitting a far change
+        self._doubt: tuple[float, float] | None = None   # (residual, travel) since then
+        self.health.clear_position()
+
+    @property
+    def _r(self) -> float:
+        return self._active.r
+
+    @property
+    def _layer(self) -> int:
+        return self._active.layer
+
+    @property
+    def length(self) -> float | None:
+        if self.state != EstimatorState.TRACKING or not self._times:
+            return None
+        return self._active.predict(self._angles[-1])
+
+    @property
+    def sigma(self) -> float | None:
+        if self.state != EstimatorState.TRACKING or not self._times:
+            return None
+        return self._sigma_at(self._angles[-1])
+
+    @property
+    def radius(self) -> float | None:
+        """Drum radius of the current layer (strain removed), m."""
+        if self.state != EstimatorState.TRACKING:
+            return None
+        return self._active.r / (1.0 + self._active.e)
+
+    @property
+    def strain(self) -> float | None:
+        """Estimated cable strain (from the strain model, whether or not it is in use)."""
+        if self.state != EstimatorState.TRACKING:
+            return None
+        return self._tracks[1].e
+
+    @property
+    def strain_sigma(self) -> float | None:
+        if self.state != EstimatorState.TRACKING:
+            return None
+        return math.sqrt(max(self._tracks[1].strain_variance, 0.0))
+
+    @property
+    def strain_compensated(self) -> bool:
+        """Whether the strain model is the one giving the length (strain significant)."""
+        return self.state == EstimatorState.TRACKING and self._active.strain
+
+    @property
+    def shift_margin(self) -> float:
+        """Nats by which the colours seen since the length was identified (or set) favour it
+        over its most likely whole-mark shift; NaN when not tracking. It drops the length
+        at -shift_alarm, and an identification is published from +shift_confirm."""
+        return self.evidence.margin if self._tracking else math.nan
+
+    @property
+    def confirming(self) -> bool:
+        """A length was identified and waits for ``confirm_events`` events to fit it."""
+        return self._tracking and self.evidence.confirming
+
+    @property
+    def hypotheses_alive(self) -> int:
+        if self.state == EstimatorState.TRACKING:
+            return 1
+        if self._filter is None:
+            return 0
+        try:
+            return len(self._filter.hypotheses())
+        except Exception:  # noqa: BLE001 - diagnostics only
+            return 0
+
+    def sensor_health(self) -> list[str]:
+        return list(self.health.state)
+
+    def pop_events(self) -> list[VernierEvent]:
+        out = self._events_out
+        self._events_out = []
+        return out
+
+    def layer_model(self) -> dict[str, list[float]]:
+        """Layer changes (m of cable length, learned where seen) and learned radii (m)."""
+        layers = self.layers
+        return {'bounds': list(layers.bounds),
+                'bound_sigma': [math.sqrt(v) for v in layers.bound_var],
+                'radii': [layers.learned.get(i, (math.nan, 0.0))[0]
+                          for i in range(len(layers.bounds) + 1)]}
+
+    def status(self) -> dict[str, str | float | int]:
+        out: dict[str, str | float | int] = {
+            'state': self.state.value, 'reason': self._last_reason}
+        length = self.length
+        out['length'] = length if length is not None else math.nan
+        sigma = self.sigma
+        out['sigma'] = sigma if sigma is not None else math.nan
+        radius = self.radius
+        out['radius'] = radius if radius is not None else math.nan
+        strain = self.strain
+        out['strain'] = strain if strain is not None else math.nan
+        out['strain_compensated'] = int(self.strain_compensated)
+        out['layer'] = self._layer
+        out['layer_geometry'] = ('dropped' if self.geometry_dropped
+                                 else 'predicted' if self.layers.nominal else 'learned')
+        out['confirming'] = int(self.confirming)
+        out['shift_margin'] = self.shift_margin
+        out['hypotheses_alive'] = self.hypotheses_alive
+        for i, h in enumerate(self.health.state):
+            out[f'sensor_{i + 1}'] = h
+        out.update(self.counters)
+        return out
+
+    def set_length(self, length: float, sigma: float = 0.001) -> None:
+        """Manual initialization: the length now (at the latest encoder sample)."""
+        if not (isinstance(length, (int, float)) and isinstance(sigma, (int, float))
+                and math.isfinite(length) and math.isfinite(sigma) and sigma > 0):
+            self.counters['bad_input'] += 1
+            return
+        theta = self._angles[-1] if self._angles else 0.0
+        t = self._times[-1] if self._times else 0.0
+        self._start_tracking(float(length), float(sigma), theta, t, 'set_length')
+        # Before any encoder sample the length is the one at the first sample.
+        self._anchor_at_first_sample = not self._angles
+
+    def set_prior(self, length: float, sigma: float, angle: float) -> None:
+        """Warm start: the length was ``length`` +- ``sigma`` at drum angle ``angle``."""
+        if not all(isinstance(v, (int, float)) and math.isfinite(v)
+                   for v in (length, sigma, angle)) or not sigma > 0:
+            self.counters['bad_input'] += 1
+            return
+        if sigma <= self.params.prior_track_sigma:
+            t = self._times[-1] if self._times else 0.0
+            r, _ = self.layers.prior(self.layers.layer_of(length))
+            theta = self._angles[-1] if self._angles else angle
+            # Tracked from the prior but published only once events fit it: a state file
+            # goes stale when the drum turned while the node was down (0.3 m off was
+            # published for seconds before the length was lost).
+            self._start_tracking(length + r * (theta - angle), sigma, theta, t, 'prior',
+                                 confirm=True, settle_strain=False)
+            return
+        self._prior = (length, sigma, angle)
+        if self._angles:
+            self._start_filter(self._times[-1], 'prior given')
+
+    # Transitions -------------------------------------------------------------------------
+    def _transition(self, new: EstimatorState, reason: str, stamp: float) -> None:
+        old = self.state
+        self.state = new
+        self._last_reason = reason
+        self.transitions.append((stamp, old.value, new.value, reason))
+        if len(self.transitions) > 1000:
+            del self.transitions[:500]
+        LOG.info('estimator %s -> %s at t=%.3f: %s', old.value, new.value, stamp, reason)
+
+    def _start_filter(self, stamp: float, reason: str) -> None:
+        self._new_filter()
+        self._transition(EstimatorState.INITIALIZING, reason, stamp)
+
+    def _odometry_radius(self) -> float:
+        """Radius for the identification filter's odometry (cached per filter)."""
+        return self._odo_radius
+
+    def _choose_odometry_radius(self) -> float:
+        """The layer of the last known length if any (after a loss the cable is still
+        about there), else the mid-range layer; without drum geometry, the last learned
+        radius, else the nominal one a layer up."""
+        if not self.layers.bounds:
+            if 0 in self.layers.learned:
+                return self.layers.learned[0][0]
+            return self.nominal_radius + self.cable_diameter
+        where = (self._last_length if self._last_length is not None
+                 else 0.5 * (self.rho_min + self.rho_max))
+        return self.layers.prior(self.layers.layer_of(where))[0]
+
+    def _make_filter(self) -> Any:
+        p = self.params
+        self._odo_radius = self._choose_odometry_radius()
+        kwargs: dict[str, Any] = {'misread': p.misread, 'miss': p.miss,
+                                  'spurious': p.spurious,
+                                  'odometry_sigma_rel': p.odometry_sigma_rel}
+        if self._prior is not None:
+            length, sigma, angle = self._prior
+            theta = self._angles[-1] if self._angles else angle
+            kwargs['prior_length'] = length + self._odometry_radius() * (theta - angle)
+            kwargs['prior_sigma'] = sigma
+        return make_filter(p.init_method, self.config, **kwargs)
+
+    def _new_filter(self, origin: float | None = None) -> None:
+        """A fresh identification filter, its odometry counted from drum angle ``origin``
+        (default: the latest encoder angle, 0 before any)."""
+        self._filter = self._make_filter()
+        if origin is None:
+            origin = self._angles[-1] if self._angles else 0.0
+        self._filter_origin = origin
+        self._filter_fed = 0.0
+
+    def _start_tracking(self, length: float, sigma: float, theta: float, stamp: float,
+                        reason: str, lever: float = 0.0, confirm: bool = False,
+                        settle_strain: bool = True) -> None:
+        p = self.params
+        self._clear_tracking()
+        self._tracking = True
+        layer = self.layers.layer_of(length)
+        r, var_r = self.layers.prior(layer)
+        for track in self._tracks:
+            track.start(length, sigma * sigma, theta, stamp, r, var_r, p.strain_sigma ** 2,
+                        0.0, layer, lever)
+            self.layers.track_bounds(track, self._theta_now())
+            track.pos = sum(1 for b in track.bounds if length < b)
+            here, _, _ = track.steps[track.pos]
+            if here < 0:
+                track.set_radius(*self.layers.step_radius(track.pos, track))
+        self._filter = None
+        self._prior = None
+        self.health.place(length, self._active.e)
+        if confirm and p.confirm_events > 0:
+            # Identified: published once the next events fit it (a wrong identification, or
+            # a strain that moved every event, shows there, not in the published length).
+            self.evidence.start(reason, settle_strain)
+            LOG.info('length identified at t=%.3f (%s): confirming', stamp, reason)
+            return
+        self._transition(EstimatorState.TRACKING, reason, stamp)
+
+    def _unconfirmed(self, reason: str, stamp: float) -> None:
+        """The identified length did not survive its confirmation: identify again."""
+        self.counters['init_restarts'] += 1
+        self._clear_tracking()
+        self._new_filter()
+        self._transition(EstimatorState.INITIALIZING, f'identification not confirmed: {reason}',
+                         stamp)
+
+    def _lose(self, reason: str, stamp: float) -> None:
+        self.counters['lost'] += 1
+        self._last_length = self.length
+        self._clear_tracking()
+        self._new_filter()
+        self._transition(EstimatorState.LOST, reason, stamp)
+
+    # Encoder -----------------------------------------------------------------------------
+    def on_encoder(self, stamp: float, angle: float) -> LengthSample | None:
+        try:
+            stamp = float(stamp)
+            angle = float(angle)
+        except (TypeError, ValueError):
+            self.counters['bad_input'] += 1
+            return None
+        if not (math.isfinite(stamp) and math.isfinite(angle)):
+            self.counters['bad_input'] += 1
+            return None
+        times = self._times
+        if times:
+            last_t = times[-1]
+            if stamp <= last_t:
+                self.counters['bad_input'] += 1
+                return None
+            dt = stamp - last_t
+            dtheta = angle - self._angles[-1]
+            if abs(dtheta) > self.params.max_velocity * dt + self.params.jump_tolerance:
+                self._encoder_jump(stamp, angle, dtheta, dt)
+                return None
+            self._velocity = 0.8 * self._velocity + 0.2 * dtheta / dt
+        else:
+            dtheta = 0.0
+        times.append(stamp)
+        self._angles.append(angle)
+        self.counters['encoder_samples'] += 1
+        if self._anchor_at_first_sample:
+            self._anchor_at_first_sample = False
+            for track in self._tracks:
+                track.theta_a = angle
+                track.t_a = stamp
+        state = self.state
+        if state is EstimatorState.UNINITIALIZED:
+            self._start_filter(stamp, 'first encoder sample')
+            state = self.state
+        tracking = self._tracking
+        if tracking:
+            self._travel += abs(dtheta) * self._active.r
+            if self.layers.bounds:
+                for track in self._tracks:
+                    bounds = track.bounds
+                    pos = track.pos
+                    rho = track.predict(angle)
+                    if ((pos < len(bounds) and rho < bounds[pos])
+                            or (pos > 0 and rho > bounds[pos - 1])):
+                        self._cross_layers(track, angle)
+        pending = self._pending
+        if pending:
+            while pending and pending[0][0] <= stamp:
+                t, ids = pending.popleft()
+                self._colour_at(t, ids)
+            tracking = self._tracking
+        if tracking and not self.evidence.left:
+            track = self._active
+            rho = track.predict(angle)
+            health = self.health
+            if not health.lo <= rho <= health.hi:
+                health.check(rho, track.e, self._travel)
+            return LengthSample(stamp, rho, track.r * self._velocity, self._sigma_at(angle))
+        if self._filter is not None and not self.pulses.on:
+            # Odometry only up to the colour stream's time and never inside a pulse, so an
+            # event (a pulse centre, in the past) never goes back on the filter's travel.
+            if self._last_colour_stamp < stamp:
+                angle = angle_at(self._times, self._angles, self._last_colour_stamp)
+                if angle is None:
+                    return None
+            travel = (angle - self._filter_origin) * self._odometry_radius()
+            if abs(travel - self._filter_fed) > 0.002:
+                self._filter_fed = travel
+                try:
+                    self._filter.on_odometry(travel)
+                except Exception as exc:  # noqa: BLE001 - foreign filter: never crash
+                    LOG.warning('initialization filter failed on odometry: %s', exc)
+                    self._new_filter(angle)
+                    # As it always was: the odometry fed so far is kept (not 0.0).
+                    self._filter_fed = travel
+        return None
+
+    def _encoder_jump(self, stamp: float, angle: float, dtheta: float, dt: float) -> None:
+        self.counters['encoder_jumps'] += 1
+        # Angles before the jump are not comparable with those after it.
+        self._times.clear()
+        self._angles.clear()
+        self._times.append(stamp)
+        self._angles.append(angle)
+        self._pending.clear()
+        self.pulses.reset()
+        if self._tracking and not self.evidence.left:
+            self._lose(f'encoder jump of {dtheta:.3f} rad in {dt:.4f} s', stamp)
+        elif self._tracking:
+            self._unconfirmed('encoder jump while confirming', stamp)
+        elif self.state != EstimatorState.UNINITIALIZED:
+            # Odometry since the filter started is meaningless now: start it again.
+            self.counters['init_restarts'] += 1
+            self._new_filter()
+            self._transition(self.state, 'encoder jump: identification restarted', stamp)
+
+    def _cross_layers(self, track: LengthTrack, angle: float) -> None:
+        """Step the radius when the length crosses thresholds of layer changes."""
+        active = track is self._active
+        changes = self.layers.check_crossing(track, angle, self._times[-1], self._travel,
+                                             self._kf, active and not self.evidence.left)
+        if active:
+            self.counters['layer_changes'] += changes
+
+    def _theta_now(self) -> float | None:
+        return self._angles[-1] if self._angles else None
+
+    def _sigma_at(self, theta: float) -> float:
+        var = self._active.variance(theta, self._travel, self.params.length_noise)
+        if self._doubt is not None:
+            residual, since = self._doubt
+            doubt = residual + self.cable_diameter / self._active.r * abs(self._travel - since)
+            var += doubt * doubt
+        return math.sqrt(var) if var > 0.0 else 0.0
+
+    # Sensor health -----------------------------------------------------------------------
+    # Colour readings ---------------------------------------------------------------------
+    def on_colours(self, stamp: float, readings: Any) -> None:
+        try:
+            stamp = float(stamp) - self.params.colour_latency
+        except (TypeError, ValueError):
+            self.counters['bad_input'] += 1
+            return
+        if not math.isfinite(stamp) or stamp <= self._last_colour_stamp:
+            self.counters['bad_input'] += 1
+            return
+        ids, bad = classify(self.classifier, self.sensors, readings)
+        if bad:
+            self.counters['bad_input'] += bad
+        if ids is None:
+            self.counters['bad_input'] += 1
+            return
+        self._last_colour_stamp = stamp
+        self.counters['colour_readings'] += 1
+        if self._times and stamp <= self._times[-1]:
+            self._colour_at(stamp, ids)
+            return
+        if len(self._pending) >= self.params.colour_buffer:
+            self._pending.popleft()
+            self.counters['colour_dropped'] += 1
+        self._pending.append((stamp, ids))
+
+    def _colour_at(self, t: float, ids: list[int]) -> None:
+        if not self.pulses.on and not any(ids):
+            return                    # the common case: no mark anywhere, nothing open
+        theta = angle_at(self._times, self._angles, t)
+        if theta is None:
+            self.counters['colour_too_old'] += 1
+            return
+        radius = self._r if self._tracking else self._odometry_radius()
+        max_angle = (self.params.stuck_travel + self.mark_width) / radius
+        for found in self.pulses.reading(t, theta, ids, max_angle, self._times, self._angles):
+            if isinstance(found, Stuck):
+                self.health.set(found.k, 'stuck', found.reason)
+            else:
+                self._end_pulse(found)
+
+    def _end_pulse(self, end: PulseEnd) -> None:
+        k = end.k
+        if end.void != 'stuck':
+            # The sensor sees marks: an event discarded below (no motion, a reversal inside
+            # the mark) is not a missed one.
+            self.health.saw_mark(k, self._travel)
+        if end.void:
+            self.counters['pulses_discarded'] += 1
+            if end.void == 'no motion':
+                self.health.set(k, 'stuck', 'mark appeared without drum motion')
+            return
+        self._on_event(end.stamp, k + 1, end.colour, end.theta)
+
+    # Events ------------------------------------------------------------------------------
+    def _on_event(self, t: float, sensor: int, colour: int, theta: float) -> None:
+        state = self.state
+        if self._tracking:
+            self._track_event(t, sensor, colour, theta)
+            return
+        if self._filter is None:
+            return
+        self.counters['events_during_init'] += 1
+        travel = (theta - self._filter_origin) * self._odometry_radius()
+        try:
+            self._filter.on_event(travel, sensor, colour)
+            identified = self._filter.identified
+            failed = self._filter.failed
+        except Exception as exc:  # noqa: BLE001 - foreign filter: never crash
+            LOG.warning('initialization filter failed on an event: %s', exc)
+            identified, failed = False, True
+        if state == EstimatorState.LOST:
+            self._transition(EstimatorState.INITIALIZING, 'first event after loss', t)
+        self._events_out.append(VernierEvent(t, sensor, 0, colour, math.nan, math.nan, False,
+                                             'initializing'))
+        if identified:
+            length = self._filter.length()
+            sigma = self._filter.sigma()
+            if length is None or not math.isfinite(length):
+                return
+            # The filter's length is at its latest travel, this event's: snap it to the
+            # event's exact length (the filter's may carry odometry error from an older
+            # anchor), then bring it to now.
+            sigma = max(sigma or 0.0, self.params.event_sigma)
+            rhos = self.index.by_key.get((sensor, colour), ([], []))[0]
+            nearest = min(rhos, key=lambda r: abs(r - length), default=None)
+            if nearest is not None and abs(nearest - length) <= 3.0 * sigma + 0.01:
+                length, sigma = nearest, self.params.event_sigma
+            theta_now = self._angles[-1]
+            length += (theta_now - theta) * self.layers.prior(self.layers.layer_of(length))[0]
+            # Distance from B of the mark that gave the length (eq. 3), for the strain.
+            lever = self.index.lever_at(length, sensor)
+            self._start_tracking(length, sigma, theta_now, self._times[-1],
+                                 f'identified after {self.counters["events_during_init"]} '
+                                 'events', lever, confirm=True)
+        elif failed:
+            self.counters['init_restarts'] += 1
+            self._new_filter()
+            self._transition(EstimatorState.INITIALIZING,
+                             'identification failed (no consistent hypothesis): restarted', t)
+
+    def _match(self, track: LengthTrack, theta: float, rhos: list[float], marks: list[int]
+               ) -> tuple[int, float, float, float, float]:
+        """Nearest candidate for a track: (index, L, residual, variance, gate)."""
+        p = self.params
+        best, _ = self.index.nearest(rhos, marks, track.e, track.predict(theta))
+        L = self.index.lever(marks[best])
+        res, s = track.innovation(theta, rhos[best], L, self._travel, self._kf)
+        gate = min(self._gate_max, max(p.gate_min, p.gate_sigmas * math.sqrt(max(s, 1e-12))))
+        return best, L, res, s, gate
+
+    def _track_event(self, t: float, sensor: int, colour: int, theta: float) -> None:
+        p = self.params
+        k = sensor - 1
+        self.health.saw_mark(k, self._travel)
+        candidates = self.index.by_key.get((sensor, colour))
+        if not candidates:
+            self._reject(t, sensor, 0, colour, math.nan, math.nan, 'no such event')
+            return
+        rhos, marks = candidates
+        healthy = self.health.ok(k)
+        if healthy and self._shift_evidence(sensor, colour, theta, t):
+            return
+        results = {}
+        far_change: float | None = None
+        far_residual = 0.0
+        for track in self._tracks:
+            best, L, res, s, gate = self._match(track, theta, rhos, marks)
+            ok = abs(res) <= gate
+            if not ok and healthy and self.layers.bounds and track is self._active:
+                change = self.layers.layer_step(track, theta, res)
+                if change is not None and self.layers.far_from_bounds(track, change[0]):
+                    far_change = track.predict(change[0])
+                    far_residual = abs(res)
+            if not ok and healthy and not self.layers.bounds:
+                ok = self._layer_change(track, theta, t, res)
+                if ok:
+                    res, s = track.innovation(theta, rhos[best], L, self._travel, self._kf)
+            if healthy:
+                # Log-likelihood, forgotten over ~50 events: chooses the strain model.
+                if ok:
+                    ll = -0.5 * (res * res / s + math.log(s))
+                else:
+                    ll = -0.5 * (gate * gate / s + math.log(s)) - 2.0
+                track.score = p.score_memory * track.score + ll
+            if ok:
+                track.update(theta, t, rhos[best], L, self._travel, self._kf)
+                track.accept_run()
+                if track is self._active:
+                    self._doubt = None
+                if track.strain:
+                    self.layers.track_bounds(track, self._theta_now())
+            elif healthy:
+                track.reject_run(sensor, abs(res) > self._gate_max)
+            results[track.name] = (best, L, res, gate, ok)
+        if far_change is not None and not any(r[4] for r in results.values()):
+            # Rejected by every model, from two sensors in a row, and explained by a layer
+            # change far from every predicted one: the drum geometry is wrong. Then go on
+            # as without geometry (the node's default). One event is not enough: with noisy
+            # sensors an outlier fits now and then, and a strained cable shifts the events
+            # of the plain model.
+            self._far_steps.add(sensor)
+            if self._doubt is None:
+                # Until an event fits again, the length may be off by this residual and
+                # growing like an unseen layer change: the published sigma says so.
+                self._doubt = (far_residual, self._travel)
+            if len(self._far_steps) >= 2:
+                self._drop_layer_geometry(
+                    f'events from sensors {sorted(self._far_steps)} show a layer change at '
+                    f'{far_change:.3f} m, far from every predicted one', t)
+        else:
+            self._far_steps.clear()
+        self._select_track(t)
+        best, L, res, gate, ok = results[self._active.name]
+        mark = marks[best]
+        rho_event = rhos[best] + self._active.e * L
+        if not ok:
+            self._reject(t, sensor, mark, colour, rho_event, res,
+                         f'outside the gate ({res:+.4f} m, gate {gate:.4f} m)')
+            return
+        if not healthy:
+            self.health.set(k, 'ok', 'consistent event')
+        self.counters['events_used'] += 1
+        self._events_out.append(VernierEvent(t, sensor, mark, colour, rho_event, res, True,
+                                             'used'))
+        self._events_tracked += 1
+        evidence = self.evidence
+        if evidence.left and evidence.fitted() and not self._strain_unsettled(theta, t):
+            self._transition(EstimatorState.TRACKING, f'{evidence.reason}, confirmed by '
+                             f'{self.params.confirm_events} events', t)
+        active = self._active
+        here, _, _ = active.steps[active.pos]
+        self._accepted.append((theta, active.rho_a, here))
+        if here >= 0 and not self.evidence.left:
+            # Not from an unconfirmed identification: a wrong one (or a strained cable
+            # under the strain-free model) fits its radius to the wrong events, and the
+            # next identification's odometry would use it (20 % off was seen).
+            self.layers.learned[here] = (active.r, active.radius_variance)
+        drop = self.layers.refit(active, self._accepted, self._tracks, self._theta_now())
+        if drop is not None:
+            self._drop_layer_geometry(drop, self._times[-1] if self._times else 0.0)
+        self.health.limits(self._active.e)
+
+    def _strain_unsettled(self, theta: float, t: float) -> bool:
+        """Before publishing an identified length: is it still uncertain through the strain?
+
+        Until the strain model knows the length to ``declare_sigma`` the identification
+        keeps confirming (one more event each time); once it does and the two models
+        disagree beyond their uncertainty, the strain is significant: the strain model gives
+        the length (and is confirmed by its own events first).
+        """
+        p = self.params
+        plain, strained = self._tracks
+        verdict = self.evidence.strain_verdict(plain, strained, self._active, theta,
+                                               self._travel, p.length_noise, p.declare_sigma)
+        if verdict == 'strain':
+            self._switch(strained, t, f'strain {strained.e:.2e} significant before the '
+                         'identified length was published')
+            self.evidence.start_strained()
+        return verdict != 'publish'
+
+    def _layer_change(self, track: LengthTrack, theta: float, stamp: float,
+                      residual: float) -> bool:
+        """Without drum geometry: does a layer change since the last event explain a
+        residual too large for the current radius? (``LayerModel.jump``)"""
+        change = self.layers.jump(track, theta, stamp, residual, self._travel, self._kf)
+        if change is None:
+            return False
+        if track is self._active:
+            self.counters['layer_changes'] += 1
+            LOG.info('layer change detected at angle %.3f: radius %+.4f m', *change)
+        return True
+
+    def _drop_layer_geometry(self, reason: str, stamp: float) -> None:
+        """The layer changes predicted from ``coiled_at_zero`` do not fit the events (a wrong
+        value): from now on they are learned from the events, as without drum geometry.
+
+        Trusting them would step the radius where the cable does not change layer and miss
+        the real changes: a length error growing ~3 % of the travel with a sigma that does
+        not know it, until the events are rejected as outliers.
+        """
+        p = self.params
+        LOG.warning('drum geometry does not fit the events (%s): coiled_at_zero %.3f m is '
+                    'not used from now on, layer changes are learned from the events',
+                    reason, p.coiled_at_zero if p.coiled_at_zero is not None else math.nan)
+        self._last_reason = f'layer geometry dropped at t={stamp:.3f}: {reason}'
+        self._kf = replace(p, radius_noise=max(p.radius_noise, p.radius_noise_no_layers))
+        self._accepted.clear()
+        self.layers.drop(self._tracks, self._theta_now())
+        self.geometry_dropped = True
+
+    def _select_track(self, t: float) -> None:
+        """Use the strain model only when the events show the strain is significant."""
+        plain, strained = self._tracks
+        margin = self.params.strain_switch
+        active = self._active
+        if self.evidence.left and not self.evidence.settling and active is plain:
+            # The first events after an identification confirm it with the strain-free
+            # model alone: the strain model's wide prior (e L) would fit a wrong length
+            # (one Vernier step off reads as 1 % strain at 40 m).
+            return
+        if (active is plain and strained.score > plain.score + margin
+                and self._events_tracked >= self.params.strain_min_events):
+            self._switch(strained, t, 'strain significant (%.2e)' % strained.e)
+        elif active is strained and plain.score >= strained.score - 1.0:
+            self._switch(plain, t, 'strain no longer significant')
+        # A run of rejections the other model does not share: that model is right.
+        active = self._active
+        other = plain if active is strained else strained
+        if active.rejects >= 2 and other.rejects == 0 and other.score > active.score:
+            self._switch(other, t, 'events consistent only with this model')
+
+    def _switch(self, track: LengthTrack, t: float, reason: str) -> None:
+        LOG.info('tracking with the %s model at t=%.3f: %s', track.name, t, reason)
+        self.counters['model_switches'] += 1
+        self._active = track
+        self.evidence.renew()
+        # The lengths kept for learning layer changes came from the other model.
+        self._accepted.clear()
+        track.crossing = None
+
+    def _reject(self, t: float, sensor: int, mark: int, colour: int, rho: float,
+                residual: float, reason: str) -> None:
+        self.counters['events_rejected'] += 1
+        self._events_out.append(VernierEvent(t, sensor, mark, colour, rho, residual, False,
+                                             reason))
+        active = self._active
+        if not self.health.ok(sensor - 1) or not active.reject_sensors:
+            return
+        if self.evidence.left and active.rejects >= 2:
+            if self._strain_explains_confirmation():
+                # A strained cable: its events sit e L from their nominal lengths, e.g.
+                # 2 cm apart per mark at 1 %, beyond the strain-free model's gate. The
+                # strain model goes on confirming, and publishes only once it knows the
+                # length to declare_sigma; strain_max keeps it from reading a length offset
+                # as a strain (e L trades against it).
+                self._switch(self._tracks[1], t, f'{active.rejects} events in a row fit only '
+                             f'with strain {self._tracks[1].e:.2e} while confirming')
+                self.evidence.settling = True
+                return
+            self._unconfirmed(f'{active.rejects} events in a row do not fit', t)
+            return
+        if active.rejects >= self.params.lost_after and len(active.reject_sensors) >= 2:
+            self._lose(f'{active.rejects} inconsistent events in a row from sensors '
+                       f'{sorted(active.reject_sensors)}', t)
+
+    def _shift_evidence(self, sensor: int, colour: int, theta: float, t: float) -> bool:
+        """Add this event's colour evidence for the whole-mark shifts of the tracked length;
+        True if one of them won (the length is then dropped).
+
+        A length wrong by k marks predicts every event at the same travel as the right
+        one, so timing never refutes it; only the colours of the marks do, and an
+        identification or a confirmation by 2 events can leave it (the filter declares
+        one with probability alpha). Wrong lengths were published for 4-18 s.
+        """
+        active = self._active
+        won = self.evidence.colours(sensor, colour, active.predict(theta), active.e)
+        if won is None:
+            return False
+        shift, worst = won
+        self.counters['events_rejected'] += 1
+        reason = (f'the colours favour the length {shift * self.dc:+.1f} m away '
+                  f'({shift:+d} marks) by {worst:.1f} nats')
+        self._events_out.append(VernierEvent(t, sensor, 0, colour, math.nan, math.nan,
+                                             False, reason))
+        if self.evidence.left:
+            self._unconfirmed(reason, t)
+        else:
+            self._lose(reason, t)
+        return True
+
+    def _strain_explains_confirmation(self) -> bool:
+        """While confirming with the strain-free model: did the strain model fit every
+        event since the identification (outliers aside), with |e| <= strain_max?"""
+        plain, strained = self._tracks
+        return (self._active is plain and strained.misfits == 0 and strained.fits >= 2
+                and abs(strained.e) <= self.params.strain_max)
+
+    # Batch input -------------------------------------------------------------------------
+    def feed(self, kinds: Any, stamps: Any, refs: Any, angles: Any, rows: Any) -> FeedResult:
+        """Inputs in their processing order, through ``on_encoder`` / ``on_colours`` one by
+        one (then ``pop_events`` after each): a driver loop, no second implementation.
+
+        Input ``i`` is an encoder sample when ``kinds[i] == 0`` (angle ``angles[refs[i]]``),
+        else a colour reading (``rows[refs[i]]``: one (sensors, 3) RGB or (sensors,) id row;
+        ``rows`` an array of rows, or a list when they differ).
+        """
+        kind_list = np.asarray(kinds).tolist()
+        stamp_list = np.asarray(stamps, dtype=np.float64).tolist()
+        ref_list = np.asarray(refs, dtype=np.int64).tolist()
+        angle_list = angles.tolist() if isinstance(angles, np.ndarray) else angles
+        on_encoder = self.on_encoder
+        on_colours = self.on_colours
+        index: list[int] = []
+        samples: list[LengthSample] = []
+        events: list[tuple[int, list[VernierEvent]]] = []
+        for i, (kind, stamp, ref) in enumerate(zip(kind_list, stamp_list, ref_list)):
+            if kind == 0:
+                sample = on_encoder(stamp, angle_list[ref])
+                if sample is not None:
+                    index.append(i)
+                    samples.append(sample)
+            else:
+                on_colours(stamp, rows[ref])
+            if self._events_out:
+                events.append((i, self._events_out))
+                self._events_out = []
+        columns = np.array(samples, dtype=np.float64).reshape(-1, 4)
+        return FeedResult(np.array(index, dtype=np.int64), columns[:, 0], columns[:, 1],
+                          columns[:, 2], columns[:, 3], events)
