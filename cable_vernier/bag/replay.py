@@ -372,7 +372,7 @@ class Replay:
                              for w, what in routes[topic]]
                 for w, what, c in converted:
                     if what == 'joint' and w.clock_check is None:
-                        decide_clock_check(w, c, block.times)
+                        decide_clock_check(w, c, block.timestamps)
                 for i, k in enumerate(positions):
                     uses[k] = converted
                     local[k] = i
