@@ -6,12 +6,12 @@ import threading
 from cable_vernier.bag.io import BagReader, BagWriter
 from cable_vernier.bag.player import Player
 from cable_vernier.bag.recorder import Recorder
-from cable_vernier.bag.replay import (estimator_params_from, EVENT_FIELDS, replay_bag,
-                                      WinchSetup)
+from cable_vernier.bag.replay import replay_bag, WinchSetup
 from cable_vernier.config_file import load_config
 from cable_vernier.core.estimator import EstimatorParams
-from cable_vernier.ros.estimator_node import EVENT_FIELDS as NODE_EVENT_FIELDS
-from cable_vernier.ros.estimator_node import estimator_params, EstimatorNode, NODE_SPECS
+from cable_vernier.pipeline.node_parameters import ALL_NODE_SPECS, estimator_params
+from cable_vernier.pipeline.winch import EVENT_FIELDS
+from cable_vernier.ros.estimator_node import EstimatorNode
 from cable_vernier.ros.sim_node import SimNode
 import numpy as np
 import pytest
@@ -31,16 +31,17 @@ def params(values):
 
 def test_node_defaults_are_the_replay_defaults():
     """Replay builds its estimator with EstimatorParams() and max_skew 0.1 unless a --params
-    file says otherwise: the node's parameter defaults, and its reading of estimator.*
-    values, must give the same."""
-    defaults = {s.name: s.default for s in NODE_SPECS}
-    assert estimator_params(defaults) == EstimatorParams() == estimator_params_from(defaults)
+    file says otherwise: the node's parameter defaults, read by the one function both use,
+    must give the same."""
+    defaults = {s.name: s.default for s in ALL_NODE_SPECS}
+    assert estimator_params(defaults) == EstimatorParams()
     assert defaults['max_skew'] == WinchSetup('/', None).max_skew
+    assert defaults['stamp_tolerance'] == WinchSetup('/', None).stamp_tolerance
     assert (defaults['drum_joint'], defaults['cable_name']) == ('drum', 'cable')
-    assert NODE_EVENT_FIELDS == EVENT_FIELDS
     changed = {**defaults, 'estimator.miss': 0.1, 'estimator.coiled_at_zero': 12.5,
                'estimator.lost_after': 7, 'estimator.init_method': 'window'}
-    assert estimator_params(changed) == estimator_params_from(changed) != EstimatorParams()
+    assert estimator_params(changed) != EstimatorParams()
+    assert estimator_params(changed).coiled_at_zero == 12.5
 
 
 @pytest.fixture(scope='module')

@@ -286,6 +286,16 @@ def test_params_file_gives_the_node_settings(mcap_bag, tmp_path, capsys):
         'estimator': {'no_such_thing': 1.0}}}}))
     assert main(['replay', str(mcap_bag), '--params', str(params)]) == 2
     assert 'estimator.no_such_thing' in capsys.readouterr().err
+    # A node parameter the old replay ignored, and one the node does not have at all.
+    params.write_text(yaml.safe_dump({'/**': {'ros__parameters': {'rate': 200.0}},
+                                      'winch_estimator': {'ros__parameters': {
+                                          'estimator': {'shift_alarm': 0.0}}}}))
+    assert main(['replay', str(mcap_bag), '--params', str(params), '--json']) == 0
+    capsys.readouterr()
+    params.write_text(yaml.safe_dump({'winch_estimator': {'ros__parameters': {
+        'rate': 200.0}}}))
+    assert main(['replay', str(mcap_bag), '--params', str(params)]) == 2
+    assert 'rate: not a parameter of winch_estimator' in capsys.readouterr().err
 
 
 def test_shared_joint_states_with_a_drum_joint_per_winch(tmp_path, capsys):

@@ -31,9 +31,10 @@ def generated_tables():
     from cable_vernier.can.bridge_node import PARAMETERS
     from cable_vernier.config_file import load_config
     from cable_vernier.core.simulator import SimScenario
-    from cable_vernier.ros import estimator_node, sim_node
+    from cable_vernier.ros import sim_node
+    from cable_vernier.pipeline.node_parameters import ALL_NODE_SPECS
     from cable_vernier.pipeline.parameters import markdown_table
-    from cable_vernier.ros.params import CONFIG_FILE, geometry_specs
+    from cable_vernier.pipeline.node_parameters import CONFIG_FILE, geometry_specs
 
     config = load_config('paper29')
     scenario = SimScenario.from_mapping({}, config)
@@ -42,7 +43,7 @@ def generated_tables():
         assert cli.main(['can-layout', '--markdown']) == 0
     return {
         'params-geometry': markdown_table([CONFIG_FILE, *geometry_specs(config)]),
-        'params-winch-estimator': markdown_table(estimator_node.NODE_SPECS),
+        'params-winch-estimator': markdown_table(ALL_NODE_SPECS),
         'params-winch-sim': markdown_table([*sim_node.NODE_SPECS, sim_node.SCENARIO,
                                             *sim_node.scenario_specs(scenario, 0.0)]),
         'params-can-bridge': markdown_table(PARAMETERS),

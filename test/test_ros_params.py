@@ -83,3 +83,28 @@ def test_program_exits_non_zero_with_one_line_and_no_traceback():
     assert len(lines) == 1, result.stderr
     assert lines[0].startswith('winch_sim: error: mast.sensor_spacing')
     assert 'Traceback' not in result.stderr
+
+
+def test_the_estimator_node_declares_every_estimator_field_and_uses_it():
+    """One table: every EstimatorParams field is a node parameter (estimator.<field>), and a
+    value given to the node reaches its estimator (estimator.shift_alarm was silently
+    ignored by the node while replay used it)."""
+    from dataclasses import fields
+
+    from cable_vernier.core.estimator import EstimatorParams
+    from cable_vernier.ros.estimator_node import EstimatorNode
+    changed = {'estimator.shift_alarm': 20.0, 'estimator.background': [10, 20, 30],
+               'estimator.coiled_at_zero': 12.5, 'estimator.confirm_events': 3}
+    with RosContext() as ros:
+        node = EstimatorNode(context=ros.context, parameter_overrides=[
+            Parameter(k, value=v) for k, v in changed.items()])
+        declared = set(node._parameters)
+        assert {f'estimator.{f.name}' for f in fields(EstimatorParams)} <= declared
+        p = node.estimator.params
+        assert (p.shift_alarm, p.background, p.coiled_at_zero, p.confirm_events) == \
+            (20.0, (10, 20, 30), 12.5, 3)
+        assert EstimatorNode(context=ros.context, node_name='other').estimator.params == \
+            EstimatorParams()
+        with pytest.raises(ConfigError, match=r'^estimator.background'):
+            EstimatorNode(context=ros.context, node_name='bad', parameter_overrides=[
+                Parameter('estimator.background', value=[1, 2])])

@@ -35,9 +35,12 @@ from cable_vernier.bag.replay_blocks import Converted, OK, TopicBlock, UNDECODAB
 from cable_vernier.core.config import WinchConfig
 from cable_vernier.core.errors import ConfigError
 from cable_vernier.core.estimator import EstimatorParams
-from cable_vernier.core.sequences import format_sequence
 from cable_vernier.pipeline.diagnostics import diagnostic_status
-from cable_vernier.pipeline.winch import DEFAULT_STAMP_TOLERANCE, Output, WinchPipeline
+from cable_vernier.pipeline.node_parameters import (check_parameters, estimator_params,
+                                                    GEOMETRY_SECTIONS, known_to_the_node,
+                                                    winch_config_from)
+from cable_vernier.pipeline.winch import (DEFAULT_MAX_SKEW, DEFAULT_STAMP_TOLERANCE, EVENT_FIELDS,
+                                          event_rows, Output, WinchPipeline)
 
 log = logging.getLogger(__name__)
 
@@ -46,8 +49,6 @@ IMAGE = 'sensor_msgs/msg/Image'
 FLOAT64_ARRAY = 'std_msgs/msg/Float64MultiArray'
 DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
 # Same layout as the node's vernier_events: one row per event, accepted 1.0 / 0.0.
-EVENT_FIELDS = ('stamp', 'sensor', 'mark', 'colour', 'rho', 'residual', 'accepted')
-DEFAULT_MAX_SKEW = 0.1   # s, StampOrder: a stream lagging more no longer holds the other
 BLOCK = 8192             # messages read, decoded and converted at once
 
 
@@ -148,9 +149,10 @@ class WinchRun:
                 'events': self.events}
 
 
-REPLAY_KEYS = ('config_file', 'drum_joint', 'cable_name', 'initial_length',
-               'initial_length_sigma', 'max_skew')
-GEOMETRY_SECTIONS = ('mast', 'cable', 'drum')
+# The node parameters a replay uses besides the geometry and estimator.* (the others, e.g.
+# auto_init.*, are checked and have no effect offline).
+REPLAY_KEYS = ('drum_joint', 'cable_name', 'initial_length', 'initial_length_sigma',
+               'max_skew', 'stamp_tolerance')
 
 
 def flatten(mapping: dict, prefix: str = '') -> dict[str, Any]:
@@ -167,7 +169,11 @@ def flatten(mapping: dict, prefix: str = '') -> dict[str, Any]:
 
 def node_parameters(document: Any, namespace: str, source: str = 'params') -> dict[str, Any]:
     """The estimator node's parameters for ``namespace`` from a ROS 2 parameters file
-    (``/**``, ``winch_estimator`` and ``NS/winch_estimator`` entries, the most specific last)."""
+    (``/**``, ``winch_estimator`` and ``NS/winch_estimator`` entries, the most specific last).
+
+    As on the node: a wildcard entry (``/**``, ``NS/**``) serves every node, so what it holds
+    for other nodes is left out; a name in an entry for winch_estimator itself must be one of
+    the node's parameters (``setup_from_parameters`` refuses the others)."""
     if not isinstance(document, dict):
         raise ConfigError(source, 'not a ROS 2 parameters file (a mapping of node names)')
     ns = '' if namespace == '/' else namespace
@@ -179,63 +185,31 @@ def node_parameters(document: Any, namespace: str, source: str = 'params') -> di
             values = entry.get('ros__parameters')
             if not isinstance(values, dict):
                 raise ConfigError(f'{source}: {key}', 'needs a ros__parameters mapping')
-            chosen.update(flatten(values))
+            values = flatten(values)
+            if key.endswith('/**'):
+                values = {k: v for k, v in values.items() if known_to_the_node(k)}
+            chosen.update(values)
     return chosen
-
-
-def estimator_params_from(values: dict[str, Any], source: str = 'params') -> EstimatorParams:
-    """EstimatorParams from ``estimator.*`` values, as the node builds them (0 = None for
-    coiled_at_zero and path_length), validated by the core."""
-    mapping = {name.split('.', 1)[1]: value for name, value in values.items()
-               if name.startswith('estimator.')}
-    for key in ('coiled_at_zero', 'path_length'):
-        if key in mapping:
-            mapping[key] = mapping[key] or None
-    try:
-        return EstimatorParams.from_mapping(mapping)
-    except ConfigError as exc:
-        raise ConfigError(f'{source}: {exc.key}', exc.message) from None
 
 
 def setup_from_parameters(namespace: str, values: dict[str, Any], base: WinchConfig,
                           load: Any, source: str = 'params') -> WinchSetup:
-    """A WinchSetup from the node's parameters (config_file + geometry overrides, drum_joint,
-    cable_name, initial_length, max_skew, estimator.*); unknown or node-only keys are
-    ignored, like the node ignores parameters it does not declare."""
-    config = base
-    if 'config_file' in values:
-        config = load(str(values['config_file']))
-    overrides = {k: v for k, v in values.items() if k.split('.')[0] in GEOMETRY_SECTIONS}
-    if overrides:
-        mapping: dict[str, Any] = {'name': config.name, 'mast': {}, 'cable': {}, 'drum': {},
-                                   'palette': [{'id': p.id, 'name': p.name, 'rgb': list(p.rgb)}
-                                               for p in config.palette]}
-        m, c, d = config.mast, config.cable, config.drum
-        defaults = {'mast.height': float(m.height), 'mast.sensor_spacing':
-                    float(m.sensor_spacing), 'mast.sensors': m.sensors,
-                    'cable.mark_spacing': float(c.mark_spacing),
-                    'cable.sequence': format_sequence(c.sequence), 'cable.window': c.window,
-                    'cable.dead_length': float(c.dead_length),
-                    'cable.mark_width': float(c.mark_width), 'drum.radius': float(d.radius),
-                    'drum.counts_per_rev': d.counts_per_rev,
-                    'drum.cable_diameter': float(d.cable_diameter),
-                    'drum.width': float(d.width)}
-        for name in overrides:
-            if name not in defaults:
-                raise ConfigError(f'{source}: {name}', 'unknown geometry parameter')
-        for name, value in {**defaults, **overrides}.items():
-            section, key = name.split('.')
-            mapping[section][key] = str(value) if key == 'sequence' else value
-        try:
-            config = WinchConfig.from_mapping(mapping, name=config.name)
-        except ConfigError as exc:
-            raise ConfigError(f'{source}: {exc.key}', exc.message) from None
-    setup = WinchSetup(namespace, config, params=estimator_params_from(values, source))
-    for key in REPLAY_KEYS[1:]:
-        if key in values:
-            setattr(setup, key, type(getattr(setup, key))(values[key]))
-    if not setup.max_skew > 0:
-        raise ConfigError(f'{source}: max_skew', 'must be positive')
+    """A WinchSetup from the node's parameters, checked against the node's own table
+    (``pipeline.node_parameters``): config_file + geometry, drum_joint, cable_name,
+    initial_length, max_skew, stamp_tolerance, estimator.*. A parameter the node does not
+    declare is an error here too, so a parameters file means the same to both."""
+    config = load(str(values['config_file'])) if 'config_file' in values else base
+    try:
+        checked = check_parameters(values, config)
+        geometry = {k: v for k, v in checked.items() if k.split('.')[0] in GEOMETRY_SECTIONS}
+        if geometry:
+            config = winch_config_from(config, geometry)
+        setup = WinchSetup(namespace, config, params=estimator_params(checked))
+    except ConfigError as exc:
+        raise ConfigError(f'{source}: {exc.key}', exc.message) from exc
+    for key in REPLAY_KEYS:
+        if key in checked:
+            setattr(setup, key, checked[key])
     return setup
 
 
@@ -481,9 +455,7 @@ class Replay:
 
     def events_message(self, events: list) -> Any:
         width = len(EVENT_FIELDS)
-        data = np.array([[float(e.stamp), float(e.sensor), float(e.mark), float(e.colour),
-                          float(e.rho), float(e.residual), 1.0 if e.accepted else 0.0]
-                         for e in events], dtype=np.float64).reshape(-1)
+        data = np.array(event_rows(events), dtype=np.float64)
         layout = self.MultiArrayLayout(dim=[
             self.MultiArrayDimension(label='event', size=len(events),
                                      stride=len(events) * width),

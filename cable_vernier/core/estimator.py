@@ -10,7 +10,7 @@
 from cable_vernier.core.tracking.estimator import LengthEstimator
 from cable_vernier.core.tracking.outputs import (EstimatorState, FeedResult, LengthSample,
                                                  VernierEvent)
-from cable_vernier.core.tracking.params import EstimatorParams
+from cable_vernier.core.tracking.params import EstimatorParams, parameter_table
 
 __all__ = ['EstimatorParams', 'EstimatorState', 'FeedResult', 'LengthEstimator',
-           'LengthSample', 'VernierEvent']
+           'LengthSample', 'parameter_table', 'VernierEvent']

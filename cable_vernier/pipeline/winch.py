@@ -17,6 +17,18 @@ from cable_vernier.pipeline.diagnostics import ERROR, OK, WARN
 
 # s: an input stamped further than this from the receiver's clock is refused (node default)
 DEFAULT_STAMP_TOLERANCE = 5.0
+DEFAULT_MAX_SKEW = 0.1   # s, StampOrder: a stream lagging more no longer holds the other
+# One row of vernier_events per matched event; accepted is 1.0 or 0.0.
+EVENT_FIELDS = ('stamp', 'sensor', 'mark', 'colour', 'rho', 'residual', 'accepted')
+
+
+def event_rows(events: list[VernierEvent]) -> list[float]:
+    """The data of a vernier_events message: one row of EVENT_FIELDS per event."""
+    data: list[float] = []
+    for e in events:
+        data += [float(e.stamp), float(e.sensor), float(e.mark), float(e.colour),
+                 float(e.rho), float(e.residual), 1.0 if e.accepted else 0.0]
+    return data
 
 
 class Output:
@@ -48,7 +60,7 @@ class WinchPipeline:
     """joint_states + color_readings messages of one winch -> lengths and events."""
 
     def __init__(self, config: WinchConfig, drum_joint: str = 'drum',
-                 params: EstimatorParams | None = None, max_skew: float = 0.1,
+                 params: EstimatorParams | None = None, max_skew: float = DEFAULT_MAX_SKEW,
                  stamp_tolerance: float = 0.0) -> None:
         self.config = config
         self.drum_joint = drum_joint

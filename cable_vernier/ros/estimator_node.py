@@ -23,11 +23,12 @@ import sys
 from typing import Any
 
 import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
-from cable_vernier.core.estimator import EstimatorParams
-from cable_vernier.pipeline.parameters import ParamSpec
+from cable_vernier.pipeline.node_parameters import (ALL_NODE_SPECS, CONFIG_FILE,
+                                                    estimator_params, geometry_specs,
+                                                    ROS_BUILTIN)
 from cable_vernier.ros.params import declare_all, load_winch_config, validate_change
 from cable_vernier.pipeline.diagnostics import diagnostic_status, ERROR, WARN
-from cable_vernier.pipeline.winch import DEFAULT_STAMP_TOLERANCE, Output, WinchPipeline
+from cable_vernier.pipeline.winch import EVENT_FIELDS, event_rows, Output, WinchPipeline
 from cable_vernier.ros.runner import run_nodes
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -39,87 +40,6 @@ from rclpy.task import Future
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
-
-# One row of vernier_events per matched event; accepted is 1.0 or 0.0.
-EVENT_FIELDS = ('stamp', 'sensor', 'mark', 'colour', 'rho', 'residual', 'accepted')
-
-NODE_SPECS = [
-    ParamSpec('drum_joint', 'drum', '', 'name of the drum joint in joint_states',
-              read_only=True),
-    ParamSpec('cable_name', 'cable', '', 'joint name published in cable_length and the '
-              'diagnostics hardware_id', read_only=True),
-    ParamSpec('initial_length', 0.0, 'm', 'set the cable length by hand (at start-up or at '
-              'any time); 0 = not given', 0.0, 10000.0),
-    ParamSpec('initial_length_sigma', 0.001, 'm', 'standard deviation of a length set by hand',
-              1e-6, 10.0),
-    ParamSpec('auto_init.velocity', 2.0, 'rad/s', 'drum speed while auto-initializing',
-              0.001, 1000.0),
-    ParamSpec('auto_init.direction', 'coil', '', 'direction of auto-initialization: coil '
-              '(length decreasing) or uncoil (paying out)', choices=('coil', 'uncoil')),
-    ParamSpec('auto_init.max_travel', 20.0, 'm', 'cable travel after which auto-init gives up',
-              0.01, 10000.0),
-    ParamSpec('auto_init.timeout', 60.0, 's', 'time after which auto-init gives up',
-              0.1, 86400.0),
-    ParamSpec('auto_init.stall_timeout', 1.0, 's', 'auto-init fails as stalled when the drum '
-              'moved less than a fifth of the commanded angle over this time', 0.05, 60.0),
-    ParamSpec('auto_init.command_period', 0.05, 's', 'period of drum_velocity_command while '
-              'auto-initializing (the winch stops when commands stop)', 0.001, 0.4, True),
-    ParamSpec('auto_init.match_timeout', 5.0, 's', 'auto-init first waits this long for a '
-              'subscriber of drum_velocity_command (the winch driver), then fails', 0.0,
-              600.0),
-    ParamSpec('state_file', '', '', 'file keeping the last length, radius and encoder angle '
-              'for a warm start after a restart; empty = none', read_only=True),
-    ParamSpec('state_save_period', 1.0, 's', 'how often the state file is rewritten while '
-              'the length is known', 0.01, 3600.0, True),
-    ParamSpec('warm_start_sigma', 0.05, 'm', 'standard deviation of the warm-start prior '
-              'from the state file', 1e-6, 100.0, True),
-    ParamSpec('diagnostics_period', 1.0, 's', 'period of /diagnostics', 0.01, 3600.0, True),
-    ParamSpec('input_timeout', 1.0, 's', 'diagnostics warn when no joint_states came, or none '
-              'was used, for this long', 0.01, 3600.0),
-    ParamSpec('stamp_tolerance', DEFAULT_STAMP_TOLERANCE, 's', 'inputs stamped further than '
-              'this from the node clock are refused as bad input (counter stamp_far); '
-              '0 = no check', 0.0, 1e9, True),
-    ParamSpec('queue_depth', 1000, '', 'depth of the input subscriptions (reliable, keep '
-              'last)', 1, 100000, True),
-    ParamSpec('best_effort_inputs', False, '', 'subscribe the inputs best effort (sensor-data '
-              'publishers) instead of reliable', read_only=True),
-]
-
-ESTIMATOR_SPECS = [
-    ParamSpec('max_skew', 0.1, 's', 'inputs are processed in stamp order; a stream lagging '
-              'the other by more than this no longer holds it back', 0.001, 10.0, True),
-    ParamSpec('estimator.init_method', 'robust', '', 'identification filter',
-              read_only=True, choices=('window', 'elimination', 'robust')),
-    ParamSpec('estimator.misread', 0.02, '', 'expected probability of a misread colour',
-              0.0, 0.5, True),
-    ParamSpec('estimator.miss', 0.02, '', 'expected probability of a missed mark', 0.0, 0.5,
-              True),
-    ParamSpec('estimator.spurious', 0.01, '', 'expected probability of a spurious pulse',
-              0.0, 0.5, True),
-    ParamSpec('estimator.odometry_sigma_rel', 0.05, '', 'relative error of encoder times '
-              'nominal radius during identification', 0.0001, 0.5, True),
-    ParamSpec('estimator.coiled_at_zero', 0.0, 'm', 'cable on the drum at length 0, to predict '
-              'the layer changes; 0 = unknown (layers learned)', 0.0, 100000.0, True),
-    ParamSpec('estimator.path_length', 0.0, 'm', 'cable from the drum to the mast exit; '
-              '0 = the mast height', 0.0, 100000.0, True),
-    ParamSpec('estimator.event_sigma', 0.002, 'm', 'standard deviation of a detected mark '
-              'centre', 1e-6, 1.0, True),
-    ParamSpec('estimator.colour_latency', 0.0, 's', 'latency of the colour readings, '
-              'subtracted from their stamps', 0.0, 1.0, True),
-    ParamSpec('estimator.lost_after', 4, '', 'consecutive rejected events (from 2 sensors or '
-              'more) that make the length lost', 1, 1000, True),
-]
-
-NODE_SPECS += ESTIMATOR_SPECS
-
-
-def estimator_params(p: dict[str, Any]) -> EstimatorParams:
-    """EstimatorParams from the estimator.* parameters (0 = None for the optional ones)."""
-    values = {name.split('.', 1)[1]: value for name, value in p.items()
-              if name.startswith('estimator.')}
-    for key in ('coiled_at_zero', 'path_length'):
-        values[key] = values[key] or None
-    return EstimatorParams(**values)
 
 
 @dataclass
@@ -141,8 +61,14 @@ class EstimatorNode(Node):
     def __init__(self, node_name: str = 'winch_estimator', **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
         self.config = load_winch_config(self)
-        self.specs = {s.name: s for s in NODE_SPECS}
-        self.p = declare_all(self, NODE_SPECS)
+        self.specs = {s.name: s for s in ALL_NODE_SPECS}
+        self.p = declare_all(self, ALL_NODE_SPECS)
+        unknown = sorted(set(getattr(self, '_parameter_overrides', {})) - set(self.specs)
+                         - set(ROS_BUILTIN) - {s.name for s in geometry_specs(self.config)}
+                         - {CONFIG_FILE.name})
+        if unknown:   # (a /** entry of a parameters file serves every node)
+            self.get_logger().warn('parameters winch_estimator does not have, ignored: '
+                                   + ', '.join(unknown))
         self.add_on_set_parameters_callback(validate_change(self.specs))
         self.add_post_set_parameters_callback(self.on_parameters_set)
         self.pipeline = WinchPipeline(self.config, self.p['drum_joint'],
@@ -307,11 +233,7 @@ class EstimatorNode(Node):
         msg.layout.dim = [
             MultiArrayDimension(label='event', size=len(events), stride=len(events) * width),
             MultiArrayDimension(label=','.join(EVENT_FIELDS), size=width, stride=width)]
-        data = []
-        for e in events:
-            data += [float(e.stamp), float(e.sensor), float(e.mark), float(e.colour),
-                     float(e.rho), float(e.residual), 1.0 if e.accepted else 0.0]
-        msg.data = data
+        msg.data = event_rows(events)
         self.events_pub.publish(msg)
 
     # --- parameters ---------------------------------------------------------------------

@@ -19,7 +19,7 @@ import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
 from cable_vernier.config_file import load_config
 from cable_vernier.core.config import WinchConfig
 from cable_vernier.core.errors import ConfigError
-from cable_vernier.core.sequences import format_sequence
+from cable_vernier.pipeline.node_parameters import CONFIG_FILE, geometry_specs, winch_config_from
 from cable_vernier.pipeline.parameters import check_value, ParamSpec
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType)
@@ -82,43 +82,6 @@ def validate_change(specs: dict[str, ParamSpec],
     return callback
 
 
-CONFIG_FILE = ParamSpec('config_file', 'paper29', '', 'winch configuration YAML: a path, or a '
-                        'name in config/ such as paper29; the geometry parameters below default '
-                        'to its values', read_only=True)
-
-
-def geometry_specs(base: WinchConfig) -> list[ParamSpec]:
-    """The winch geometry as read-only parameters defaulting to the config file's values."""
-    m, c, d = base.mast, base.cable, base.drum
-    return [
-        ParamSpec('mast.height', float(m.height), 'm', 'h, mast height from its base to the '
-                  'cable exit', 0.01, 1000.0, True),
-        ParamSpec('mast.sensor_spacing', float(m.sensor_spacing), 'm', 'dm, distance between '
-                  'colour sensors', 0.001, 1000.0, True),
-        ParamSpec('mast.sensors', m.sensors, '', 'kmax, number of colour sensors, sensor 1 '
-                  'lowest', 1, 254, True),
-        ParamSpec('cable.mark_spacing', float(c.mark_spacing), 'm', 'dc, distance between '
-                  'marks', 0.001, 1000.0, True),
-        ParamSpec('cable.sequence', format_sequence(c.sequence), '', 'colour ids of marks '
-                  '1..K (digits, or ids separated by commas), mark K nearest the platform',
-                  read_only=True),
-        ParamSpec('cable.window', c.window, '', 'n, colours in a row that identify a mark',
-                  1, 1000, True),
-        ParamSpec('cable.dead_length', float(c.dead_length), 'm', 'b, from mark K to the '
-                  'attachment point', 0.0, 10000.0, True),
-        ParamSpec('cable.mark_width', float(c.mark_width), 'm', 'width of one mark along the '
-                  'cable', 0.0001, 100.0, True),
-        ParamSpec('drum.radius', float(d.radius), 'm', 'bare drum radius to the first '
-                  "layer's cable axis", 0.001, 10.0, True),
-        ParamSpec('drum.counts_per_rev', d.counts_per_rev, '', 'encoder counts per drum '
-                  'revolution', 1, 1 << 30, True),
-        ParamSpec('drum.cable_diameter', float(d.cable_diameter), 'm', 'cable diameter (each '
-                  'layer adds one)', 0.0001, 1.0, True),
-        ParamSpec('drum.width', float(d.width), 'm', 'axial drum width for the cable',
-                  0.001, 100.0, True),
-    ]
-
-
 def load_winch_config(node: Node) -> WinchConfig:
     """Declare config_file and the geometry parameters; the validated WinchConfig."""
     source = declare(node, CONFIG_FILE)
@@ -127,13 +90,7 @@ def load_winch_config(node: Node) -> WinchConfig:
     except ConfigError as exc:
         raise ConfigError('config_file', f'{source}: {exc}') from None
     values = declare_all(node, geometry_specs(base))
-    mapping: dict[str, Any] = {'name': base.name, 'mast': {}, 'cable': {}, 'drum': {},
-                               'palette': [{'id': p.id, 'name': p.name, 'rgb': list(p.rgb)}
-                                           for p in base.palette]}
-    for name, value in values.items():
-        section, key = name.split('.')
-        mapping[section][key] = value
     try:
-        return WinchConfig.from_mapping(mapping, name=base.name)
+        return winch_config_from(base, values)
     except ConfigError as exc:
         raise ConfigError(exc.key, exc.message) from None
