@@ -94,8 +94,9 @@ class Probe:
 def start(ros, est=None, sim=None, with_sim=True):
     nodes = []
     if with_sim:
-        nodes.append(SimNode(context=ros.context,
-                             parameter_overrides=params({'rate': 200.0, **(sim or {})})))
+        # (a drive watchdog of 2 s: a busy test machine may run the command timer late)
+        nodes.append(SimNode(context=ros.context, parameter_overrides=params(
+            {'rate': 200.0, 'command_timeout': 2.0, **(sim or {})})))
     overrides = params({**FAST, **(est or {})})
     nodes.append(EstimatorNode(context=ros.context, parameter_overrides=overrides))
     for node in nodes:

@@ -1,9 +1,11 @@
 """What an operator relies on (issue 15): every service call is answered, no exception kills
 the node, and one badly stamped input cannot poison it. Real rclpy graphs, in-process."""
 import math
+import time
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus
+import pytest
 from rosgraph_msgs.msg import Clock
 from ros_helpers import RosContext, spin_until
 from sensor_msgs.msg import JointState
@@ -46,9 +48,10 @@ def test_reset_during_a_second_auto_init_answers_both_and_keeps_the_node():
 
 def test_a_failing_auto_init_after_a_successful_one_is_answered():
     with RosContext() as ros:
-        est, sim = start(ros, est={'auto_init.stall_timeout': 0.3})
+        est, sim = start(ros)
         probe = Probe(ros)
-        assert probe.call('winch_estimator/auto_init', timeout=30.0).success
+        first = probe.call('winch_estimator/auto_init', timeout=30.0)
+        assert first.success, first.message
         assert probe.call('winch_estimator/reset').success
         ros.executor.remove_node(sim)             # the winch stops publishing
         sim.destroy_node()
@@ -160,3 +163,30 @@ def test_a_drum_command_subscriber_keeps_working_while_commands_flow():
         assert probe.spin(lambda: mover.publish(Float64(data=8.0)) or sim.sim_time > t0 + 1.5)
         rate = (sim.sample.angle - a0) / (sim.sim_time - t0)
         assert 5.0 < rate <= 8.0 + 1e-9        # acceleration limited at the start
+
+
+def test_a_late_tick_does_not_slow_the_simulated_drum():
+    # A busy machine: nothing spins for 0.6 s. The simulated drum keeps turning at its speed
+    # (per-tick stepping advanced it by one 5 ms step), and every missed sample is published
+    # with its own stamp.
+    with RosContext() as ros:
+        est, sim = start(ros, est={'initial_length': 30.0},
+                         sim={'command_timeout': 5.0, 'sim.max_acceleration': 100.0})
+        probe = Probe(ros)
+        joints = []
+        probe.node.create_subscription(JointState, 'joint_states', joints.append, 10000)
+        mover = probe.node.create_publisher(Float64, 'drum_velocity_command', 10)
+        assert probe.spin(lambda: mover.get_subscription_count() > 0 and sim.sample is not None)
+        assert probe.spin(lambda: mover.publish(Float64(data=4.0)) or
+                          abs(sim.sim.omega - 4.0) < 1e-9)
+        t0, a0 = sim.sim_time, sim.sample.angle
+        time.sleep(0.6)
+        ros.executor.spin_once(timeout_sec=0.0)
+        assert probe.spin(lambda: sim.sim_time > t0 + 0.6, 2.0)
+        moved = sim.sample.angle - a0
+        assert moved == pytest.approx(4.0 * (sim.sim_time - t0), rel=1e-3)
+        count = len(joints)
+        assert probe.spin(lambda: len(joints) > count + 100)
+        stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in joints]
+        steps = [b - a for a, b in zip(stamps, stamps[1:]) if b > t0]
+        assert max(steps) < 0.006 and min(steps) > 0.004     # 200 Hz, none skipped

@@ -144,15 +144,17 @@ class SimNode(Node):
         self.command = value
         self.command_time = self.now()
 
-    def current_command(self) -> float:
-        if self.command_time is None or self.now() - self.command_time > \
-                self.p['command_timeout']:
+    def current_command(self, at: float | None = None) -> float:
+        """The drum command in force at ``at`` (default now): zero once none came for
+        command_timeout, as a drive's watchdog stops it."""
+        at = self.now() if at is None else at
+        if self.command_time is None or at - self.command_time > self.p['command_timeout']:
             return 0.0
         return self.command
 
     # Past this much missed time (a suspended process, a clock jump) the simulation restarts
     # its time reference instead of catching up.
-    MAX_CATCH_UP = 2.0
+    MAX_CATCH_UP = 10.0
 
     def tick(self) -> None:
         now = self.now()
@@ -162,10 +164,9 @@ class SimNode(Node):
 
     def advance(self, now: float) -> None:
         """Simulate up to ``now`` in steps of 1/rate, each published with its own stamp."""
-        command = self.current_command()
-        while now - self.sim_time >= self.dt * 0.5:
+        while now - self.sim_time >= self.dt:     # whole steps: no stamp ahead of the clock
             self.sim_time += self.dt
-            self.step(min(self.sim_time, now), command)
+            self.step(self.sim_time, self.current_command(self.sim_time))
 
     def step(self, stamp: float, command: float) -> None:
         previous = self.sample
