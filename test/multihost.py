@@ -6,8 +6,9 @@ Runs only inside one outer private network and mount namespace, made by the call
 veth pair to a Linux bridge of the outer namespace, with an address from the benchmarking
 range 198.18.0.0/15 (RFC 2544) and no default route. No packet can reach a real interface.
 
-Each host also gets its own /dev/shm, as separate computers have: otherwise Fast DDS would
-pass data between "hosts" through shared memory, around the links the tests break.
+Each host also gets its own /dev/shm, shared by that host's processes, as on separate
+computers (Fast DDS passes data between the processes of one host through shared memory;
+it tells these hosts apart by address, so a link fault cuts them even with one /dev/shm).
 
 Link faults, all on the link of one host:
 - ``link_down``/``link_up``: the host's bridge port (kernel);

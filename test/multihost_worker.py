@@ -281,7 +281,8 @@ def main(argv):
     discovery, relay, phases = SCENARIOS[scenario]
     domain = int(argv[1]) if len(argv) > 1 else random.randint(1, 100)
     result = {'scenario': scenario, 'discovery': None, 'domain': domain, 'timeline': {}}
-    logdir = tempfile.mkdtemp(prefix=f'multihost-{scenario}-')
+    logdir_handle = tempfile.TemporaryDirectory(prefix=f'multihost-{scenario}-')
+    logdir = logdir_handle.name
     start = time.monotonic()
     try:
         with Topology(['a', 'b', 'c'], relay=relay) as topology:
@@ -304,6 +305,7 @@ def main(argv):
         for name in sorted(os.listdir(logdir)):
             with open(os.path.join(logdir, name)) as log:
                 result['logs'][name] = log.read()[-1500:]
+    logdir_handle.cleanup()
     print(json.dumps(result))
     return 0
 
