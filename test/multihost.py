@@ -44,6 +44,7 @@ from typing import Optional, Sequence
 PREFIX = '198.18.0.'       # RFC 2544 benchmarking range, never routed
 BRIDGE = 'mhbr0'
 OUTER_ENV = 'CABLE_VERNIER_MULTIHOST_OUTER'
+PR_SET_PDEATHSIG = 1
 SKIP_EXIT = 77             # the worker's "cannot build a topology here" exit code
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -86,6 +87,11 @@ def run_confined(argv: Sequence[str], timeout: float, env: Optional[dict] = None
                           capture_output=True, text=True, timeout=timeout, env=env)
 
 
+def die_with_parent() -> None:
+    """In a child: SIGKILL when the worker dies (a timed-out run leaves nothing running)."""
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+
+
 class Host:
     def __init__(self, topology: 'Topology', name: str, index: int, relay: bool):
         self.topology = topology
@@ -104,7 +110,7 @@ class Host:
         proc = subprocess.Popen(
             ['ip', 'netns', 'exec', self.name, 'sh', '-c',
              'mount --bind "$0" /dev/shm && exec "$@"', self.shm, *argv],
-            env=env, start_new_session=True, **kwargs)
+            env=env, start_new_session=True, preexec_fn=die_with_parent, **kwargs)
         self.topology.procs.append(proc)
         return proc
 
@@ -209,7 +215,7 @@ class Topology:
             host.relay_proc = subprocess.Popen(
                 [sys.executable, os.path.join(HERE, 'multihost.py'), 'relay', host.port,
                  host.name, 'eth0'], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
-                start_new_session=True)
+                start_new_session=True, preexec_fn=die_with_parent)
             self.procs.append(host.relay_proc)
             if host.relay_proc.stdout.readline().strip() != 'ready':
                 raise TopologyError(f'relay for {host.name} did not start')
