@@ -525,11 +525,18 @@ def replay_bag(path: str | Path, setups: Iterable[WinchSetup] | None = None,
             if config is None:
                 raise ValueError('give setups or a config')
             setups = [WinchSetup(ns, config) for ns in find_winches(bag)]
-        writer = BagWriter(out, out_storage).open() if out is not None else None
-        try:
-            replay = Replay(bag, setups, writer)
-            report = replay.run()
-        finally:
-            if writer is not None:
-                writer.close()
+        return replay_open_bag(bag, setups, out, out_storage)
+
+
+def replay_open_bag(bag: BagReader, setups: Iterable[WinchSetup],
+                    out: str | Path | None = None, out_storage: str = 'mcap'
+                    ) -> tuple[dict, list[WinchRun]]:
+    """The replay of an open bag, its outputs into ``out`` if given (closed on every exit)."""
+    writer = BagWriter(out, out_storage).open() if out is not None else None
+    try:
+        replay = Replay(bag, setups, writer)
+        report = replay.run()
+    finally:
+        if writer is not None:
+            writer.close()
     return report, replay.winches

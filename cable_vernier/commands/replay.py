@@ -76,8 +76,7 @@ def length_value(text: str, option: str) -> float:
 
 
 def run(args: argparse.Namespace) -> int:
-    from cable_vernier.bag.io import BagWriter
-    from cable_vernier.bag.replay import (find_winches, node_parameters, Replay,
+    from cable_vernier.bag.replay import (find_winches, node_parameters, replay_open_bag,
                                           setup_from_parameters)
     if args.max_skew is not None and not args.max_skew > 0:
         raise ConfigError('--max-skew', f'must be positive: {args.max_skew}')
@@ -115,15 +114,9 @@ def run(args: argparse.Namespace) -> int:
             if ns in lengths or default_length is not None:
                 setup.initial_length = lengths.get(ns, default_length)
             setups.append(setup)
-        writer = BagWriter(args.out, args.storage).open() if args.out else None
-        try:
-            replay = Replay(bag, setups, writer)
-            report = replay.run()
-        finally:
-            if writer is not None:
-                writer.close()
+        report, runs = replay_open_bag(bag, setups, args.out, args.storage)
     if args.plot:
-        plot(replay.winches, args.plot)
+        plot(runs, args.plot)
         report['plot'] = args.plot
     if args.out:
         report['out'] = args.out
