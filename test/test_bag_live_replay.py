@@ -4,12 +4,12 @@ published: same stamps, same floats. And bag play into a fresh node gives them a
 import threading
 
 from cable_vernier.bag.io import BagReader, BagWriter
-from cable_vernier.bag.player import Player
-from cable_vernier.bag.recorder import Recorder
 from cable_vernier.bag.replay import (estimator_params_from, EVENT_FIELDS, replay_bag,
                                       WinchSetup)
 from cable_vernier.config_file import load_config
 from cable_vernier.core.estimator import EstimatorParams
+from cable_vernier.ros.bag_player import Player
+from cable_vernier.ros.bag_recorder import Recorder
 from cable_vernier.ros.estimator_node import EVENT_FIELDS as NODE_EVENT_FIELDS
 from cable_vernier.ros.estimator_node import estimator_params, EstimatorNode, NODE_SPECS
 from cable_vernier.ros.sim_node import SimNode

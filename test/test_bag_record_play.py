@@ -14,9 +14,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from cable_vernier.bag.io import BagReader, BagWriter
-from cable_vernier.bag.player import Player
-from cable_vernier.bag.recorder import Recorder
 from cable_vernier.cli import main
+from cable_vernier.ros.bag_player import Player
+from cable_vernier.ros.bag_recorder import Recorder
 
 import pytest
 

@@ -1,2 +1,2 @@
-"""Bag adapters: rosbag2 files read and written with rosbags (no rclpy), record/play through
-rclpy, and offline replay of the core estimator."""
+"""Bag adapters without rclpy: rosbag2 bags read and written through rosbags' public API,
+and offline replay of the core estimator (recording and playing live: ``cable_vernier.ros``)."""

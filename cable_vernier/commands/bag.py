@@ -85,7 +85,7 @@ def topic_list(counts: dict[str, int], types: dict[str, str]) -> list[dict]:
 
 
 def run_record(args: argparse.Namespace) -> int:
-    from cable_vernier.bag.recorder import Recorder, RosSession
+    from cable_vernier.ros.bag_recorder import Recorder, RosSession
     topics = None if args.all else args.topics
     for topic in topics or []:
         if not topic.startswith('/'):
@@ -122,8 +122,8 @@ def run_record(args: argparse.Namespace) -> int:
 
 
 def run_play(args: argparse.Namespace) -> int:
-    from cable_vernier.bag.player import Player
-    from cable_vernier.bag.recorder import RosSession
+    from cable_vernier.ros.bag_player import Player
+    from cable_vernier.ros.bag_recorder import RosSession
     with BagReader(args.bag) as bag, RosSession(f'cable_vernier_bag_play_{id(bag):x}') as ros:
         player = Player(ros.node, bag, rate=args.rate, clock_hz=args.clock, loop=args.loop,
                         topics=args.topics)

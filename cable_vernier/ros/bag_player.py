@@ -14,8 +14,8 @@ from rosbags.interfaces import QosDurability, QosReliability
 from rosgraph_msgs.msg import Clock
 
 from cable_vernier.bag.io import BagReader
-from cable_vernier.bag.recorder import rclpy_message_class
 from cable_vernier.core.errors import ConfigError
+from cable_vernier.ros.bag_recorder import rclpy_message_class
 
 log = logging.getLogger(__name__)
 
