@@ -5,13 +5,14 @@ import shutil
 
 import numpy as np
 import pytest
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 
 from cable_vernier.bag.errors import (BagCorruptError, BagError, BagNotFoundError,
-                                      BagWriteError, MessageDecodeError, MissingTopicError,
-                                      UnknownMessageTypeError, WrongMessageTypeError)
-from cable_vernier.bag.io import BagReader, BagWriter, message_class
+                                      BagWriteError, MessageCountError, MessageDecodeError,
+                                      MissingTopicError, UnknownMessageTypeError,
+                                      WrongMessageTypeError)
+from cable_vernier.bag.io import BagReader, BagWriter, message_class, qos_profile
 from cable_vernier.cli import main
 from cable_vernier.core.errors import VernierError
 
@@ -37,11 +38,13 @@ def image(i, sensors=6):
         data=np.full(3 * sensors, i % 256, dtype=np.uint8))
 
 
-def write_plain_bag(path, storage, count=200):
+def write_plain_bag(path, storage, count=200, qos=()):
     """A bag written with rosbags directly (another writer than ours)."""
     with Writer(path, version=9, storage_plugin=PLUGINS[storage]) as writer:
-        js = writer.add_connection('/w1/joint_states', JS, typestore=STORE)
-        im = writer.add_connection('/w1/color_readings', IMAGE, typestore=STORE)
+        js = writer.add_connection('/w1/joint_states', JS, typestore=STORE,
+                                   offered_qos_profiles=list(qos))
+        im = writer.add_connection('/w1/color_readings', IMAGE, typestore=STORE,
+                                   offered_qos_profiles=list(qos))
         for i in range(count):
             writer.write(js, i * 1000000, STORE.serialize_cdr(joint_state(i), JS))
             writer.write(im, i * 1000000 + 1, STORE.serialize_cdr(image(i), IMAGE))
@@ -185,3 +188,137 @@ def test_info_command_in_process(tmp_path, capsys):
     err = capsys.readouterr().err
     assert str(truncated) in err and err.count('\n') == 1
     assert isinstance(BagCorruptError('x', 'y'), BagError)
+
+
+def edit_metadata(bag_path, old, new):
+    """metadata.yaml with ``old`` replaced by ``new`` (which must be there)."""
+    meta = bag_path / 'metadata.yaml'
+    text = meta.read_text()
+    assert old in text
+    meta.write_text(text.replace(old, new))
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_metadata_qos_other_than_the_channels_is_read_by_name_and_type(tmp_path, storage):
+    """rosbag2 matches metadata topics to storage channels by name (and type); rosbags'
+    directory reader wants equal QoS lists and read 0 messages of this bag, exit 0."""
+    bag_path = write_plain_bag(tmp_path / 'bag', storage, count=30, qos=[qos_profile()])
+    edit_metadata(bag_path, 'reliability: reliable', 'reliability: best_effort')
+    edit_metadata(bag_path, 'depth: 10', 'depth: 7')
+    with BagReader(bag_path) as bag:
+        info = bag.topics
+        assert {t: i.count for t, i in info.items()} == {
+            '/w1/joint_states': 30, '/w1/color_readings': 30}
+        # the QoS offered is the metadata's, as rosbag2 reports it
+        assert {q.depth for q in info['/w1/joint_states'].qos} == {7}
+        seen = [(t, s) for t, s, _ in bag.messages()]
+        blocks = [len(times) for _, times, _ in bag.raw_columns(None, 7)]
+    assert len(seen) == 60 and sum(blocks) == 60
+    assert [s for t, s in seen if t == '/w1/joint_states'] == [i * 1000000 for i in range(30)]
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_metadata_counting_messages_the_storage_lacks_is_refused(tmp_path, storage, capsys):
+    bag_path = write_plain_bag(tmp_path / 'bag', storage, count=30)
+    renamed = tmp_path / 'renamed'
+    shutil.copytree(bag_path, renamed)
+    edit_metadata(renamed, 'name: /w1/joint_states', 'name: /w1/joints')
+    with pytest.raises(MessageCountError) as info:
+        BagReader(renamed).open()
+    assert (info.value.topic, info.value.counted, info.value.readable) == ('/w1/joints', 30, 0)
+    assert str(renamed) in str(info.value) and '30' in str(info.value)
+    retyped = tmp_path / 'retyped'
+    shutil.copytree(bag_path, retyped)
+    edit_metadata(retyped, f'type: {IMAGE}', 'type: sensor_msgs/msg/CompressedImage')
+    with pytest.raises(MessageCountError, match='color_readings.*CompressedImage.*30.*0'):
+        BagReader(retyped).open()
+    more = tmp_path / 'more'
+    shutil.copytree(bag_path, more)
+    edit_metadata(more, '- message_count: 30\n', '- message_count: 31\n')
+    with pytest.raises(MessageCountError, match='31.*30'):
+        BagReader(more).open()
+    for path in (renamed, retyped, more):
+        assert main(['bag', 'info', str(path)]) == 2
+        assert main(['replay', str(path)]) == 2
+        err = capsys.readouterr().err
+        assert str(path) in err and 'metadata.yaml counts' in err
+
+
+def mcap_package_bag(path, count):
+    """A single .mcap file written by the official ``mcap`` package's ROS 2 writer (its own
+    channel metadata: no offered_qos_profiles), JointState and Image."""
+    from mcap_ros2.writer import Writer as McapRos2Writer
+    with open(path, 'wb') as f:
+        writer = McapRos2Writer(f)
+        schemas = {t: writer.register_msgdef(t, STORE.generate_msgdef(t, ros_version=2)[0])
+                   for t in (JS, IMAGE)}
+        for i in range(count):
+            stamp = {'sec': i // 1000, 'nanosec': (i % 1000) * 1000000}
+            writer.write_message('/w1/joint_states', schemas[JS], {
+                'header': {'stamp': stamp, 'frame_id': ''}, 'name': ['drum'],
+                'position': [0.01 * i], 'velocity': [], 'effort': []}, log_time=i * 1000000)
+            writer.write_message('/w1/color_readings', schemas[IMAGE], {
+                'header': {'stamp': stamp, 'frame_id': 'mast'}, 'height': 6, 'width': 1,
+                'encoding': 'rgb8', 'is_bigendian': 0, 'step': 3,
+                'data': bytes([i % 256]) * 18}, log_time=i * 1000000 + 1)
+        writer.finish()
+    return path
+
+
+def test_a_bag_from_the_mcap_package_is_read_alone_and_packed_into_a_directory(tmp_path):
+    pytest.importorskip('mcap_ros2.writer')
+    single = mcap_package_bag(tmp_path / 'other.mcap', 40)
+    # the same topics and counts from rosbags: its metadata.yaml, with the other file
+    packed = write_plain_bag(tmp_path / 'packed', 'mcap', count=40, qos=[qos_profile()])
+    (packed / storage_file(packed).name).write_bytes(single.read_bytes())
+    for path in (single, packed):
+        with BagReader(path) as bag:
+            assert {t: (i.msgtype, i.count) for t, i in bag.topics.items()} == {
+                '/w1/joint_states': (JS, 40), '/w1/color_readings': (IMAGE, 40)}
+            joints = [(t, m) for _, t, m in bag.messages(['/w1/joint_states'])]
+            images = [m for _, _, m in bag.messages(['/w1/color_readings'])]
+        assert [t for t, _ in joints] == [i * 1000000 for i in range(40)]
+        assert [float(m.position[0]) for _, m in joints] == [0.01 * i for i in range(40)]
+        assert joints[7][1].header.stamp.nanosec == 7000000
+        assert [m.data.tolist() for m in images[:2]] == [[0] * 18, [1] * 18]
+
+
+def test_bag_adapters_import_no_rclpy():
+    """bag/ is the layer below ros/: no rclpy or ROS message package, not even lazily."""
+    import ast
+    from pathlib import Path
+    ros = {'rclpy', 'rosgraph_msgs', 'sensor_msgs', 'std_msgs', 'builtin_interfaces',
+           'diagnostic_msgs', 'rcl_interfaces'}
+    folder = Path(__file__).resolve().parent.parent / 'cable_vernier' / 'bag'
+    files = sorted(folder.glob('*.py'))
+    assert len(files) >= 4
+    for path in files:
+        for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'))):
+            if isinstance(node, ast.Import):
+                tops = {a.name.split('.')[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                tops = {node.module.split('.')[0]}
+            else:
+                continue
+            assert not tops & ros, f'{path.name} imports {tops & ros}'
+
+
+def test_compressed_bag_whose_metadata_the_files_do_not_match_is_refused(tmp_path):
+    """File-compressed bags are read through rosbags' directory reader (it decompresses
+    them), which pairs topics only on equal QoS: what it leaves out is refused when the read
+    ends, not replayed short."""
+    path = tmp_path / 'bag'
+    writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+    writer.set_compression(CompressionMode.FILE, CompressionFormat.ZSTD)
+    with writer:
+        conn = writer.add_connection('/w1/joint_states', JS, typestore=STORE,
+                                     offered_qos_profiles=[qos_profile()])
+        for i in range(25):
+            writer.write(conn, i * 1000000, STORE.serialize_cdr(joint_state(i), JS))
+    with BagReader(path) as bag:
+        assert len(list(bag.messages())) == 25
+    edit_metadata(path, 'depth: 10', 'depth: 3')
+    with BagReader(path) as bag:
+        with pytest.raises(MessageCountError, match="'/w1/joint_states'.*25.*only 0") as info:
+            list(bag.raw_messages(['/w1/joint_states']))
+    assert (info.value.counted, info.value.readable) == (25, 0)

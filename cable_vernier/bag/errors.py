@@ -63,3 +63,19 @@ class MessageDecodeError(BagError):
         self.topic = topic
         self.msgtype = msgtype
         self.timestamp = timestamp
+
+
+class MessageCountError(BagError):
+    """A topic whose metadata counts more messages than can be read from the bag's storage
+    files under its name and type (metadata.yaml from another bag, an edited one, damaged
+    indexes): refused rather than replayed short."""
+
+    def __init__(self, path: str, topic: str, msgtype: str, counted: int, readable: int,
+                 counted_by: str = 'metadata.yaml') -> None:
+        super().__init__(path, f'topic {topic!r} ({msgtype}): {counted_by} counts {counted} '
+                         f'messages but only {readable} can be read from the storage files '
+                         'under that name and type')
+        self.topic = topic
+        self.msgtype = msgtype
+        self.counted = counted
+        self.readable = readable

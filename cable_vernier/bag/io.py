@@ -1,4 +1,5 @@
-"""rosbag2 bags (MCAP or sqlite3 storage, ROS 2 Jazzy message types) through rosbags.
+"""rosbag2 bags (MCAP or sqlite3 storage, ROS 2 Jazzy message types) through rosbags' public
+API (``rosbags.rosbag2.Reader``/``Writer``, ``rosbags.typesys``), nothing of its internals.
 
 No rclpy here: messages are deserialized with rosbags' typestore, whose message objects have
 the same field names as rclpy's. Every rosbags, storage or decoding error is translated into
@@ -6,12 +7,13 @@ a :mod:`cable_vernier.bag.errors` class naming the bag, the topic and the type.
 """
 from __future__ import annotations
 
+import collections
 import contextlib
 from dataclasses import dataclass
 import functools
 import itertools
 import logging
-from pathlib import Path
+from pathlib import Path, PurePath
 from typing import Any, Callable, Iterable, Iterator
 
 import numpy as np
@@ -20,11 +22,12 @@ from rosbags.interfaces import (MessageDefinitionFormat, Qos, QosDurability, Qos
 from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
 from rosbags.typesys import get_types_from_idl, get_types_from_msg, get_typestore, Stores
 from rosbags.typesys.store import Typestore
+import yaml
 
 from cable_vernier.bag.errors import (BagCorruptError, BagError, BagNotFoundError,
-                                      BagWriteError, MessageDecodeError, MissingTopicError,
-                                      UnknownMessageTypeError, WrongMessageTypeError)
-from cable_vernier.bag import mcap_bulk
+                                      BagWriteError, MessageCountError, MessageDecodeError,
+                                      MissingTopicError, UnknownMessageTypeError,
+                                      WrongMessageTypeError)
 from cable_vernier.bag.fast_cdr import fast_decoder
 
 log = logging.getLogger(__name__)
@@ -90,11 +93,27 @@ def with_fallback(fast: Callable[[bytes], Any], generic: Callable[[bytes], Any]
     return decode
 
 
+@dataclass(frozen=True)
+class StorageSource:
+    """One storage file read through rosbags' Reader, and the BagReader connection that each
+    of its channels (storage connection id) belongs to."""
+    name: str
+    reader: Reader
+    owner: dict[int, Any]
+
+
 class BagReader:
     """A rosbag2 bag opened for reading (a bag directory, or a single .mcap/.db3 file).
 
     Use as a context manager. ``topics`` lists what the bag holds; ``raw_messages`` yields
     serialized messages in storage (receive-time) order; ``messages`` deserializes them.
+
+    A bag directory's topics are those of its metadata.yaml; each storage file is opened on
+    its own and its channels are matched to those topics by name and type, as rosbag2 does
+    (rosbags' directory reader also wants equal QoS lists, and reads nothing otherwise). A
+    topic whose metadata counts more messages than its storage files hold under that name and
+    type is refused (MessageCountError), and so is a read that ends with fewer messages than
+    counted.
     """
 
     def __init__(self, path: str | Path) -> None:
@@ -111,36 +130,115 @@ class BagReader:
             raise BagCorruptError(self.name, f'not a rosbag2 bag: {exc}') from None
         self.typestore = jazzy_typestore()
         self._decoders: dict[str, Any] = {}
+        self.sources: list[StorageSource] = []
+        self.counts: dict[int, int] = {}    # connection id -> messages its storage holds
         self.is_open = False
 
     def open(self) -> 'BagReader':
-        try:
-            self.reader.open()
-        except FileNotFoundError as exc:
-            raise BagCorruptError(self.name, f'not a rosbag2 bag: {exc}') from None
-        except ReaderError as exc:
-            raise BagCorruptError(self.name, f'unreadable (truncated or corrupt?): {exc}') \
-                from None
-        except Exception as exc:  # storage libraries (apsw, zstd) raise their own classes
-            raise BagCorruptError(self.name, f'unreadable (truncated or corrupt?): '
-                                  f'{type(exc).__name__}: {exc}') from None
         self.is_open = True
-        self._register_bag_types()
+        try:
+            # The storage files first, each on its own, so that a damaged one is named.
+            files = self._storage_files()
+            self.sources = [self._open_file(file) for file in files]
+            with self.open_errors(self.name):
+                self.reader.open()
+            if not files:   # a single file, or compressed ones only rosbags decompresses
+                own = {c.id: c for c in self.reader.connections}
+                self.sources = [StorageSource(self.path.name, self.reader, own)]
+            self._match_channels()
+            self.counts = self._check_counts()
+            self._register_bag_types()
+        except BaseException:
+            self.close()
+            raise
         return self
 
     def close(self) -> None:
         if self.is_open:
             self.is_open = False
-            try:
-                self.reader.close()
-            except Exception as exc:  # closing a damaged storage must not hide the first error
-                log.warning('%s: error while closing: %s', self.name, exc)
+            for reader in [s.reader for s in self.sources if s.reader is not self.reader] + [
+                    self.reader]:
+                if reader.is_open:
+                    try:
+                        reader.close()
+                    except Exception as exc:  # a damaged storage must not hide the first error
+                        log.warning('%s: error while closing: %s', self.name, exc)
+            self.sources = []
 
     def __enter__(self) -> 'BagReader':
         return self.open()
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+    @contextlib.contextmanager
+    def open_errors(self, where: str) -> Iterator[None]:
+        """Failures while opening ``where`` (the bag or one of its files) as BagCorruptError
+        naming the bag, the file and the reason."""
+        prefix = '' if where == self.name else f'{where}: '
+        try:
+            yield
+        except FileNotFoundError as exc:
+            raise BagCorruptError(self.name, f'{prefix}not a rosbag2 bag: {exc}') from None
+        except ReaderError as exc:
+            raise BagCorruptError(self.name, f'{prefix}unreadable (truncated or corrupt?): '
+                                  f'{exc}') from None
+        except Exception as exc:  # storage libraries (apsw, zstd) raise their own classes
+            raise BagCorruptError(self.name, f'{prefix}unreadable (truncated or corrupt?): '
+                                  f'{type(exc).__name__}: {exc}') from None
+
+    def _storage_files(self) -> list[Path]:
+        """The storage files that metadata.yaml lists (relative_file_paths), to be read each
+        on its own; none for a single file, for compressed files or messages (which only
+        rosbags' directory reader decompresses; the count check after reading still holds)
+        and for a metadata.yaml that rosbags will refuse with its reason."""
+        if not self.path.is_dir():
+            return []
+        try:
+            with open(self.path / 'metadata.yaml', encoding='utf-8') as f:
+                info = yaml.safe_load(f)['rosbag2_bagfile_information']
+            mode = str(info.get('compression_mode') or '').lower()
+            files = [self.path / PurePath(x).name for x in info['relative_file_paths']]
+        except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError):
+            return []
+        if mode in ('file', 'message') or not all(f.is_file() for f in files):
+            return []
+        return files
+
+    def _open_file(self, file: Path) -> StorageSource:
+        with self.open_errors(file.name):
+            reader = Reader(file)
+            reader.open()
+        return StorageSource(file.name, reader, {})
+
+    def _match_channels(self) -> None:
+        """Each storage file's channels to the bag's topics by (name, type), as rosbag2."""
+        by_key = {(c.topic, c.msgtype): c for c in self.reader.connections}
+        for source in self.sources:
+            if source.owner:
+                continue
+            for conn in source.reader.connections:
+                owner = by_key.get((conn.topic, conn.msgtype))
+                if owner is None:
+                    log.warning('%s: %s: channel %s (%s) is not in metadata.yaml: not read',
+                                self.name, source.name, conn.topic, conn.msgtype)
+                else:
+                    source.owner[conn.id] = owner
+
+    def _check_counts(self) -> dict[int, int]:
+        """Messages each connection's storage holds; MessageCountError for a topic whose
+        metadata counts more."""
+        held = {c.id: 0 for c in self.reader.connections}
+        for source in self.sources:
+            for conn in source.reader.connections:
+                owner = source.owner.get(conn.id)
+                if owner is not None:
+                    held[owner.id] += conn.msgcount
+        for conn in self.reader.connections:
+            if conn.msgcount > held[conn.id]:
+                raise MessageCountError(self.name, conn.topic, conn.msgtype, conn.msgcount,
+                                        held[conn.id])
+        return held
 
     def _register_bag_types(self) -> None:
         """Types that are not Jazzy's but are defined in the bag go into a private store."""
@@ -177,7 +275,7 @@ class BagReader:
         for connection in self.reader.connections:
             qos = tuple(getattr(connection.ext, 'offered_qos_profiles', ()) or ())
             old = found.get(connection.topic)
-            count = connection.msgcount + (old.count if old else 0)
+            count = self.counts.get(connection.id, 0) + (old.count if old else 0)
             found[connection.topic] = TopicInfo(connection.topic, connection.msgtype, count,
                                                 qos or (old.qos if old else ()))
         return found
@@ -218,12 +316,9 @@ class BagReader:
     def raw_messages(self, topics: Iterable[str] | None = None
                      ) -> Iterator[tuple[str, str, int, bytes]]:
         """(topic, msgtype, receive time ns, CDR bytes) in storage order."""
-        connections = self.connections_of(topics)
-        if not connections:
-            return
-        with self.read_errors():
-            for connection, timestamp, data in self.reader.messages(connections):
-                yield connection.topic, connection.msgtype, timestamp, data
+        for conns, times, data in self.raw_columns(topics, 256):
+            for connection, timestamp, raw in zip(conns, times, data):
+                yield connection.topic, connection.msgtype, timestamp, raw
 
     def connections_of(self, topics: Iterable[str] | None) -> list[Any]:
         """The connections of these topics (each must be in the bag), or all of them."""
@@ -235,17 +330,19 @@ class BagReader:
         return [c for c in self.reader.connections if c.topic in wanted]
 
     @contextlib.contextmanager
-    def read_errors(self) -> Iterator[None]:
-        """Any failure while reading the storage as BagCorruptError naming the bag."""
+    def read_errors(self, where: str | None = None) -> Iterator[None]:
+        """Any failure while reading the storage (file ``where``) as BagCorruptError naming
+        the bag, the file and the reason."""
+        prefix = '' if where is None or where == self.path.name else f'{where}: '
         try:
             yield
         except ReaderError as exc:
-            raise BagCorruptError(self.name, f'unreadable (truncated or corrupt?): {exc}') \
-                from None
+            raise BagCorruptError(self.name, f'{prefix}unreadable (truncated or corrupt?): '
+                                  f'{exc}') from None
         except BagError:
             raise
         except Exception as exc:  # storage bytes damaged: struct, seek, apsw, zstd errors...
-            raise BagCorruptError(self.name, f'unreadable (truncated or corrupt?): '
+            raise BagCorruptError(self.name, f'{prefix}unreadable (truncated or corrupt?): '
                                   f'{type(exc).__name__}: {exc}') from None
 
     def raw_blocks(self, topics: Iterable[str], size: int
@@ -256,26 +353,45 @@ class BagReader:
         for conns, times, data in self.raw_columns(topics, size):
             yield list(zip(conns, times, data))
 
-    def raw_columns(self, topics: Iterable[str], size: int
+    def raw_columns(self, topics: Iterable[str] | None, size: int
                     ) -> Iterator[tuple[list[Any], list[int], list[bytes]]]:
         """``raw_blocks`` as columns: (connections, receive times ns, CDR bytes) of up to
-        ``size`` messages. Indexed MCAP is read a chunk at a time (``mcap_bulk``), anything
-        else through rosbags."""
+        ``size`` messages, read with rosbags' ``Reader.messages`` file after file (as
+        rosbag2 reads a split bag). MessageCountError at the end when fewer messages came
+        than the storage counts (damaged indexes, or metadata a compressed bag's files do
+        not match)."""
         connections = self.connections_of(topics)
         if not connections:
             return
-        with self.read_errors():
-            found = mcap_bulk.columns(self.reader, connections, size)
-            if found is None:
-                messages = self.reader.messages(connections)
+        wanted = {c.id for c in connections}
+        seen: collections.Counter = collections.Counter()
+        for source in self.sources:
+            conns = [c for c in source.reader.connections
+                     if c.id in source.owner and source.owner[c.id].id in wanted]
+            if not conns:
+                continue
+            owner = source.owner
+            same = all(owner[c.id] is c for c in conns)
+            with self.read_errors(source.name):
+                found = source.reader.messages(conns)
                 while True:
-                    block = list(itertools.islice(messages, size))
+                    block = list(itertools.islice(found, size))
                     if not block:
-                        return
-                    conns, times, data = zip(*block)
-                    yield list(conns), list(times), list(data)
-            else:
-                yield from found
+                        break
+                    mine, times, data = zip(*block)
+                    mine = list(mine) if same else [owner[c.id] for c in mine]
+                    seen.update(map(id, mine))
+                    yield mine, list(times), list(data)
+        counted_by = ('metadata.yaml' if any(s.reader is self.reader for s in self.sources)
+                      and self.path.is_dir() else 'the storage index')
+        by_object = {id(c): c.id for s in self.sources for c in s.owner.values()}
+        got = collections.Counter()
+        for key, n in seen.items():
+            got[by_object[key]] += n
+        for conn in connections:
+            if got[conn.id] < self.counts.get(conn.id, 0):
+                raise MessageCountError(self.name, conn.topic, conn.msgtype,
+                                        self.counts[conn.id], got[conn.id], counted_by)
 
     def has_fast_decoder(self, msgtype: str) -> bool:
         """Whether ``msgtype`` decodes through fast_cdr here (Jazzy's definition)."""
@@ -387,40 +503,33 @@ class BagWriter:
             raise BagWriteError(self.name, f'topic {topic!r}: {exc}') from None
 
     def write_raw(self, topic: str, timestamp: int, data: bytes | memoryview) -> None:
-        try:
-            connection = self.connections[topic]
-        except KeyError:
-            raise BagWriteError(self.name, f'topic {topic!r} was not added') from None
-        try:
-            self.writer.write(connection, int(timestamp), data)
-        except (WriterError, OSError) as exc:
-            raise BagWriteError(self.name, f'topic {topic!r}: {exc}') from None
+        self.write_raw_many(topic, (timestamp,), (data,))
 
     def write_raw_many(self, topic: str, timestamps: Any, data: Any) -> None:
-        """``write_raw`` for every (timestamp, bytes) in order: the same bag, written in
-        bulk where the storage allows it (MCAP; see ``mcap_bulk``). ``data``: a list of
-        bytes, or (messages, size) uint8 rows of messages of one size."""
+        """``write_raw`` for every (timestamp, bytes) in order, through rosbags'
+        ``Writer.write``. ``data``: a list of bytes, or (messages, size) uint8 rows of
+        messages of one size."""
         try:
             connection = self.connections[topic]
         except KeyError:
             raise BagWriteError(self.name, f'topic {topic!r} was not added') from None
         times = (timestamps.astype(np.int64).tolist() if isinstance(timestamps, np.ndarray)
                  else [int(t) for t in timestamps])
-        rows = isinstance(data, np.ndarray)
-        if (not times or min(times) < 0 or max(times) >= 2 ** 64
-                or not mcap_bulk.can_write_many(self.writer, connection)
-                or (rows and (data.ndim != 2 or data.dtype != np.uint8
-                              or data.shape[0] != len(times)))):
-            for timestamp, raw in zip(times, data):
-                self.write_raw(topic, timestamp, raw.tobytes() if rows else raw)
-            return
+        if isinstance(data, np.ndarray):
+            if data.ndim != 2 or data.dtype != np.uint8 or data.shape[0] != len(times):
+                raise BagWriteError(self.name, f'topic {topic!r}: expected {len(times)} rows '
+                                    f'of uint8, got {data.dtype} {data.shape}')
+            blob = data.tobytes()
+            width = data.shape[1]
+            data = [blob[i:i + width] for i in range(0, len(blob), width)] if width else \
+                [b''] * len(times)
+        write = self.writer.write
         try:
-            if rows:
-                mcap_bulk.write_rows(self.writer, connection, np.asarray(times, np.uint64),
-                                     data)
-            else:
-                mcap_bulk.write_many(self.writer, connection, times,
-                                     [d if type(d) is bytes else bytes(d) for d in data])
+            for timestamp, raw in zip(times, data):
+                if not 0 <= timestamp < 2 ** 63:
+                    raise BagWriteError(self.name, f'topic {topic!r}: time {timestamp} ns is '
+                                        'out of range (0 .. 2**63)')
+                write(connection, timestamp, raw)
         except (WriterError, OSError) as exc:
             raise BagWriteError(self.name, f'topic {topic!r}: {exc}') from None
 
