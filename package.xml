@@ -26,13 +26,15 @@
   <exec_depend>python3-can</exec_depend>
   <exec_depend>python3-cantools</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-rosbags</exec_depend>
+  <exec_depend version_gte="0.11.9" version_lt="0.12">python3-rosbags</exec_depend>
 
   <test_depend>ament_copyright</test_depend>
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <test_depend version_gte="1.6" version_lt="2">python3-mcap</test_depend>
+  <test_depend version_gte="0.6" version_lt="0.7">python3-mcap-ros2-support</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

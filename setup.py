@@ -25,9 +25,12 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ] + share('config/**/*.yaml') + share('config/**/*.dbc') + share('launch/*.py'),
+    # rosbags: only its public API is used (Reader/Writer, typesys), tested with 0.11.9; the
+    # mcap packages write a bag as another tool would, for the tests.
     install_requires=['setuptools', 'numpy', 'pyyaml', 'python-can', 'cantools',
-                      'matplotlib', 'rosbags'],
-    extras_require={'test': ['pytest', 'hypothesis']},
+                      'matplotlib', 'rosbags>=0.11.9,<0.12'],
+    extras_require={'test': ['pytest', 'hypothesis', 'mcap>=1.6,<2',
+                             'mcap-ros2-support>=0.6,<0.7']},
     zip_safe=True,
     maintainer='cable_vernier developers',
     maintainer_email='dev@cable-vernier.invalid',

@@ -209,3 +209,29 @@ def test_writing_refuses_times_out_of_range_and_bad_rows(tmp_path):
             writer.write_raw_many('/a', [1, 2 ** 63], [b'', b''])
         with pytest.raises(BagWriteError, match="'/a'.*3 rows"):
             writer.write_raw_many('/a', [1, 2, 3], np.zeros((2, 4), dtype=np.uint8))
+
+
+def test_storage_libraries_pinned_alike_in_setup_and_package_xml():
+    """rosbags (and the mcap packages these tests write with) in one range in setup.py and
+    package.xml, and the installed versions inside it."""
+    import ast
+    from importlib.metadata import version
+    from pathlib import Path
+    import xml.etree.ElementTree as ET
+    packaging = pytest.importorskip('packaging.requirements')
+    root = Path(__file__).resolve().parent.parent
+    setup = ast.parse((root / 'setup.py').read_text())
+    call = next(n for n in ast.walk(setup) if isinstance(n, ast.Call)
+                and getattr(n.func, 'id', '') == 'setup')
+    options = {k.arg: ast.literal_eval(k.value) for k in call.keywords
+               if k.arg in ('install_requires', 'extras_require')}
+    wanted = options['install_requires'] + options['extras_require']['test']
+    ranges = {r.name: r.specifier for r in map(packaging.Requirement, wanted)}
+    manifest = ET.parse(root / 'package.xml').getroot()
+    for name in ('rosbags', 'mcap', 'mcap-ros2-support'):
+        spec = ranges[name]
+        assert spec, f'{name} is not pinned in setup.py'
+        [dep] = [e for e in manifest if e.text == f'python3-{name}']
+        assert {f'>={dep.get("version_gte")}', f'<{dep.get("version_lt")}'} == \
+            {str(s) for s in spec}, name
+        assert version(name) in spec, f'{name} {version(name)} is outside {spec}'
