@@ -139,9 +139,42 @@ def test_damaged_files_give_a_bag_error_or_every_message(tmp_path, storage, caps
         assert code in (0, 2)
         if code == 2:   # one line naming the bag, no traceback
             assert str(damaged) in err and err.count('\n') == 1
-    print(storage, outcomes)
     assert 'ok' in outcomes or storage == 'sqlite3'
     assert 'BagCorruptError' in outcomes
+
+
+def test_damaged_metadata_gives_a_bag_error_naming_the_bag(tmp_path, capsys):
+    clean = write_bag(tmp_path / 'clean', None, seed=6, count=300)
+    text = (clean / 'metadata.yaml').read_bytes()
+    [storage_file] = clean.glob('*.mcap')
+    rng = np.random.default_rng(12)
+    errors = 0
+    for case in range(30):
+        damaged = tmp_path / f'damaged{case}'
+        damaged.mkdir()
+        shutil.copy(storage_file, damaged / storage_file.name)
+        raw = bytearray(text)
+        if case % 3 == 0:   # truncated
+            del raw[int(rng.integers(0, len(raw))):]
+        elif case % 3 == 1:   # bytes overwritten, some not UTF-8
+            start = int(rng.integers(0, len(raw) - 16))
+            raw[start:start + 8] = rng.integers(0, 256, 8, dtype=np.uint8).tobytes()
+        else:   # a number or a name changed
+            raw = raw.replace(b'message_count: ', b'message_count: 9', 1) if case % 2 else \
+                raw.replace(b'name: /b', b'name: /bb')
+        (damaged / 'metadata.yaml').write_bytes(bytes(raw))
+        try:
+            with BagReader(damaged) as bag:
+                sum(len(b) for b in bag.raw_blocks(None, 100))
+        except BagError as exc:   # anything else fails the test: a crash
+            assert str(damaged) in str(exc)
+            errors += 1
+        code = main(['bag', 'info', str(damaged)])
+        err = capsys.readouterr().err
+        assert code in (0, 2)
+        if code == 2:
+            assert str(damaged) in err and err.count('\n') == 1
+    assert errors >= 10
 
 
 def write_both(tmp_path, storage, compression, runs):

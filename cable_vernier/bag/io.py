@@ -83,6 +83,11 @@ def definitions_in(connection: Any) -> dict:
     return {}
 
 
+def one_line(error: object) -> str:
+    """An error's text on one line (YAML errors span several)."""
+    return ' '.join(str(error).split())
+
+
 def with_fallback(fast: Callable[[bytes], Any], generic: Callable[[bytes], Any]
                   ) -> Callable[[bytes], Any]:
     """``fast``'s message, or rosbags' value or error where ``fast`` does not recognise the
@@ -179,13 +184,14 @@ class BagReader:
         try:
             yield
         except FileNotFoundError as exc:
-            raise BagCorruptError(self.name, f'{prefix}not a rosbag2 bag: {exc}') from None
+            raise BagCorruptError(self.name, f'{prefix}not a rosbag2 bag: {one_line(exc)}') \
+                from None
         except ReaderError as exc:
             raise BagCorruptError(self.name, f'{prefix}unreadable (truncated or corrupt?): '
-                                  f'{exc}') from None
+                                  f'{one_line(exc)}') from None
         except Exception as exc:  # storage libraries (apsw, zstd) raise their own classes
             raise BagCorruptError(self.name, f'{prefix}unreadable (truncated or corrupt?): '
-                                  f'{type(exc).__name__}: {exc}') from None
+                                  f'{type(exc).__name__}: {one_line(exc)}') from None
 
     def _storage_files(self) -> list[Path]:
         """The storage files that metadata.yaml lists (relative_file_paths), to be read each
@@ -199,7 +205,7 @@ class BagReader:
                 info = yaml.safe_load(f)['rosbag2_bagfile_information']
             mode = str(info.get('compression_mode') or '').lower()
             files = [self.path / PurePath(x).name for x in info['relative_file_paths']]
-        except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError):
+        except Exception:  # unreadable or malformed: rosbags' open says why
             return []
         if mode in ('file', 'message') or not all(f.is_file() for f in files):
             return []
@@ -338,12 +344,12 @@ class BagReader:
             yield
         except ReaderError as exc:
             raise BagCorruptError(self.name, f'{prefix}unreadable (truncated or corrupt?): '
-                                  f'{exc}') from None
+                                  f'{one_line(exc)}') from None
         except BagError:
             raise
         except Exception as exc:  # storage bytes damaged: struct, seek, apsw, zstd errors...
             raise BagCorruptError(self.name, f'{prefix}unreadable (truncated or corrupt?): '
-                                  f'{type(exc).__name__}: {exc}') from None
+                                  f'{type(exc).__name__}: {one_line(exc)}') from None
 
     def raw_blocks(self, topics: Iterable[str], size: int
                    ) -> Iterator[list[tuple[Any, int, bytes]]]:
