@@ -322,3 +322,20 @@ def test_compressed_bag_whose_metadata_the_files_do_not_match_is_refused(tmp_pat
         with pytest.raises(MessageCountError, match="'/w1/joint_states'.*25.*only 0") as info:
             list(bag.raw_messages(['/w1/joint_states']))
     assert (info.value.counted, info.value.readable) == (25, 0)
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+@pytest.mark.parametrize('keep', [0.5, 0.97])
+def test_cli_on_a_truncated_bag_names_the_bag_the_file_and_the_reason(
+        tmp_path, storage, keep, capsys):
+    bag_path = write_plain_bag(tmp_path / 'bag', storage, count=2000)
+    data = storage_file(bag_path)
+    with open(data, 'r+b') as f:
+        f.truncate(int(data.stat().st_size * keep))
+    for command in (['replay', str(bag_path)], ['replay', str(bag_path), '--json'],
+                    ['replay', str(bag_path), '--out', str(tmp_path / 'out')]):
+        shutil.rmtree(tmp_path / 'out', ignore_errors=True)
+        assert main(command) == 2
+        err = capsys.readouterr().err
+        assert err.count('\n') == 1, err
+        assert str(bag_path) in err and data.name in err and 'truncated or corrupt' in err
