@@ -66,16 +66,20 @@ class MessageDecodeError(BagError):
 
 
 class MessageCountError(BagError):
-    """A topic whose metadata counts more messages than can be read from the bag's storage
-    files under its name and type (metadata.yaml from another bag, an edited one, damaged
-    indexes): refused rather than replayed short."""
+    """Messages the bag counts (metadata.yaml, or a storage file's index) that cannot be read
+    from its storage files under their topic's name and type (metadata.yaml from another
+    bag, an edited one, damaged indexes): refused rather than replayed short. ``topic`` is
+    the topic, or the topics of a read that ended short."""
 
-    def __init__(self, path: str, topic: str, msgtype: str, counted: int, readable: int,
-                 counted_by: str = 'metadata.yaml') -> None:
-        super().__init__(path, f'topic {topic!r} ({msgtype}): {counted_by} counts {counted} '
-                         f'messages but only {readable} can be read from the storage files '
-                         'under that name and type')
-        self.topic = topic
-        self.msgtype = msgtype
+    def __init__(self, path: str, topics: list[str], msgtypes: list[str], counted: int,
+                 readable: int, counted_by: str = 'metadata.yaml') -> None:
+        names = ', '.join(repr(t) for t in topics)
+        one = len(topics) == 1
+        super().__init__(path, f'{"topic" if one else "topics"} {names} '
+                         f'({", ".join(msgtypes)}): {counted_by} counts {counted} messages '
+                         f'but only {readable} can be read from the storage files under '
+                         f'{"that name and type" if one else "those names and types"}')
+        self.topic = topics[0] if len(topics) == 1 else names
+        self.msgtype = msgtypes[0] if len(msgtypes) == 1 else ', '.join(msgtypes)
         self.counted = counted
         self.readable = readable

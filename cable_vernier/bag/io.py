@@ -7,12 +7,12 @@ a :mod:`cable_vernier.bag.errors` class naming the bag, the topic and the type.
 """
 from __future__ import annotations
 
-import collections
 import contextlib
 from dataclasses import dataclass
 import functools
 import itertools
 import logging
+import operator
 from pathlib import Path, PurePath
 from typing import Any, Callable, Iterable, Iterator
 
@@ -32,6 +32,7 @@ from cable_vernier.bag.fast_cdr import fast_decoder
 
 log = logging.getLogger(__name__)
 
+FIRST, SECOND, THIRD = (operator.itemgetter(k) for k in range(3))
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 BAG_VERSION = 9  # what ros2 bag on Jazzy writes
 
@@ -242,8 +243,8 @@ class BagReader:
                     held[owner.id] += conn.msgcount
         for conn in self.reader.connections:
             if conn.msgcount > held[conn.id]:
-                raise MessageCountError(self.name, conn.topic, conn.msgtype, conn.msgcount,
-                                        held[conn.id])
+                raise MessageCountError(self.name, [conn.topic], [conn.msgtype],
+                                        conn.msgcount, held[conn.id])
         return held
 
     def _register_bag_types(self) -> None:
@@ -363,20 +364,20 @@ class BagReader:
                     ) -> Iterator[tuple[list[Any], list[int], list[bytes]]]:
         """``raw_blocks`` as columns: (connections, receive times ns, CDR bytes) of up to
         ``size`` messages, read with rosbags' ``Reader.messages`` file after file (as
-        rosbag2 reads a split bag). MessageCountError at the end when fewer messages came
-        than the storage counts (damaged indexes, or metadata a compressed bag's files do
-        not match)."""
+        rosbag2 reads a split bag). MessageCountError when the read ends with fewer
+        messages than the storage counts (damaged indexes, or a compressed bag whose
+        metadata its files do not match)."""
         connections = self.connections_of(topics)
         if not connections:
             return
         wanted = {c.id for c in connections}
-        seen: collections.Counter = collections.Counter()
+        read = 0
         for source in self.sources:
+            owner = source.owner
             conns = [c for c in source.reader.connections
-                     if c.id in source.owner and source.owner[c.id].id in wanted]
+                     if c.id in owner and owner[c.id].id in wanted]
             if not conns:
                 continue
-            owner = source.owner
             same = all(owner[c.id] is c for c in conns)
             with self.read_errors(source.name):
                 found = source.reader.messages(conns)
@@ -384,20 +385,18 @@ class BagReader:
                     block = list(itertools.islice(found, size))
                     if not block:
                         break
-                    mine, times, data = zip(*block)
-                    mine = list(mine) if same else [owner[c.id] for c in mine]
-                    seen.update(map(id, mine))
-                    yield mine, list(times), list(data)
-        counted_by = ('metadata.yaml' if any(s.reader is self.reader for s in self.sources)
-                      and self.path.is_dir() else 'the storage index')
-        by_object = {id(c): c.id for s in self.sources for c in s.owner.values()}
-        got = collections.Counter()
-        for key, n in seen.items():
-            got[by_object[key]] += n
-        for conn in connections:
-            if got[conn.id] < self.counts.get(conn.id, 0):
-                raise MessageCountError(self.name, conn.topic, conn.msgtype,
-                                        self.counts[conn.id], got[conn.id], counted_by)
+                    mine = list(map(FIRST, block))
+                    if not same:
+                        mine = [owner[c.id] for c in mine]
+                    read += len(block)
+                    yield mine, list(map(SECOND, block)), list(map(THIRD, block))
+        counted = sum(self.counts.get(c.id, 0) for c in connections)
+        if read < counted:
+            by = ('metadata.yaml' if self.path.is_dir() and self.sources
+                  and self.sources[0].reader is self.reader else 'the storage index')
+            raise MessageCountError(self.name, [c.topic for c in connections],
+                                    sorted({c.msgtype for c in connections}), counted, read,
+                                    by)
 
     def has_fast_decoder(self, msgtype: str) -> bool:
         """Whether ``msgtype`` decodes through fast_cdr here (Jazzy's definition)."""
