@@ -5,6 +5,7 @@ import threading
 import time
 
 from ros_helpers import RosContext, spin_until  # noqa: I100 - confines discovery first
+from rclpy.duration import Duration
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -218,7 +219,9 @@ def test_record_process_closes_the_bag_on_sigterm(tmp_path):
             assert spin_until(ros.executor, lambda: pub.get_subscription_count() > 0, 20.0)
             for i in range(50):
                 pub.publish(Float64(data=float(i)))
-            time.sleep(1.0)   # delivery to the other process (reliable QoS)
+            # every message acknowledged by the recorder's reader (reliable QoS), which stores
+            # what it holds before closing the bag: no margin on the delivery time
+            assert pub.wait_for_all_acked(Duration(seconds=20))
             proc.send_signal(signal.SIGTERM)
             stdout, stderr = proc.communicate(timeout=20)
     finally:

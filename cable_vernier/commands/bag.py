@@ -103,6 +103,7 @@ def run_record(args: argparse.Namespace) -> int:
                     recorder.run(ros.executor, args.duration)
             except KeyboardInterrupt:
                 pass
+            recorder.drain(ros.executor)   # what DDS delivered before the stop is kept
     finally:
         writer.close()
     if recorder.error is not None:

@@ -121,6 +121,16 @@ class Recorder:
                 next_poll = now + DISCOVERY_PERIOD
             executor.spin_once(timeout_sec=0.02)
 
+    def drain(self, executor: Any, timeout: float = 2.0, idle: int = 5) -> None:
+        """Store what has arrived but was not taken yet (after a stop): spin without waiting
+        until ``idle`` spins in a row store nothing, or ``timeout`` s."""
+        deadline = time.monotonic() + timeout
+        quiet = 0
+        while quiet < idle and self.error is None and time.monotonic() < deadline:
+            before = sum(self.counts.values())
+            executor.spin_once(timeout_sec=0)
+            quiet = quiet + 1 if sum(self.counts.values()) == before else 0
+
 
 class RosSession:
     """A private rclpy context with one node and an executor (no global state, no signal
