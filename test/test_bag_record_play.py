@@ -81,11 +81,12 @@ def test_record_command_in_process(tmp_path, capsys):
     result = {}
     thread = threading.Thread(target=lambda: result.setdefault('code', main(
         ['bag', 'record', str(out), '--topics', '/cli1/joint_states', '--storage', 'sqlite3',
-         '--duration', '2.5', '--json'])))
+         '--duration', '6', '--json'])))
     with RosContext() as ros:
         pub = ros.node('cli_talker').create_publisher(JointState, '/cli1/joint_states', 100)
         thread.start()
-        assert spin_until(ros.executor, lambda: pub.get_subscription_count() > 0, 10.0)
+        # the recording lasts 6 s from its start, discovery included (slow under load)
+        assert spin_until(ros.executor, lambda: pub.get_subscription_count() > 0, 6.0)
         i = 0
         while thread.is_alive():
             pub.publish(joint_state(i))
