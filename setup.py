@@ -25,9 +25,13 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ] + share('config/**/*.yaml') + share('config/**/*.dbc') + share('launch/*.py'),
+    # rosbags: only its public API is used (Reader/Writer, typesys), tested with 0.11.9; the
+    # mcap packages write a bag as another tool would, for the tests; numpy below 2.5: the
+    # golden test's arrays are exact.
     install_requires=['setuptools', 'numpy>=2.0,<2.5', 'pyyaml', 'python-can', 'cantools',
-                      'matplotlib', 'rosbags'],
-    extras_require={'test': ['pytest', 'hypothesis']},
+                      'matplotlib', 'rosbags>=0.11.9,<0.12'],
+    extras_require={'test': ['pytest', 'hypothesis', 'mcap>=1.6,<2',
+                             'mcap-ros2-support>=0.6,<0.7']},
     zip_safe=True,
     maintainer='cable_vernier developers',
     maintainer_email='dev@cable-vernier.invalid',

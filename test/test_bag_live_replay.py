@@ -4,13 +4,13 @@ published: same stamps, same floats. And bag play into a fresh node gives them a
 import threading
 
 from cable_vernier.bag.io import BagReader, BagWriter
-from cable_vernier.bag.player import Player
-from cable_vernier.bag.recorder import Recorder
 from cable_vernier.bag.replay import replay_bag, WinchSetup
 from cable_vernier.config_file import load_config
 from cable_vernier.core.estimator import EstimatorParams
 from cable_vernier.pipeline.node_parameters import ALL_NODE_SPECS, estimator_params
 from cable_vernier.pipeline.winch import EVENT_FIELDS
+from cable_vernier.ros.bag_player import Player
+from cable_vernier.ros.bag_recorder import Recorder
 from cable_vernier.ros.estimator_node import EstimatorNode
 from cable_vernier.ros.sim_node import SimNode
 import numpy as np

@@ -5,6 +5,7 @@ import threading
 import time
 
 from ros_helpers import RosContext, spin_until  # noqa: I100 - confines discovery first
+from rclpy.duration import Duration
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -14,9 +15,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from cable_vernier.bag.io import BagReader, BagWriter
-from cable_vernier.bag.player import Player
-from cable_vernier.bag.recorder import Recorder
 from cable_vernier.cli import main
+from cable_vernier.ros.bag_player import Player
+from cable_vernier.ros.bag_recorder import Recorder
 
 import pytest
 
@@ -80,11 +81,12 @@ def test_record_command_in_process(tmp_path, capsys):
     result = {}
     thread = threading.Thread(target=lambda: result.setdefault('code', main(
         ['bag', 'record', str(out), '--topics', '/cli1/joint_states', '--storage', 'sqlite3',
-         '--duration', '2.5', '--json'])))
+         '--duration', '6', '--json'])))
     with RosContext() as ros:
         pub = ros.node('cli_talker').create_publisher(JointState, '/cli1/joint_states', 100)
         thread.start()
-        assert spin_until(ros.executor, lambda: pub.get_subscription_count() > 0, 10.0)
+        # the recording lasts 6 s from its start, discovery included (slow under load)
+        assert spin_until(ros.executor, lambda: pub.get_subscription_count() > 0, 6.0)
         i = 0
         while thread.is_alive():
             pub.publish(joint_state(i))
@@ -218,7 +220,9 @@ def test_record_process_closes_the_bag_on_sigterm(tmp_path):
             assert spin_until(ros.executor, lambda: pub.get_subscription_count() > 0, 20.0)
             for i in range(50):
                 pub.publish(Float64(data=float(i)))
-            time.sleep(1.0)   # delivery to the other process (reliable QoS)
+            # every message acknowledged by the recorder's reader (reliable QoS), which stores
+            # what it holds before closing the bag: no margin on the delivery time
+            assert pub.wait_for_all_acked(Duration(seconds=20))
             proc.send_signal(signal.SIGTERM)
             stdout, stderr = proc.communicate(timeout=20)
     finally:
