@@ -32,6 +32,10 @@ def room(module):
 def imports(path):
     """Every cable_vernier module ``path`` imports, anywhere in the file."""
     tree = ast.parse(path.read_text(encoding='utf-8'))
+    # Imports only for type checkers (`if TYPE_CHECKING:`) never run.
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and getattr(node.test, 'id', '') == 'TYPE_CHECKING':
+            node.body = []
     found = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
