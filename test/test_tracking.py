@@ -29,6 +29,27 @@ def params(sc: SimScenario, **overrides) -> EstimatorParams:
                            path_length=sc.drum.path_length, **overrides)
 
 
+# The real drum 1 % larger than the nominal one (the estimator's radius prior is 1 %): over
+# the few metres of these runs the encoder alone is off by centimetres, so an accuracy bound
+# of millimetres holds only if the events correct the track.
+OFF_DRUM = {'coiled_at_zero': 62.0, 'path_length': 16.0, 'radius_error': 0.01}
+
+
+def encoder_only(sc: SimScenario, seed: int, est_params: EstimatorParams) -> np.ndarray:
+    """|error| per sample of the same estimator given the true length at the first sample
+    and fed the encoder only (no colour): the baseline an accuracy test must beat."""
+    est = LengthEstimator(CONFIG, est_params)
+    errors = []
+    for i, s in enumerate(WinchSimulator(CONFIG, sc, seed=seed).run()):
+        sample = est.on_encoder(s.stamp, s.angle)
+        if i == 0:
+            est.set_length(s.true_length, 0.001)
+        elif sample is not None:
+            errors.append(abs(sample.length - s.true_length))
+    assert len(errors) > 100
+    return np.array(errors)
+
+
 def drive(sim: WinchSimulator, est: LengthEstimator, known_length: bool = True,
           max_time: float = 1e4):
     """Run the scripted trajectory through the estimator; (true, estimate) per tracked sample."""
@@ -116,12 +137,15 @@ def test_colour_classifier_hysteresis_and_ids():
 
 # Estimator ------------------------------------------------------------------------------------
 def test_tracking_follows_the_true_length_between_and_at_events():
-    sc = scenario()
+    sc = scenario(drum=OFF_DRUM)
     data = drive(WinchSimulator(CONFIG, sc, seed=1), LengthEstimator(CONFIG, params(sc)))
     error = data[:, 2] - data[:, 1]
     assert len(data) > 1000
     assert np.max(np.abs(error)) < 0.01
     assert np.sqrt(np.mean(error ** 2)) < 0.004
+    # On the same data the encoder alone is off by 4 cm at the end (1 % of 4 m).
+    alone = encoder_only(sc, 1, params(sc))
+    assert np.max(alone) > 0.03 and np.sqrt(np.mean(alone ** 2)) > 0.015
 
 
 def test_bad_input_is_counted_never_raised():
@@ -253,7 +277,8 @@ def test_radius_is_tracked_per_layer_across_a_layer_change():
 
 # Misreads, reversals, failures ------------------------------------------------------------------
 def test_a_misread_colour_is_rejected_and_counted():
-    sc = scenario(initial_length=20.0, trajectory=[{'length': 23.0, 'speed': 0.5}])
+    sc = scenario(initial_length=20.0, drum=OFF_DRUM,
+                  trajectory=[{'length': 23.0, 'speed': 0.5}])
     sim = WinchSimulator(CONFIG, sc, seed=4)
     est = LengthEstimator(CONFIG, params(sc))
     green = np.array(CONFIG.colour(2).rgb, dtype=np.uint8)
@@ -291,20 +316,23 @@ def test_a_misread_colour_is_rejected_and_counted():
     assert est.state == EstimatorState.TRACKING
     assert sum(e.accepted for e in events) == est.counters['events_used'] > 5
     assert abs(est.length - sim.rho) < 0.005
+    assert encoder_only(sc, 4, params(sc))[-1] > 0.02      # 1 % of 3 m
 
 
 def test_direction_reversals_between_two_events_and_inside_a_mark():
     # Back and forth by less than the 0.4 m between events, then a stop and a reversal with
-    # a mark half way into sensor 1 (rho 22.0 is mark 19 on sensor 1: 10*2).
-    sc = scenario(initial_length=20.5, sensors={'jitter': 0.001},
+    # the centre of a mark in sensor 1 (rho 22.0 is mark 19 on sensor 1: 10*2); at the
+    # mark's edge (21.995) whether the reversal shows depended on the noise drawn.
+    sc = scenario(initial_length=20.5, sensors={'jitter': 0.001}, drum=OFF_DRUM,
                   trajectory=[{'length': 20.75, 'speed': 0.3}, {'length': 20.6, 'speed': 0.3},
-                              {'length': 20.72, 'speed': 0.3}, {'length': 21.995, 'speed': 0.3},
+                              {'length': 20.72, 'speed': 0.3}, {'length': 22.0, 'speed': 0.3},
                               {'wait': 0.5}, {'length': 21.5, 'speed': 0.3},
                               {'length': 23.0, 'speed': 0.5}])
     data = drive(WinchSimulator(CONFIG, sc, seed=6),
                  est := LengthEstimator(CONFIG, params(sc)))
     error = data[:, 2] - data[:, 1]
     assert np.max(np.abs(error)) < 0.006
+    assert np.max(encoder_only(sc, 6, params(sc))) > 0.02    # 1 % of 2.5 m
     assert est.counters['events_rejected'] == 0
     # The pulse of the mark the drum turned back inside is not used as an event.
     assert est.counters['pulses_discarded'] >= 1
@@ -312,7 +340,7 @@ def test_direction_reversals_between_two_events_and_inside_a_mark():
 
 
 def test_dead_and_stuck_sensors_are_flagged_ignored_and_recovered():
-    sc = scenario(initial_length=15.0, sensors={'jitter': 0.001},
+    sc = scenario(initial_length=15.0, sensors={'jitter': 0.001}, drum=OFF_DRUM,
                   failures=[{'sensor': 2, 'mode': 'dead', 'start': 0.0, 'end': 12.0},
                             {'sensor': 4, 'mode': 'stuck', 'start': 6.0, 'end': 9.0,
                              'colour': 2}],
@@ -345,6 +373,7 @@ def test_dead_and_stuck_sensors_are_flagged_ignored_and_recovered():
     assert health[-1][1] == ['ok'] * 6           # both came back with consistent events
     assert est.state == EstimatorState.TRACKING
     assert worst < 0.01
+    assert np.max(encoder_only(sc, 7, params(sc))) > 0.05    # 1 % of 9 m
     assert est.counters['sensor_failures'] == 2
 
 
@@ -355,7 +384,8 @@ def record(sc: SimScenario, seed: int):
 
 
 def test_colour_readings_are_aligned_by_stamp_not_arrival_order():
-    sc = scenario(initial_length=20.0, trajectory=[{'length': 24.0, 'speed': 0.8}])
+    sc = scenario(initial_length=20.0, drum=OFF_DRUM,
+                  trajectory=[{'length': 24.0, 'speed': 0.8}])
     samples = record(sc, seed=8)
     outcomes = []
     for lag in (0, 15, -15):
@@ -375,16 +405,19 @@ def test_colour_readings_are_aligned_by_stamp_not_arrival_order():
         events = [(e.sensor, e.mark, round(e.rho, 9), e.accepted) for e in est.pop_events()]
         outcomes.append((events, est.length))
     assert len(outcomes[0][0]) > 5
+    # Every event fits the track it corrects (a 1 % radius error is within its prior).
+    assert all(accepted for *_, accepted in outcomes[0][0])
     assert outcomes[1][0] == outcomes[0][0] == outcomes[2][0]
     assert outcomes[1][1] == pytest.approx(outcomes[0][1], abs=2e-4)
     assert outcomes[2][1] == pytest.approx(outcomes[0][1], abs=2e-4)
     assert abs(outcomes[0][1] - samples[-1][3]) < 0.005
+    assert encoder_only(sc, 8, params(sc))[-1] > 0.03        # 1 % of 4 m
 
 
 # Strain ---------------------------------------------------------------------------------------
 @pytest.mark.parametrize('strain', [0.0, 0.01])
 def test_strain_is_estimated_and_compensated_only_when_significant(strain):
-    sc = scenario(initial_length=30.0, strain={'static': strain},
+    sc = scenario(initial_length=30.0, strain={'static': strain}, drum=OFF_DRUM,
                   sensors={'jitter': 0.002},
                   trajectory=[{'length': 45.0, 'speed': 0.8}, {'length': 33.0, 'speed': 0.8}])
     sim = WinchSimulator(CONFIG, sc, seed=9)
@@ -400,6 +433,8 @@ def test_strain_is_estimated_and_compensated_only_when_significant(strain):
     assert est.strain == pytest.approx(strain, abs=5e-4)
     assert est.strain_compensated == (strain > 0)
     assert np.sqrt(np.mean(np.square(errors[len(errors) // 2:]))) < 0.004
+    alone = encoder_only(sc, 9, params(sc))
+    assert np.sqrt(np.mean(np.square(alone[len(alone) // 2:]))) > 0.05
 
 
 # Scenarios and the benchmark command ---------------------------------------------------------
