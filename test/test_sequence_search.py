@@ -48,15 +48,17 @@ def test_search_is_seeded_and_valid():
 def test_search_finds_and_keeps_a_better_sequence():
     # best <= baseline holds by construction (the search starts at the baseline); here De
     # Bruijn is not the best 29 marks for dc 2, dm 1.6, so a few moves find a better one,
-    # and the search must report the best sequence it met, not the start or the last one.
+    # and the search must report the best sequence it met, not the start or the last one
+    # (hot enough that it moved on to a worse one after the best).
     geometry = Geometry(2, Fraction('1.6'), sensors=6)
     lengths = 10 + 0.1 * np.arange(401)
     met = []
-    base, best, done = search_sequence(3, 3, 29, geometry, lengths, iterations=12, seed=3,
+    base, best, done = search_sequence(3, 3, 29, geometry, lengths, iterations=6, seed=3,
+                                       temperature=0.3,
                                        progress=lambda i, current, best: met.append(current))
     assert base.sequence == tuple(de_bruijn(3, 3, 29))
     assert best.key < base.key and best.mean < base.mean
-    assert best.key == min(s.key for s in met)
+    assert best.key == min(s.key for s in met) < met[-1].key
     assert is_window_unique(best.sequence, 3)
     check = elimination_cost(geometry.config(best.sequence, 3), lengths)[0]
     assert np.nanmean(check) == best.mean
