@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+import re
 import sys
 
 import pytest
@@ -38,9 +39,16 @@ def test_a_strained_cable_is_identified_and_published_right(strain, known):
     assert est.status()['shift_margin'] > 20.0
 
 
+def refusals(est: LengthEstimator) -> list[str]:
+    """Why each identification was refused before it was published."""
+    head = 'identification not confirmed: '
+    return [reason[len(head):] for _, _, _, reason in est.transitions
+            if reason.startswith(head)]
+
+
 @pytest.mark.parametrize('known', [True, False], ids=['geometry', 'no-geometry'])
 @pytest.mark.parametrize('strain', [0.01, 0.0])
-@pytest.mark.parametrize('offset', [0.4, -0.4, 0.8, 2.0, -2.0, 4.0, -4.0])
+@pytest.mark.parametrize('offset', [0.0, 0.4, -0.4, 0.8, 2.0, -2.0, 4.0, -4.0])
 def test_a_wrong_identification_is_never_published(offset, strain, known):
     # 0.4 m is paper29's Vernier step (dm - dc): a strain model free to choose e could
     # read it as 1-2 % strain at these levers. 2 and 4 m are whole marks (dc): every event
@@ -48,6 +56,21 @@ def test_a_wrong_identification_is_never_published(offset, strain, known):
     # length passed the 2-event confirmation and was published for 4-18 s.
     published, wrong, worst, est = run(30.0, offset=offset, strain=strain, known=known)
     assert wrong == 0, (published, worst, est.transitions[-4:])
+    refused = refusals(est)
+    if offset == 0.0:
+        # The honest filter on the same run: its identification is confirmed and published.
+        assert published > 1000 and abs(worst) < 0.03, (published, worst)
+        assert est.state.value == 'tracking'
+        assert 'confirmed by 2 events' in est.transitions[-1][3]
+        return
+    # Every identification of this filter is wrong: none may be published, and each is
+    # refused for a reason: its events do not fit, or the colours name the true length.
+    assert published == 0 and est.length is None, (published, est.transitions[-4:])
+    assert refused and len(refused) == est.counters['init_restarts'], est.transitions
+    for reason in refused:
+        assert (re.fullmatch(r'\d+ events in a row do not fit', reason)
+                or reason.startswith(f'the colours favour the length {-offset:+.1f} m away')
+                ), reason
 
 
 def test_a_length_set_one_mark_off_is_dropped_by_the_colours():
