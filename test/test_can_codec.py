@@ -135,8 +135,13 @@ def test_unknown_ids_remote_and_extended_frames_are_dropped():
 
 
 def test_encoding_refuses_out_of_range():
-    with pytest.raises(Exception):
-        CODEC.encode_command(0, 100.5)
+    # cantools' range check (encode's docstring), naming the signal and the value.
+    for velocity in (100.5, -100.5):
+        with pytest.raises(cantools.database.EncodeError,
+                           match=f'"Velocity" value .* but got {velocity}'):
+            CODEC.encode_command(0, velocity)
+    arbitration_id, data = CODEC.encode_command(0, -100.0)      # the limit itself is in range
+    assert CODEC.decode(arbitration_id, data).velocity == pytest.approx(-100.0)
     for bad in ({'sensor': 0}, {'sensor': 17}, {'class_id': 255}, {'rgb': (0, 256, 0)}):
         with pytest.raises(ValueError):
             CODEC.encode_colour(0, **{'sensor': 1, 'cycle': 0, **bad})
