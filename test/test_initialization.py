@@ -235,11 +235,12 @@ def test_warm_start_good_prior_and_wrong_prior():
     # 3 m off: never the prior's length (nor any wrong one).
     for result in off:
         assert not result.wrong
+    # A prior 3 m (6 sigma) off: the events still identify the true length, not the prior's.
     filt = make_filter('robust', cfg, **NOISY, prior_length=30.0, prior_sigma=0.5)
     stream = simulate_events(cfg, 27.0, noise=noise, rng=trial_rng(0, 0))
-    run_trial(filt, stream, 27.0, wrong_tolerance(cfg))
-    if filt.identified:
-        assert abs(filt.initial_length() - 30.0) > 1.0
+    result = run_trial(filt, stream, 27.0, wrong_tolerance(cfg))
+    assert result.identified and not result.wrong, result
+    assert filt.initial_length() == pytest.approx(27.0, abs=0.01)
 
 
 def dc2_dm16() -> WinchConfig:
