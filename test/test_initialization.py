@@ -173,6 +173,27 @@ def test_robust_noisy_runs_are_never_wrong():
     assert summary.identified >= 0.97 * summary.trials
 
 
+def test_robust_declares_only_at_its_confidence():
+    # "Never wrong" on a few dozen streams holds at 1 - 1e-3 as well as at 1 - 1e-6: the
+    # posterior of every declared length must itself reach 1 - alpha, and a looser alpha
+    # must declare sooner on the same streams.
+    cfg = load_config('paper29')
+    noise = StreamNoise(0.05, 0.05, 0.01)
+    starts = np.arange(12.0, 48.0, 1.3)
+    distance = {}
+    for alpha in (1e-3, 1e-6):
+        filt = make_filter('robust', cfg, **NOISY, alpha=alpha)
+        doubt = []
+        for i, start in enumerate(starts):
+            stream = simulate_events(cfg, float(start), noise=noise, rng=trial_rng(5, i))
+            result = run_trial(filt, stream, float(start), wrong_tolerance(cfg))
+            assert result.identified and not result.wrong, (alpha, start, result)
+            doubt.append(1.0 - filt.posterior)
+            distance.setdefault(alpha, []).append(result.distance)
+        assert max(doubt) <= alpha, (alpha, max(doubt))
+    assert np.mean(distance[1e-3]) < 0.8 * np.mean(distance[1e-6])
+
+
 def test_elimination_on_noisy_data_can_fail_but_robust_recovers():
     # One misread colour kills the true hypothesis of the paper's procedure.
     cfg = worked_example()
