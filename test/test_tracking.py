@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -9,7 +10,8 @@ import pytest
 from cable_vernier.config_file import load_config
 from cable_vernier.core.colors import ColourClassifier
 from cable_vernier.core.errors import ConfigError
-from cable_vernier.core.estimator import (EstimatorParams, EstimatorState, LengthEstimator)
+from cable_vernier.core.estimator import (EstimatorParams, EstimatorState, LengthEstimator,
+                                          VernierEvent)
 from cable_vernier.core.simulator import SimScenario, WinchSimulator, unwrap_count
 
 CONFIG = load_config('paper29')
@@ -317,6 +319,48 @@ def test_a_misread_colour_is_rejected_and_counted():
     assert sum(e.accepted for e in events) == est.counters['events_used'] > 5
     assert abs(est.length - sim.rho) < 0.005
     assert encoder_only(sc, 4, params(sc))[-1] > 0.02      # 1 % of 3 m
+
+
+def first_event(offset: float, sigma: float, **overrides) -> tuple[VernierEvent, float]:
+    """The first event after set_length(truth + offset, sigma): its residual is -offset
+    (the drum is the nominal one, the sensors nearly exact); and the length's sigma then."""
+    sc = scenario(initial_length=20.2, rate=1000.0, sensors={'jitter': 0.0002},
+                  trajectory=[{'length': 21.2, 'speed': 0.3}])   # events at 20.0, 20.4...
+    est = LengthEstimator(CONFIG, params(sc, **overrides))
+    for i, s in enumerate(WinchSimulator(CONFIG, sc, seed=13).run()):
+        est.on_encoder(s.stamp, s.angle)
+        if i == 0:
+            est.set_length(s.true_length + offset, sigma)
+        before = est.sigma
+        est.on_colours(s.stamp, s.rgb)
+        events = est.pop_events()
+        if events:
+            return events[0], before
+    raise AssertionError('no event')
+
+
+@pytest.mark.parametrize('sigma, overrides, gate', [
+    (0.001, {'gate_min': 0.05}, None),       # gate_min: the length is better known
+    (0.03, {}, None),                        # gate_sigmas x the residual's sigma
+    (0.3, {}, 0.3 * 2.0),                    # gate_max_fraction x dc: never wider
+], ids=['gate_min', 'sigmas', 'gate_max'])
+def test_an_event_just_inside_its_gate_is_used_and_just_outside_rejected(
+        sigma, overrides, gate):
+    p = params(scenario(), **overrides)
+    if gate is None:
+        # The residual's variance: the length's at the event plus the event's own.
+        _, at = first_event(0.0, sigma, **overrides)
+        gate = max(p.gate_min, p.gate_sigmas * math.hypot(at, p.event_sigma))
+    for offset in (0.85 * gate, -0.85 * gate):
+        event, _ = first_event(offset, sigma, **overrides)
+        assert event.accepted and event.reason == 'used', (offset, event)
+        assert event.residual == pytest.approx(-offset, abs=0.002)
+    for offset in (1.15 * gate, -1.15 * gate):
+        event, _ = first_event(offset, sigma, **overrides)
+        assert not event.accepted, (offset, event)
+        shown = float(re.search(r'gate ([0-9.]+) m', event.reason).group(1))
+        assert shown == pytest.approx(gate, rel=0.02), event.reason
+        assert event.residual == pytest.approx(-offset, abs=0.002)
 
 
 def test_direction_reversals_between_two_events_and_inside_a_mark():
