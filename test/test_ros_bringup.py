@@ -1,5 +1,9 @@
 """Bring-up of several winches in one process (cable-vernier bringup) and the launch file."""
+import ast
+import dataclasses
+import importlib
 import importlib.util
+import inspect
 import os
 from pathlib import Path
 import subprocess
@@ -8,7 +12,8 @@ import time
 import uuid
 
 from cable_vernier.core.errors import ConfigError
-from cable_vernier.app.bringup import bridge_parameters, create_nodes, load_bringup, parse_bringup
+from cable_vernier.app.bringup import (bridge_parameters, create_nodes, load_bringup,
+                                       parse_bringup, WinchSpec)
 import pytest
 from rclpy.parameter import Parameter
 from ros_helpers import RosContext, spin_until
@@ -124,6 +129,77 @@ def test_launch_file_describes_every_node():
     spec.loader.exec_module(module)
     description = module.generate_launch_description()
     assert description.entities
+
+
+def keywords(call):
+    return {k.arg: k.value for k in call.keywords if k.arg}
+
+
+def console_scripts():
+    """setup.py's console_scripts entry points, {name: (module, function)}, read statically."""
+    tree = ast.parse((ROOT / 'setup.py').read_text())
+    setup_call = next(n for n in ast.walk(tree) if isinstance(n, ast.Call)
+                      and getattr(n.func, 'id', '') == 'setup')
+    entries = ast.literal_eval(keywords(setup_call)['entry_points'])['console_scripts']
+    out = {}
+    for entry in entries:
+        name, target = (part.strip() for part in entry.split('='))
+        module, function = target.split(':')
+        out[name] = (module, function)
+    return out
+
+
+def test_launch_file_matches_the_entry_points_and_the_bringup_statically():
+    # launch and launch_ros come with full ROS installs only (the test above is skipped
+    # here): read the launch file as source and check what it would start.
+    source = (ROOT / 'launch' / 'cable_vernier.launch.py').read_text()
+    tree = ast.parse(source)
+    # Everything it imports from this package exists.
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module.startswith('cable_vernier'):
+            module = importlib.import_module(node.module)
+            for alias in node.names:
+                assert hasattr(module, alias.name), (node.module, alias.name)
+    # One Node per executable of setup.py but the command line, each in its namespace
+    # with the parameters `cable-vernier bringup` gives it.
+    scripts = console_scripts()
+    nodes = {}
+    for call in ast.walk(tree):
+        if isinstance(call, ast.Call) and getattr(call.func, 'id', '') == 'Node':
+            kw = keywords(call)
+            assert ast.literal_eval(kw['package']) == 'cable_vernier'
+            executable = ast.literal_eval(kw['executable'])
+            assert executable not in nodes, executable
+            nodes[executable] = {k: ast.unparse(v) for k, v in kw.items()}
+    assert set(nodes) == set(scripts) - {'cable-vernier'}
+    assert set(nodes) == {'winch_estimator', 'winch_sim', 'can_bridge'}
+    for executable in nodes:
+        # The entry point exists, and its node is named like the executable (the
+        # README's /winch1/winch_estimator).
+        module, function = scripts[executable]
+        module = importlib.import_module(module)
+        assert callable(getattr(module, function))
+        names = [inspect.signature(cls).parameters['node_name'].default
+                 for _, cls in inspect.getmembers(module, inspect.isclass)
+                 if cls.__module__ == module.__name__
+                 and 'node_name' in inspect.signature(cls).parameters]
+        assert names == [executable], (executable, names)
+    fields = {f.name for f in dataclasses.fields(WinchSpec)}
+    for executable, side in (('winch_estimator', 'estimator'), ('winch_sim', 'sim')):
+        assert side in fields
+        assert nodes[executable]['namespace'] == 'winch.name'
+        assert nodes[executable]['parameters'] == f'[{{**spec.common, **winch.{side}}}]'
+    assert nodes['can_bridge']['namespace'] == "'/'"
+    assert nodes['can_bridge']['parameters'] == '[bridge_parameters(spec)]'
+    # Its one argument is the bring-up file; the default one loads.
+    declared = [c for c in ast.walk(tree) if isinstance(c, ast.Call)
+                and getattr(c.func, 'id', '') == 'DeclareLaunchArgument']
+    assert [ast.literal_eval(c.args[0]) for c in declared] == ['bringup']
+    used = [ast.literal_eval(c.args[0]) for c in ast.walk(tree) if isinstance(c, ast.Call)
+            and getattr(c.func, 'id', '') == 'LaunchConfiguration']
+    assert used == ['bringup']
+    spec = load_bringup(ast.literal_eval(keywords(declared[0])['default_value']))
+    assert spec.winches
 
 
 # --- winches on a CAN bus (`can` section) ---------------------------------------------------
