@@ -12,7 +12,7 @@ import numpy as np
 
 from cable_vernier.config_file import load_config
 from cable_vernier.core.initialization import (RobustFilter, RobustParams, simulate_events,
-                                               StreamNoise)
+                                               StreamNoise, wrong_tolerance)
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'bench'))
 from init_reference import PlainRobustFilter  # noqa: E402
@@ -30,10 +30,19 @@ def same_state(fast, plain):
     assert fast.pruned_mass == plain.pruned_mass
 
 
+TRUE_LENGTH = 30.0
+
+
+def right(filt, config):
+    """The identified length is the simulated one (both filters agreeing is not enough)."""
+    return (abs(filt.initial_length() - TRUE_LENGTH) < wrong_tolerance(config)
+            and abs(filt.length() - (TRUE_LENGTH + filt.travel)) < wrong_tolerance(config))
+
+
 def drive(config, params, path, noise, seed, step):
     """Feed both filters the same odometry every ``step`` m of true travel and the same
-    detections; compare after every call."""
-    stream = simulate_events(config, 30.0, path=path, noise=noise, seed=seed)
+    detections (the cable at 30 m at travel 0); compare after every call."""
+    stream = simulate_events(config, TRUE_LENGTH, path=path, noise=noise, seed=seed)
     fast, plain = RobustFilter(config, params), PlainRobustFilter(config, params)
     fast.reset()
     plain.reset()
@@ -71,6 +80,7 @@ def test_small_steps_with_reversals_match_the_plain_filter():
     assert checked > 4000
     # the shortcuts were taken (the test would not show anything otherwise)
     assert fast._edges is not None
+    assert fast.identified and right(fast, config)
 
 
 @settings(max_examples=12, deadline=None)
@@ -86,11 +96,13 @@ def test_random_motions_match_the_plain_filter(seed, moves, step, prior):
         path.append(path[-1] + m)
     if len(set(path)) < 2:
         path.append(-1.0)
-    drive(config, params, path, StreamNoise(0.05, 0.05, 0.01), seed, step)
+    _, fast = drive(config, params, path, StreamNoise(0.05, 0.05, 0.01), seed, step)
+    assert not fast.identified or right(fast, config)     # these motions may be too short
 
 
 def test_clean_model_at_the_physical_ends_matches_the_plain_filter():
     # Hypotheses leave the range every few steps here (keep, then a full recount).
     config = load_config('paper40')
     params = RobustParams.clean()
-    drive(config, params, [0.0, -8.0, -2.0], StreamNoise(), 0, 0.003)
+    _, fast = drive(config, params, [0.0, -8.0, -2.0], StreamNoise(), 0, 0.003)
+    assert fast.identified and right(fast, config)
