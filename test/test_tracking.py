@@ -542,13 +542,16 @@ def test_a_mark_appearing_while_the_drum_stands_still_flags_the_sensor_stuck():
     est = LengthEstimator(CONFIG, params(sc))
     first = True
     seen = []
+    worst = 0.0
     for s in sim.run():
-        est.on_encoder(s.stamp, s.angle)
+        sample = est.on_encoder(s.stamp, s.angle)
         if first:
             est.set_length(s.true_length, 0.001)
             first = False
         est.on_colours(s.stamp, s.rgb)
         seen.append((s.stamp, s.true_angle, est.sensor_health()[2]))
+        if sample is not None:
+            worst = max(worst, abs(sample.length - s.true_length))
     stuck = [(t, a) for t, a, h in seen if h == 'stuck']
     assert stuck, 'never flagged'
     t_stuck, angle = stuck[0]
@@ -557,6 +560,7 @@ def test_a_mark_appearing_while_the_drum_stands_still_flags_the_sensor_stuck():
     assert seen[-1][2] == 'ok'
     assert est.counters['events_rejected'] == 0
     assert est.counters['pulses_discarded'] >= 1
+    assert worst < 0.005 and est.state == EstimatorState.TRACKING
 
 
 def test_without_drum_geometry_a_layer_change_is_detected_from_the_events():
