@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -9,7 +10,8 @@ import pytest
 from cable_vernier.config_file import load_config
 from cable_vernier.core.colors import ColourClassifier
 from cable_vernier.core.errors import ConfigError
-from cable_vernier.core.estimator import (EstimatorParams, EstimatorState, LengthEstimator)
+from cable_vernier.core.estimator import (EstimatorParams, EstimatorState, LengthEstimator,
+                                          VernierEvent)
 from cable_vernier.core.simulator import SimScenario, WinchSimulator, unwrap_count
 
 CONFIG = load_config('paper29')
@@ -27,6 +29,27 @@ def scenario(**overrides) -> SimScenario:
 def params(sc: SimScenario, **overrides) -> EstimatorParams:
     return EstimatorParams(coiled_at_zero=sc.drum.coiled_at_zero,
                            path_length=sc.drum.path_length, **overrides)
+
+
+# The real drum 1 % larger than the nominal one (the estimator's radius prior is 1 %): over
+# the few metres of these runs the encoder alone is off by centimetres, so an accuracy bound
+# of millimetres holds only if the events correct the track.
+OFF_DRUM = {'coiled_at_zero': 62.0, 'path_length': 16.0, 'radius_error': 0.01}
+
+
+def encoder_only(sc: SimScenario, seed: int, est_params: EstimatorParams) -> np.ndarray:
+    """|error| per sample of the same estimator given the true length at the first sample
+    and fed the encoder only (no colour): the baseline an accuracy test must beat."""
+    est = LengthEstimator(CONFIG, est_params)
+    errors = []
+    for i, s in enumerate(WinchSimulator(CONFIG, sc, seed=seed).run()):
+        sample = est.on_encoder(s.stamp, s.angle)
+        if i == 0:
+            est.set_length(s.true_length, 0.001)
+        elif sample is not None:
+            errors.append(abs(sample.length - s.true_length))
+    assert len(errors) > 100
+    return np.array(errors)
 
 
 def drive(sim: WinchSimulator, est: LengthEstimator, known_length: bool = True,
@@ -116,12 +139,15 @@ def test_colour_classifier_hysteresis_and_ids():
 
 # Estimator ------------------------------------------------------------------------------------
 def test_tracking_follows_the_true_length_between_and_at_events():
-    sc = scenario()
+    sc = scenario(drum=OFF_DRUM)
     data = drive(WinchSimulator(CONFIG, sc, seed=1), LengthEstimator(CONFIG, params(sc)))
     error = data[:, 2] - data[:, 1]
     assert len(data) > 1000
     assert np.max(np.abs(error)) < 0.01
     assert np.sqrt(np.mean(error ** 2)) < 0.004
+    # On the same data the encoder alone is off by 4 cm at the end (1 % of 4 m).
+    alone = encoder_only(sc, 1, params(sc))
+    assert np.max(alone) > 0.03 and np.sqrt(np.mean(alone ** 2)) > 0.015
 
 
 def test_bad_input_is_counted_never_raised():
@@ -253,7 +279,8 @@ def test_radius_is_tracked_per_layer_across_a_layer_change():
 
 # Misreads, reversals, failures ------------------------------------------------------------------
 def test_a_misread_colour_is_rejected_and_counted():
-    sc = scenario(initial_length=20.0, trajectory=[{'length': 23.0, 'speed': 0.5}])
+    sc = scenario(initial_length=20.0, drum=OFF_DRUM,
+                  trajectory=[{'length': 23.0, 'speed': 0.5}])
     sim = WinchSimulator(CONFIG, sc, seed=4)
     est = LengthEstimator(CONFIG, params(sc))
     green = np.array(CONFIG.colour(2).rgb, dtype=np.uint8)
@@ -291,20 +318,65 @@ def test_a_misread_colour_is_rejected_and_counted():
     assert est.state == EstimatorState.TRACKING
     assert sum(e.accepted for e in events) == est.counters['events_used'] > 5
     assert abs(est.length - sim.rho) < 0.005
+    assert encoder_only(sc, 4, params(sc))[-1] > 0.02      # 1 % of 3 m
+
+
+def first_event(offset: float, sigma: float, **overrides) -> tuple[VernierEvent, float]:
+    """The first event after set_length(truth + offset, sigma): its residual is -offset
+    (the drum is the nominal one, the sensors nearly exact); and the length's sigma then."""
+    sc = scenario(initial_length=20.2, rate=1000.0, sensors={'jitter': 0.0002},
+                  trajectory=[{'length': 21.2, 'speed': 0.3}])   # events at 20.0, 20.4...
+    est = LengthEstimator(CONFIG, params(sc, **overrides))
+    for i, s in enumerate(WinchSimulator(CONFIG, sc, seed=13).run()):
+        est.on_encoder(s.stamp, s.angle)
+        if i == 0:
+            est.set_length(s.true_length + offset, sigma)
+        before = est.sigma
+        est.on_colours(s.stamp, s.rgb)
+        events = est.pop_events()
+        if events:
+            return events[0], before
+    raise AssertionError('no event')
+
+
+@pytest.mark.parametrize('sigma, overrides, gate', [
+    (0.001, {'gate_min': 0.05}, None),       # gate_min: the length is better known
+    (0.03, {}, None),                        # gate_sigmas x the residual's sigma
+    (0.3, {}, 0.3 * 2.0),                    # gate_max_fraction x dc: never wider
+], ids=['gate_min', 'sigmas', 'gate_max'])
+def test_an_event_just_inside_its_gate_is_used_and_just_outside_rejected(
+        sigma, overrides, gate):
+    p = params(scenario(), **overrides)
+    if gate is None:
+        # The residual's variance: the length's at the event plus the event's own.
+        _, at = first_event(0.0, sigma, **overrides)
+        gate = max(p.gate_min, p.gate_sigmas * math.hypot(at, p.event_sigma))
+    for offset in (0.85 * gate, -0.85 * gate):
+        event, _ = first_event(offset, sigma, **overrides)
+        assert event.accepted and event.reason == 'used', (offset, event)
+        assert event.residual == pytest.approx(-offset, abs=0.002)
+    for offset in (1.15 * gate, -1.15 * gate):
+        event, _ = first_event(offset, sigma, **overrides)
+        assert not event.accepted, (offset, event)
+        shown = float(re.search(r'gate ([0-9.]+) m', event.reason).group(1))
+        assert shown == pytest.approx(gate, rel=0.02), event.reason
+        assert event.residual == pytest.approx(-offset, abs=0.002)
 
 
 def test_direction_reversals_between_two_events_and_inside_a_mark():
     # Back and forth by less than the 0.4 m between events, then a stop and a reversal with
-    # a mark half way into sensor 1 (rho 22.0 is mark 19 on sensor 1: 10*2).
-    sc = scenario(initial_length=20.5, sensors={'jitter': 0.001},
+    # the centre of a mark in sensor 1 (rho 22.0 is mark 19 on sensor 1: 10*2); at the
+    # mark's edge (21.995) whether the reversal shows depended on the noise drawn.
+    sc = scenario(initial_length=20.5, sensors={'jitter': 0.001}, drum=OFF_DRUM,
                   trajectory=[{'length': 20.75, 'speed': 0.3}, {'length': 20.6, 'speed': 0.3},
-                              {'length': 20.72, 'speed': 0.3}, {'length': 21.995, 'speed': 0.3},
+                              {'length': 20.72, 'speed': 0.3}, {'length': 22.0, 'speed': 0.3},
                               {'wait': 0.5}, {'length': 21.5, 'speed': 0.3},
                               {'length': 23.0, 'speed': 0.5}])
     data = drive(WinchSimulator(CONFIG, sc, seed=6),
                  est := LengthEstimator(CONFIG, params(sc)))
     error = data[:, 2] - data[:, 1]
     assert np.max(np.abs(error)) < 0.006
+    assert np.max(encoder_only(sc, 6, params(sc))) > 0.02    # 1 % of 2.5 m
     assert est.counters['events_rejected'] == 0
     # The pulse of the mark the drum turned back inside is not used as an event.
     assert est.counters['pulses_discarded'] >= 1
@@ -312,7 +384,7 @@ def test_direction_reversals_between_two_events_and_inside_a_mark():
 
 
 def test_dead_and_stuck_sensors_are_flagged_ignored_and_recovered():
-    sc = scenario(initial_length=15.0, sensors={'jitter': 0.001},
+    sc = scenario(initial_length=15.0, sensors={'jitter': 0.001}, drum=OFF_DRUM,
                   failures=[{'sensor': 2, 'mode': 'dead', 'start': 0.0, 'end': 12.0},
                             {'sensor': 4, 'mode': 'stuck', 'start': 6.0, 'end': 9.0,
                              'colour': 2}],
@@ -345,6 +417,7 @@ def test_dead_and_stuck_sensors_are_flagged_ignored_and_recovered():
     assert health[-1][1] == ['ok'] * 6           # both came back with consistent events
     assert est.state == EstimatorState.TRACKING
     assert worst < 0.01
+    assert np.max(encoder_only(sc, 7, params(sc))) > 0.05    # 1 % of 9 m
     assert est.counters['sensor_failures'] == 2
 
 
@@ -355,7 +428,8 @@ def record(sc: SimScenario, seed: int):
 
 
 def test_colour_readings_are_aligned_by_stamp_not_arrival_order():
-    sc = scenario(initial_length=20.0, trajectory=[{'length': 24.0, 'speed': 0.8}])
+    sc = scenario(initial_length=20.0, drum=OFF_DRUM,
+                  trajectory=[{'length': 24.0, 'speed': 0.8}])
     samples = record(sc, seed=8)
     outcomes = []
     for lag in (0, 15, -15):
@@ -375,16 +449,19 @@ def test_colour_readings_are_aligned_by_stamp_not_arrival_order():
         events = [(e.sensor, e.mark, round(e.rho, 9), e.accepted) for e in est.pop_events()]
         outcomes.append((events, est.length))
     assert len(outcomes[0][0]) > 5
+    # Every event fits the track it corrects (a 1 % radius error is within its prior).
+    assert all(accepted for *_, accepted in outcomes[0][0])
     assert outcomes[1][0] == outcomes[0][0] == outcomes[2][0]
     assert outcomes[1][1] == pytest.approx(outcomes[0][1], abs=2e-4)
     assert outcomes[2][1] == pytest.approx(outcomes[0][1], abs=2e-4)
     assert abs(outcomes[0][1] - samples[-1][3]) < 0.005
+    assert encoder_only(sc, 8, params(sc))[-1] > 0.03        # 1 % of 4 m
 
 
 # Strain ---------------------------------------------------------------------------------------
 @pytest.mark.parametrize('strain', [0.0, 0.01])
 def test_strain_is_estimated_and_compensated_only_when_significant(strain):
-    sc = scenario(initial_length=30.0, strain={'static': strain},
+    sc = scenario(initial_length=30.0, strain={'static': strain}, drum=OFF_DRUM,
                   sensors={'jitter': 0.002},
                   trajectory=[{'length': 45.0, 'speed': 0.8}, {'length': 33.0, 'speed': 0.8}])
     sim = WinchSimulator(CONFIG, sc, seed=9)
@@ -400,6 +477,8 @@ def test_strain_is_estimated_and_compensated_only_when_significant(strain):
     assert est.strain == pytest.approx(strain, abs=5e-4)
     assert est.strain_compensated == (strain > 0)
     assert np.sqrt(np.mean(np.square(errors[len(errors) // 2:]))) < 0.004
+    alone = encoder_only(sc, 9, params(sc))
+    assert np.sqrt(np.mean(np.square(alone[len(alone) // 2:]))) > 0.05
 
 
 # Scenarios and the benchmark command ---------------------------------------------------------
@@ -463,13 +542,16 @@ def test_a_mark_appearing_while_the_drum_stands_still_flags_the_sensor_stuck():
     est = LengthEstimator(CONFIG, params(sc))
     first = True
     seen = []
+    worst = 0.0
     for s in sim.run():
-        est.on_encoder(s.stamp, s.angle)
+        sample = est.on_encoder(s.stamp, s.angle)
         if first:
             est.set_length(s.true_length, 0.001)
             first = False
         est.on_colours(s.stamp, s.rgb)
         seen.append((s.stamp, s.true_angle, est.sensor_health()[2]))
+        if sample is not None:
+            worst = max(worst, abs(sample.length - s.true_length))
     stuck = [(t, a) for t, a, h in seen if h == 'stuck']
     assert stuck, 'never flagged'
     t_stuck, angle = stuck[0]
@@ -478,6 +560,7 @@ def test_a_mark_appearing_while_the_drum_stands_still_flags_the_sensor_stuck():
     assert seen[-1][2] == 'ok'
     assert est.counters['events_rejected'] == 0
     assert est.counters['pulses_discarded'] >= 1
+    assert worst < 0.005 and est.state == EstimatorState.TRACKING
 
 
 def test_without_drum_geometry_a_layer_change_is_detected_from_the_events():
