@@ -103,7 +103,8 @@ def test_bringup_command_runs_the_winches_in_another_process():
             assert spin_until(ros.executor, lambda: len(seen) == 2, 15.0), 'no data'
             assert abs(seen[1] - 14.893) < 1e-6 and abs(seen[4] - 16.698) < 1e-6
         process.terminate()
-        assert process.wait(timeout=15) == 0
+        code = process.wait(timeout=15)
+        assert code == 0, process.stderr.read()[-3000:]
     finally:
         if process.poll() is None:
             process.kill()
@@ -464,7 +465,8 @@ def test_bringup_command_brings_up_a_real_bus_in_another_process(tmp_path):
                     if name == 'winch_sim' and tag in ns]
             assert not sims                                        # and no simulator
         process.terminate()
-        assert process.wait(timeout=15) == 0
+        code = process.wait(timeout=15)
+        assert code == 0, process.stderr.read()[-3000:]
     finally:
         if process.poll() is None:
             process.kill()

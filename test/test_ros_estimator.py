@@ -232,7 +232,10 @@ def test_warm_start_after_a_restart(tmp_path):
         mover = probe.node.create_publisher(Float64, 'drum_velocity_command', 10)
         assert probe.spin(lambda: mover.publish(Float64(data=3.0)) or
                           sim.sample.true_length > 30.3)
-        probe.spin(lambda: abs(sim.sim.omega) < 1e-9, 3.0)
+        assert probe.spin(lambda: abs(sim.sim.omega) < 1e-9, 10.0)
+        # Every length the node published has arrived (a busy machine delivers late).
+        assert probe.spin(lambda: probe.lengths and probe.lengths[-1].position[0] ==
+                          est.estimator.length, 10.0)
         ros.executor.remove_node(est)
         est.destroy_node()                      # saves the state on the way out
         saved = json.loads(state.read_text())

@@ -48,7 +48,8 @@ def test_reset_during_a_second_auto_init_answers_both_and_keeps_the_node():
 
 def test_a_failing_auto_init_after_a_successful_one_is_answered():
     with RosContext() as ros:
-        est, sim = start(ros)
+        # (a 3 s stall window: a busy machine may hold this process's executor for a second)
+        est, sim = start(ros, est={'auto_init.stall_timeout': 3.0})
         probe = Probe(ros)
         first = probe.call('winch_estimator/auto_init', timeout=30.0)
         assert first.success, first.message

@@ -36,6 +36,7 @@ from cable_vernier.can.codec import WINCH_ID_SPAN
 from cable_vernier.can.sim_node import CanSimNode
 from cable_vernier.config_file import load_config, read_yaml
 from cable_vernier.core.errors import ConfigError
+from cable_vernier.pipeline.node_parameters import known_to_the_node
 from cable_vernier.ros.estimator_node import EstimatorNode
 from cable_vernier.ros.runner import run_nodes
 from cable_vernier.ros.sim_node import SimNode
@@ -247,6 +248,8 @@ def make_node(kind: str, namespace: str, common: dict[str, Any], own: dict[str, 
 
     ``kind``: estimator, sim or can_sim; ``extra`` parameters (set by the bring-up) win."""
     factory = {'can_sim': CanSimNode, 'estimator': EstimatorNode, 'sim': SimNode}[kind]
+    if kind == 'estimator':   # `common` serves the simulators too: give the estimator its own
+        common = {k: v for k, v in common.items() if known_to_the_node(k)}
     overrides = [Parameter(k, value=v) for k, v in {**common, **own, **(extra or {})}.items()]
     try:
         node = factory(namespace=namespace, parameter_overrides=overrides, **kwargs)
