@@ -25,6 +25,7 @@ from typing import Any
 from cable_vernier.config_file import load_config
 from cable_vernier.core.estimator import EstimatorParams, LengthEstimator
 from cable_vernier.core.simulator import SimScenario, WinchSimulator
+from cable_vernier.core.tracking.identify import Identification
 
 CONFIG = load_config('paper29')
 OFFSETS = (0.0, 0.4, -0.4, 0.8, -0.8, 1.2, -1.6, 2.0, -2.0, 4.0, -4.0, 6.0)
@@ -45,15 +46,24 @@ class OffsetFilter:
         return None if length is None else length + self.offset
 
 
+class LyingIdentification(Identification):
+    """Identification filters that lie by ``offset``."""
+
+    offset = 0.0
+
+    def make_filter(self, latest: float | None) -> Any:
+        return OffsetFilter(super().make_filter(latest), self.offset)
+
+
 class LyingEstimator(LengthEstimator):
     """A LengthEstimator whose identification filters lie by ``offset``."""
 
-    def __init__(self, config, params, offset: float) -> None:
-        self.offset = offset
-        super().__init__(config, params)
+    identification_type = LyingIdentification
 
-    def _make_filter(self) -> Any:
-        return OffsetFilter(super()._make_filter(), self.offset)
+    def __init__(self, config, params, offset: float) -> None:
+        super().__init__(config, params)
+        # read when a filter is made (the first encoder sample at the earliest)
+        self.identify.offset = offset
 
 
 def simulate(length: float, offset: float, strain: float, known: bool, seed: int = 1,

@@ -14,6 +14,7 @@ import pytest
 from cable_vernier.config_file import load_config
 from cable_vernier.core.estimator import EstimatorParams, LengthEstimator
 from cable_vernier.core.simulator import SimScenario, WinchSimulator
+from cable_vernier.core.tracking.identify import Identification
 
 CONFIG = load_config('paper29')
 RATE = 500.0
@@ -82,13 +83,21 @@ class Recorded:
         return getattr(self._inner, name)
 
 
-class RecordingEstimator(LengthEstimator):
+class RecordingIdentification(Identification):
     def __init__(self, *args, **kwargs) -> None:
-        self.filter_calls: list = []
+        self.calls: list = []
         super().__init__(*args, **kwargs)
 
-    def _make_filter(self):
-        return Recorded(super()._make_filter(), self.filter_calls)
+    def make_filter(self, latest):
+        return Recorded(super().make_filter(latest), self.calls)
+
+
+class RecordingEstimator(LengthEstimator):
+    identification_type = RecordingIdentification
+
+    @property
+    def filter_calls(self) -> list:
+        return self.identify.calls
 
 
 def per_input(est: LengthEstimator, items) -> tuple[list, list]:
@@ -154,8 +163,9 @@ def same(items, params: EstimatorParams, cuts: list[int], set_length: float | No
     # and the state the next input meets
     for name in ('_pending', '_times', '_angles'):
         assert list(getattr(fast, name)) == list(getattr(reference, name)), name
-    for name in ('_velocity', '_travel', '_last_colour_stamp', '_filter_fed'):
+    for name in ('_velocity', '_travel', '_last_colour_stamp'):
         assert getattr(fast, name) == getattr(reference, name), name
+    assert fast.identify.fed == reference.identify.fed
     assert fast.pulses.on == reference.pulses.on
     assert fast.classifier.state == reference.classifier.state
     return reference, fast

@@ -7,5 +7,9 @@
 - ``layers``: the drum / layer model;
 - ``health``: sensor health (dead / stuck);
 - ``evidence``: the whole-mark shift evidence and the confirmation of an identification;
+- ``identify``: the glue to the identification filter while the length is unknown;
+- ``gating``: the event gate, the model choice and the rejection rules while tracking;
+- ``readout``: what can be read of an estimator (length, sigma, status);
+- ``feed``: a batch of inputs through the per-input calls (a driver loop);
 - ``estimator``: LengthEstimator, the state machine composing them.
 """

@@ -14,8 +14,9 @@ event of its colour (``mark_index``) and gated,
 the event log-likelihoods (forgotten by score_memory per event) choose the track giving the
 length: the strain model once it wins by strain_switch nats, the plain one again within
 1 nat. ``lost_after`` rejections in a row from 2 sensors lose the length. An identified
-length is published once confirmed (``evidence``). Layers: ``layers``; sensor health:
-``health``; colour pulses: ``pulses``; parameters: ``params``.
+length is published once confirmed (``evidence``). Identification glue: ``identify``; gates
+and model choice: ``gating``; layers: ``layers``; sensor health: ``health``; colour pulses:
+``pulses``; parameters: ``params``; read-outs (length, sigma, status): ``readout``.
 """
 from __future__ import annotations
 
@@ -25,28 +26,34 @@ import logging
 import math
 from typing import Any
 
-import numpy as np
-
 from cable_vernier.core.colors import ColourClassifier
 from cable_vernier.core.config import WinchConfig
 from cable_vernier.core.events import EventTable
-from cable_vernier.core.initialization import make_filter
 from cable_vernier.core.tracking.evidence import Evidence
+from cable_vernier.core.tracking.feed import feed
+from cable_vernier.core.tracking.gating import (after_rejection, Gate, GeometryDoubt,
+                                                model_switches)
 from cable_vernier.core.tracking.health import SensorHealth
+from cable_vernier.core.tracking.identify import Identification
 from cable_vernier.core.tracking.kalman import LengthTrack
 from cable_vernier.core.tracking.layers import LayerModel
 from cable_vernier.core.tracking.mark_index import MarkIndex
 from cable_vernier.core.tracking.params import EstimatorParams
 from cable_vernier.core.tracking.outputs import (EstimatorState, FeedResult, LengthSample,
                                                  VernierEvent)
+from cable_vernier.core.tracking.readout import Readout
 from cable_vernier.core.tracking.pulses import (angle_at, classify, PulseDetector, PulseEnd,
                                                 Stuck)
 
 LOG = logging.getLogger(__name__)
 
 
-class LengthEstimator:
-    """One winch's cable length from the drum angle and the colour sensors."""
+class LengthEstimator(Readout):
+    """One winch's cable length from the drum angle and the colour sensors (what can be
+    read of it: ``readout.Readout``)."""
+
+    # the identification glue (a subclass may record or falsify its filters)
+    identification_type: type[Identification] = Identification
 
     def __init__(self, config: WinchConfig, params: EstimatorParams | None = None) -> None:
         self.config = config
@@ -72,13 +79,15 @@ class LengthEstimator:
         # What the tracking filters use: the radius walks faster without layer geometry.
         self._kf = (p if self.layers.nominal
                     else replace(p, radius_noise=max(p.radius_noise, p.radius_noise_no_layers)))
-        self._gate_max = p.gate_max_fraction * self.dc
         self.transitions: list[tuple[float, str, str, str]] = []
         self.counters: dict[str, int] = {}
         # coiled_at_zero given but contradicted by the events (kept across resets)
         self.pulses = PulseDetector(self.sensors, self.mark_width, self.nominal_radius,
                                     config.drum.counts_per_rev)
         self.geometry_dropped = False
+        self.identify = self.identification_type(config, p, self.index, self.layers)
+        self.gate = Gate(p, self.index, self.layers)
+        self.doubt = GeometryDoubt()
         self.reset()
 
     # Public API --------------------------------------------------------------------------
@@ -97,19 +106,14 @@ class LengthEstimator:
         self.pulses.reset()
         self._events_out: list[VernierEvent] = []
         self.classifier.reset()
-        self._filter: Any = None
-        self._filter_origin = 0.0
-        self._filter_fed = 0.0
-        self._prior: tuple[float, float, float] | None = None
         self.layers.reset()
         self.health = SensorHealth(self.sensors, self.index, p.health_margin, p.dead_after,
                                    self.mark_width, self.counters)
         self._clear_tracking()
         self._velocity = 0.0
         self._last_reason = ''
-        self._last_length: float | None = None
         self._anchor_at_first_sample = False
-        self._odo_radius = self._choose_odometry_radius()
+        self.identify.reset()
 
     def _clear_tracking(self) -> None:
         self._tracking = False        # the tracking filters run (confirming or tracking)
@@ -119,115 +123,12 @@ class LengthEstimator:
         self._active = self._tracks[0]
         self._travel = 0.0            # m of cable travelled in total while tracking
         self._accepted: deque[tuple[float, float, int]] = deque(maxlen=24)
-        self._far_steps: set[int] = set()   # sensors of rejected events fitting a far change
-        self._doubt: tuple[float, float] | None = None   # (residual, travel) since then
+        self.doubt.clear()
         self.health.clear_position()
-
-    @property
-    def _r(self) -> float:
-        return self._active.r
-
-    @property
-    def _layer(self) -> int:
-        return self._active.layer
-
-    @property
-    def length(self) -> float | None:
-        if self.state != EstimatorState.TRACKING or not self._times:
-            return None
-        return self._active.predict(self._angles[-1])
-
-    @property
-    def sigma(self) -> float | None:
-        if self.state != EstimatorState.TRACKING or not self._times:
-            return None
-        return self._sigma_at(self._angles[-1])
-
-    @property
-    def radius(self) -> float | None:
-        """Drum radius of the current layer (strain removed), m."""
-        if self.state != EstimatorState.TRACKING:
-            return None
-        return self._active.r / (1.0 + self._active.e)
-
-    @property
-    def strain(self) -> float | None:
-        """Estimated cable strain (from the strain model, whether or not it is in use)."""
-        if self.state != EstimatorState.TRACKING:
-            return None
-        return self._tracks[1].e
-
-    @property
-    def strain_sigma(self) -> float | None:
-        if self.state != EstimatorState.TRACKING:
-            return None
-        return math.sqrt(max(self._tracks[1].strain_variance, 0.0))
-
-    @property
-    def strain_compensated(self) -> bool:
-        """Whether the strain model is the one giving the length (strain significant)."""
-        return self.state == EstimatorState.TRACKING and self._active.strain
-
-    @property
-    def shift_margin(self) -> float:
-        """Nats by which the colours seen since the length was identified (or set) favour it
-        over its most likely whole-mark shift; NaN when not tracking. It drops the length
-        at -shift_alarm, and an identification is published from +shift_confirm."""
-        return self.evidence.margin if self._tracking else math.nan
-
-    @property
-    def confirming(self) -> bool:
-        """A length was identified and waits for ``confirm_events`` events to fit it."""
-        return self._tracking and self.evidence.confirming
-
-    @property
-    def hypotheses_alive(self) -> int:
-        if self.state == EstimatorState.TRACKING:
-            return 1
-        if self._filter is None:
-            return 0
-        try:
-            return len(self._filter.hypotheses())
-        except Exception:  # noqa: BLE001 - diagnostics only
-            return 0
-
-    def sensor_health(self) -> list[str]:
-        return list(self.health.state)
 
     def pop_events(self) -> list[VernierEvent]:
         out = self._events_out
         self._events_out = []
-        return out
-
-    def layer_model(self) -> dict[str, list[float]]:
-        """Layer changes (m of cable length, learned where seen) and learned radii (m)."""
-        layers = self.layers
-        return {'bounds': list(layers.bounds),
-                'bound_sigma': [math.sqrt(v) for v in layers.bound_var],
-                'radii': [layers.learned.get(i, (math.nan, 0.0))[0]
-                          for i in range(len(layers.bounds) + 1)]}
-
-    def status(self) -> dict[str, str | float | int]:
-        out: dict[str, str | float | int] = {
-            'state': self.state.value, 'reason': self._last_reason}
-        length = self.length
-        out['length'] = length if length is not None else math.nan
-        sigma = self.sigma
-        out['sigma'] = sigma if sigma is not None else math.nan
-        radius = self.radius
-        out['radius'] = radius if radius is not None else math.nan
-        strain = self.strain
-        out['strain'] = strain if strain is not None else math.nan
-        out['strain_compensated'] = int(self.strain_compensated)
-        out['layer'] = self._layer
-        out['layer_geometry'] = ('dropped' if self.geometry_dropped
-                                 else 'predicted' if self.layers.nominal else 'learned')
-        out['confirming'] = int(self.confirming)
-        out['shift_margin'] = self.shift_margin
-        out['hypotheses_alive'] = self.hypotheses_alive
-        for i, h in enumerate(self.health.state):
-            out[f'sensor_{i + 1}'] = h
-        out.update(self.counters)
         return out
 
     def set_length(self, length: float, sigma: float = 0.001) -> None:
@@ -258,7 +159,7 @@ class LengthEstimator:
             self._start_tracking(length + r * (theta - angle), sigma, theta, t, 'prior',
                                  confirm=True, settle_strain=False)
             return
-        self._prior = (length, sigma, angle)
+        self.identify.prior = (length, sigma, angle)
         if self._angles:
             self._start_filter(self._times[-1], 'prior given')
 
@@ -276,43 +177,8 @@ class LengthEstimator:
         self._new_filter()
         self._transition(EstimatorState.INITIALIZING, reason, stamp)
 
-    def _odometry_radius(self) -> float:
-        """Radius for the identification filter's odometry (cached per filter)."""
-        return self._odo_radius
-
-    def _choose_odometry_radius(self) -> float:
-        """The layer of the last known length if any (after a loss the cable is still
-        about there), else the mid-range layer; without drum geometry, the last learned
-        radius, else the nominal one a layer up."""
-        if not self.layers.bounds:
-            if 0 in self.layers.learned:
-                return self.layers.learned[0][0]
-            return self.nominal_radius + self.cable_diameter
-        where = (self._last_length if self._last_length is not None
-                 else 0.5 * (self.rho_min + self.rho_max))
-        return self.layers.prior(self.layers.layer_of(where))[0]
-
-    def _make_filter(self) -> Any:
-        p = self.params
-        self._odo_radius = self._choose_odometry_radius()
-        kwargs: dict[str, Any] = {'misread': p.misread, 'miss': p.miss,
-                                  'spurious': p.spurious,
-                                  'odometry_sigma_rel': p.odometry_sigma_rel}
-        if self._prior is not None:
-            length, sigma, angle = self._prior
-            theta = self._angles[-1] if self._angles else angle
-            kwargs['prior_length'] = length + self._odometry_radius() * (theta - angle)
-            kwargs['prior_sigma'] = sigma
-        return make_filter(p.init_method, self.config, **kwargs)
-
-    def _new_filter(self, origin: float | None = None) -> None:
-        """A fresh identification filter, its odometry counted from drum angle ``origin``
-        (default: the latest encoder angle, 0 before any)."""
-        self._filter = self._make_filter()
-        if origin is None:
-            origin = self._angles[-1] if self._angles else 0.0
-        self._filter_origin = origin
-        self._filter_fed = 0.0
+    def _new_filter(self) -> None:
+        self.identify.start(self._theta_now())
 
     def _start_tracking(self, length: float, sigma: float, theta: float, stamp: float,
                         reason: str, lever: float = 0.0, confirm: bool = False,
@@ -330,8 +196,7 @@ class LengthEstimator:
             here, _, _ = track.steps[track.pos]
             if here < 0:
                 track.set_radius(*self.layers.step_radius(track.pos, track))
-        self._filter = None
-        self._prior = None
+        self.identify.stop()
         self.health.place(length, self._active.e)
         if confirm and p.confirm_events > 0:
             # Identified: published once the next events fit it (a wrong identification, or
@@ -351,7 +216,7 @@ class LengthEstimator:
 
     def _lose(self, reason: str, stamp: float) -> None:
         self.counters['lost'] += 1
-        self._last_length = self.length
+        self.identify.last_length = self.length
         self._clear_tracking()
         self._new_filter()
         self._transition(EstimatorState.LOST, reason, stamp)
@@ -417,23 +282,15 @@ class LengthEstimator:
             if not health.lo <= rho <= health.hi:
                 health.check(rho, track.e, self._travel)
             return LengthSample(stamp, rho, track.r * self._velocity, self._sigma_at(angle))
-        if self._filter is not None and not self.pulses.on:
+        if self.identify.filter is not None and not self.pulses.on:
             # Odometry only up to the colour stream's time and never inside a pulse, so an
             # event (a pulse centre, in the past) never goes back on the filter's travel.
+            latest = angle
             if self._last_colour_stamp < stamp:
                 angle = angle_at(self._times, self._angles, self._last_colour_stamp)
                 if angle is None:
                     return None
-            travel = (angle - self._filter_origin) * self._odometry_radius()
-            if abs(travel - self._filter_fed) > 0.002:
-                self._filter_fed = travel
-                try:
-                    self._filter.on_odometry(travel)
-                except Exception as exc:  # noqa: BLE001 - foreign filter: never crash
-                    LOG.warning('initialization filter failed on odometry: %s', exc)
-                    self._new_filter(angle)
-                    # As it always was: the odometry fed so far is kept (not 0.0).
-                    self._filter_fed = travel
+            self.identify.odometry(angle, latest)
         return None
 
     def _encoder_jump(self, stamp: float, angle: float, dtheta: float, dt: float) -> None:
@@ -465,14 +322,6 @@ class LengthEstimator:
 
     def _theta_now(self) -> float | None:
         return self._angles[-1] if self._angles else None
-
-    def _sigma_at(self, theta: float) -> float:
-        var = self._active.variance(theta, self._travel, self.params.length_noise)
-        if self._doubt is not None:
-            residual, since = self._doubt
-            doubt = residual + self.cable_diameter / self._active.r * abs(self._travel - since)
-            var += doubt * doubt
-        return math.sqrt(var) if var > 0.0 else 0.0
 
     # Sensor health -----------------------------------------------------------------------
     # Colour readings ---------------------------------------------------------------------
@@ -508,7 +357,7 @@ class LengthEstimator:
         if theta is None:
             self.counters['colour_too_old'] += 1
             return
-        radius = self._r if self._tracking else self._odometry_radius()
+        radius = self._r if self._tracking else self.identify.radius
         max_angle = (self.params.stuck_travel + self.mark_width) / radius
         for found in self.pulses.reading(t, theta, ids, max_angle, self._times, self._angles):
             if isinstance(found, Stuck):
@@ -535,59 +384,31 @@ class LengthEstimator:
         if self._tracking:
             self._track_event(t, sensor, colour, theta)
             return
-        if self._filter is None:
+        identify = self.identify
+        if identify.filter is None:
             return
         self.counters['events_during_init'] += 1
-        travel = (theta - self._filter_origin) * self._odometry_radius()
-        try:
-            self._filter.on_event(travel, sensor, colour)
-            identified = self._filter.identified
-            failed = self._filter.failed
-        except Exception as exc:  # noqa: BLE001 - foreign filter: never crash
-            LOG.warning('initialization filter failed on an event: %s', exc)
-            identified, failed = False, True
+        identified, failed = identify.event(sensor, colour, theta)
         if state == EstimatorState.LOST:
             self._transition(EstimatorState.INITIALIZING, 'first event after loss', t)
         self._events_out.append(VernierEvent(t, sensor, 0, colour, math.nan, math.nan, False,
                                              'initializing'))
         if identified:
-            length = self._filter.length()
-            sigma = self._filter.sigma()
-            if length is None or not math.isfinite(length):
-                return
-            # The filter's length is at its latest travel, this event's: snap it to the
-            # event's exact length (the filter's may carry odometry error from an older
-            # anchor), then bring it to now.
-            sigma = max(sigma or 0.0, self.params.event_sigma)
-            rhos = self.index.by_key.get((sensor, colour), ([], []))[0]
-            nearest = min(rhos, key=lambda r: abs(r - length), default=None)
-            if nearest is not None and abs(nearest - length) <= 3.0 * sigma + 0.01:
-                length, sigma = nearest, self.params.event_sigma
-            theta_now = self._angles[-1]
-            length += (theta_now - theta) * self.layers.prior(self.layers.layer_of(length))[0]
-            # Distance from B of the mark that gave the length (eq. 3), for the strain.
-            lever = self.index.lever_at(length, sensor)
-            self._start_tracking(length, sigma, theta_now, self._times[-1],
-                                 f'identified after {self.counters["events_during_init"]} '
-                                 'events', lever, confirm=True)
+            found = identify.identified(sensor, colour, theta, self._angles[-1])
+            if found is not None:
+                length, sigma, lever = found
+                self._start_tracking(length, sigma, self._angles[-1], self._times[-1],
+                                     f'identified after {self.counters["events_during_init"]} '
+                                     'events', lever, confirm=True)
         elif failed:
             self.counters['init_restarts'] += 1
             self._new_filter()
             self._transition(EstimatorState.INITIALIZING,
                              'identification failed (no consistent hypothesis): restarted', t)
 
-    def _match(self, track: LengthTrack, theta: float, rhos: list[float], marks: list[int]
-               ) -> tuple[int, float, float, float, float]:
-        """Nearest candidate for a track: (index, L, residual, variance, gate)."""
-        p = self.params
-        best, _ = self.index.nearest(rhos, marks, track.e, track.predict(theta))
-        L = self.index.lever(marks[best])
-        res, s = track.innovation(theta, rhos[best], L, self._travel, self._kf)
-        gate = min(self._gate_max, max(p.gate_min, p.gate_sigmas * math.sqrt(max(s, 1e-12))))
-        return best, L, res, s, gate
-
     def _track_event(self, t: float, sensor: int, colour: int, theta: float) -> None:
-        p = self.params
+        """An event while tracking: gated by both tracks (``gating``), then used or
+        rejected by the active one."""
         k = sensor - 1
         self.health.saw_mark(k, self._travel)
         candidates = self.index.by_key.get((sensor, colour))
@@ -598,55 +419,15 @@ class LengthEstimator:
         healthy = self.health.ok(k)
         if healthy and self._shift_evidence(sensor, colour, theta, t):
             return
-        results = {}
-        far_change: float | None = None
-        far_residual = 0.0
-        for track in self._tracks:
-            best, L, res, s, gate = self._match(track, theta, rhos, marks)
-            ok = abs(res) <= gate
-            if not ok and healthy and self.layers.bounds and track is self._active:
-                change = self.layers.layer_step(track, theta, res)
-                if change is not None and self.layers.far_from_bounds(track, change[0]):
-                    far_change = track.predict(change[0])
-                    far_residual = abs(res)
-            if not ok and healthy and not self.layers.bounds:
-                ok = self._layer_change(track, theta, t, res)
-                if ok:
-                    res, s = track.innovation(theta, rhos[best], L, self._travel, self._kf)
-            if healthy:
-                # Log-likelihood, forgotten over ~50 events: chooses the strain model.
-                if ok:
-                    ll = -0.5 * (res * res / s + math.log(s))
-                else:
-                    ll = -0.5 * (gate * gate / s + math.log(s)) - 2.0
-                track.score = p.score_memory * track.score + ll
-            if ok:
-                track.update(theta, t, rhos[best], L, self._travel, self._kf)
-                track.accept_run()
-                if track is self._active:
-                    self._doubt = None
-                if track.strain:
-                    self.layers.track_bounds(track, self._theta_now())
-            elif healthy:
-                track.reject_run(sensor, abs(res) > self._gate_max)
-            results[track.name] = (best, L, res, gate, ok)
-        if far_change is not None and not any(r[4] for r in results.values()):
-            # Rejected by every model, from two sensors in a row, and explained by a layer
-            # change far from every predicted one: the drum geometry is wrong. Then go on
-            # as without geometry (the node's default). One event is not enough: with noisy
-            # sensors an outlier fits now and then, and a strained cable shifts the events
-            # of the plain model.
-            self._far_steps.add(sensor)
-            if self._doubt is None:
-                # Until an event fits again, the length may be off by this residual and
-                # growing like an unseen layer change: the published sigma says so.
-                self._doubt = (far_residual, self._travel)
-            if len(self._far_steps) >= 2:
-                self._drop_layer_geometry(
-                    f'events from sensors {sorted(self._far_steps)} show a layer change at '
-                    f'{far_change:.3f} m, far from every predicted one', t)
-        else:
-            self._far_steps.clear()
+        gated = self.gate.gate_tracks(self._tracks, self._active, sensor, theta, t, rhos,
+                                      marks, self._travel, self._kf, healthy,
+                                      self._theta_now())
+        results = gated.results
+        self.counters['layer_changes'] += gated.layer_changes
+        wrong = self.doubt.observe(gated, sensor, self._travel)
+        if wrong is not None:
+            # Then go on as without geometry (the node's default).
+            self._drop_layer_geometry(wrong, t)
         self._select_track(t)
         best, L, res, gate, ok = results[self._active.name]
         mark = marks[best]
@@ -696,18 +477,6 @@ class LengthEstimator:
             self.evidence.start_strained()
         return verdict != 'publish'
 
-    def _layer_change(self, track: LengthTrack, theta: float, stamp: float,
-                      residual: float) -> bool:
-        """Without drum geometry: does a layer change since the last event explain a
-        residual too large for the current radius? (``LayerModel.jump``)"""
-        change = self.layers.jump(track, theta, stamp, residual, self._travel, self._kf)
-        if change is None:
-            return False
-        if track is self._active:
-            self.counters['layer_changes'] += 1
-            LOG.info('layer change detected at angle %.3f: radius %+.4f m', *change)
-        return True
-
     def _drop_layer_geometry(self, reason: str, stamp: float) -> None:
         """The layer changes predicted from ``coiled_at_zero`` do not fit the events (a wrong
         value): from now on they are learned from the events, as without drum geometry.
@@ -727,25 +496,14 @@ class LengthEstimator:
         self.geometry_dropped = True
 
     def _select_track(self, t: float) -> None:
-        """Use the strain model only when the events show the strain is significant."""
+        """Use the strain model only when the events show the strain is significant
+        (``gating.model_switches``)."""
         plain, strained = self._tracks
-        margin = self.params.strain_switch
-        active = self._active
-        if self.evidence.left and not self.evidence.settling and active is plain:
-            # The first events after an identification confirm it with the strain-free
-            # model alone: the strain model's wide prior (e L) would fit a wrong length
-            # (one Vernier step off reads as 1 % strain at 40 m).
-            return
-        if (active is plain and strained.score > plain.score + margin
-                and self._events_tracked >= self.params.strain_min_events):
-            self._switch(strained, t, 'strain significant (%.2e)' % strained.e)
-        elif active is strained and plain.score >= strained.score - 1.0:
-            self._switch(plain, t, 'strain no longer significant')
-        # A run of rejections the other model does not share: that model is right.
-        active = self._active
-        other = plain if active is strained else strained
-        if active.rejects >= 2 and other.rejects == 0 and other.score > active.score:
-            self._switch(other, t, 'events consistent only with this model')
+        evidence = self.evidence
+        for track, reason in model_switches(plain, strained, self._active, self.params,
+                                            self._events_tracked,
+                                            evidence.left and not evidence.settling):
+            self._switch(track, t, reason)
 
     def _switch(self, track: LengthTrack, t: float, reason: str) -> None:
         LOG.info('tracking with the %s model at t=%.3f: %s', track.name, t, reason)
@@ -762,22 +520,16 @@ class LengthEstimator:
         self._events_out.append(VernierEvent(t, sensor, mark, colour, rho, residual, False,
                                              reason))
         active = self._active
-        if not self.health.ok(sensor - 1) or not active.reject_sensors:
-            return
-        if self.evidence.left and active.rejects >= 2:
-            if self._strain_explains_confirmation():
-                # A strained cable: its events sit e L from their nominal lengths, e.g.
-                # 2 cm apart per mark at 1 %, beyond the strain-free model's gate. The
-                # strain model goes on confirming, and publishes only once it knows the
-                # length to declare_sigma; strain_max keeps it from reading a length offset
-                # as a strain (e L trades against it).
-                self._switch(self._tracks[1], t, f'{active.rejects} events in a row fit only '
-                             f'with strain {self._tracks[1].e:.2e} while confirming')
-                self.evidence.settling = True
-                return
+        plain, strained = self._tracks
+        action = after_rejection(plain, strained, active, self.health.ok(sensor - 1),
+                                 self.evidence.left, self.params)
+        if action == 'strain':
+            self._switch(strained, t, f'{active.rejects} events in a row fit only with '
+                         f'strain {strained.e:.2e} while confirming')
+            self.evidence.settling = True
+        elif action == 'unconfirmed':
             self._unconfirmed(f'{active.rejects} events in a row do not fit', t)
-            return
-        if active.rejects >= self.params.lost_after and len(active.reject_sensors) >= 2:
+        elif action == 'lost':
             self._lose(f'{active.rejects} inconsistent events in a row from sensors '
                        f'{sorted(active.reject_sensors)}', t)
 
@@ -806,42 +558,8 @@ class LengthEstimator:
             self._lose(reason, t)
         return True
 
-    def _strain_explains_confirmation(self) -> bool:
-        """While confirming with the strain-free model: did the strain model fit every
-        event since the identification (outliers aside), with |e| <= strain_max?"""
-        plain, strained = self._tracks
-        return (self._active is plain and strained.misfits == 0 and strained.fits >= 2
-                and abs(strained.e) <= self.params.strain_max)
-
     # Batch input -------------------------------------------------------------------------
     def feed(self, kinds: Any, stamps: Any, refs: Any, angles: Any, rows: Any) -> FeedResult:
-        """Inputs in their processing order, through ``on_encoder`` / ``on_colours`` one by
-        one (then ``pop_events`` after each): a driver loop, no second implementation.
-
-        Input ``i`` is an encoder sample when ``kinds[i] == 0`` (angle ``angles[refs[i]]``),
-        else a colour reading (``rows[refs[i]]``: one (sensors, 3) RGB or (sensors,) id row;
-        ``rows`` an array of rows, or a list when they differ).
-        """
-        kind_list = np.asarray(kinds).tolist()
-        stamp_list = np.asarray(stamps, dtype=np.float64).tolist()
-        ref_list = np.asarray(refs, dtype=np.int64).tolist()
-        angle_list = angles.tolist() if isinstance(angles, np.ndarray) else angles
-        on_encoder = self.on_encoder
-        on_colours = self.on_colours
-        index: list[int] = []
-        samples: list[LengthSample] = []
-        events: list[tuple[int, list[VernierEvent]]] = []
-        for i, (kind, stamp, ref) in enumerate(zip(kind_list, stamp_list, ref_list)):
-            if kind == 0:
-                sample = on_encoder(stamp, angle_list[ref])
-                if sample is not None:
-                    index.append(i)
-                    samples.append(sample)
-            else:
-                on_colours(stamp, rows[ref])
-            if self._events_out:
-                events.append((i, self._events_out))
-                self._events_out = []
-        columns = np.array(samples, dtype=np.float64).reshape(-1, 4)
-        return FeedResult(np.array(index, dtype=np.int64), columns[:, 0], columns[:, 1],
-                          columns[:, 2], columns[:, 3], events)
+        """Inputs in their processing order through ``on_encoder`` / ``on_colours``
+        (``tracking.feed``: a driver loop, no second implementation)."""
+        return feed(self, kinds, stamps, refs, angles, rows)
