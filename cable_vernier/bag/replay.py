@@ -330,6 +330,8 @@ class Replay:
         pause = 2 * max(w.setup.max_skew for w in self.winches) * 1e9 if self.winches else 0
         last_time = None
         read = dict.fromkeys(routes, 0)
+        handlers = {'joint': self.on_joint, 'colour': self.on_colour, 'truth': self.on_truth,
+                    'recorded': self.on_recorded}
         for conns, times, data in bag.raw_columns(list(routes), BLOCK):
             # Per topic: the positions of its messages in the block, then their conversions.
             where: dict[str, list[int]] = {}
@@ -347,6 +349,9 @@ class Replay:
                 for w, what, c in converted:
                     if what == 'joint' and w.clock_check is None:
                         decide_clock_check(w, c, block.timestamps)
+                # per use, what a message needs: its winch, handler and conversion columns
+                converted = [(w, handlers[what], c.status, c.result, c.header)
+                             for w, what, c in converted]
                 for i, k in enumerate(positions):
                     uses[k] = converted
                     local[k] = i
@@ -356,8 +361,8 @@ class Replay:
                         self.output(w, w.pipeline.flush(), last_time)
                 last_time = timestamp
                 i = local[k]
-                for w, what, c in uses[k]:
-                    self.on_message(w, what, c.status[i], c.result[i], c.header[i], timestamp)
+                for w, handler, status, result, header in uses[k]:
+                    handler(w, status[i], result[i], header[i], timestamp)
             self.write_pending()
         for w in self.winches:
             self.output(w, w.pipeline.flush(), last_time or 0)
@@ -385,41 +390,61 @@ class Replay:
             return block.angles(w.setup.cable_name, single_name=True)
         return block.first_positions()
 
-    def on_message(self, w: WinchRun, what: str, status: int, result: Any, header: Any,
-                   timestamp: int) -> None:
-        """One message of the bag for one winch, received at ``timestamp`` (ns)."""
-        if status == UNDECODABLE:   # a damaged message: counted, like a bad input
-            w.undecodable += 1
-            w.pipeline.last_reason = result
-        elif what == 'joint':
-            now = timestamp * 1e-9 if w.clock_check else None
-            self.output(w, w.pipeline.on_angle(result, header, now), timestamp)
-        elif what == 'colour':
-            now = timestamp * 1e-9 if w.clock_check else None
-            self.output(w, w.pipeline.on_readings(result, now), timestamp)
-        elif status != OK:
+    # One message of the bag for one winch, received at ``timestamp`` (ns), by its use.
+
+    def on_joint(self, w: WinchRun, status: int, result: Any, header: Any,
+                 timestamp: int) -> None:
+        if status == UNDECODABLE:
+            self.undecodable(w, result)
             return
-        elif what == 'truth':
+        now = timestamp * 1e-9 if w.clock_check else None
+        self.output(w, w.pipeline.on_angle(result, header, now), timestamp)
+
+    def on_colour(self, w: WinchRun, status: int, result: Any, header: Any,
+                  timestamp: int) -> None:
+        if status == UNDECODABLE:
+            self.undecodable(w, result)
+            return
+        now = timestamp * 1e-9 if w.clock_check else None
+        self.output(w, w.pipeline.on_readings(result, now), timestamp)
+
+    def on_truth(self, w: WinchRun, status: int, result: Any, header: Any,
+                 timestamp: int) -> None:
+        if status == UNDECODABLE:
+            self.undecodable(w, result)
+        elif status == OK:
             w.truth_stamps.append(result[0])
             w.truth.append(result[1])
-        else:
+
+    def on_recorded(self, w: WinchRun, status: int, result: Any, header: Any,
+                    timestamp: int) -> None:
+        if status == UNDECODABLE:
+            self.undecodable(w, result)
+        elif status == OK:
             w.recorded.append(result)
+
+    @staticmethod
+    def undecodable(w: WinchRun, reason: str) -> None:
+        """A damaged message: counted, like a bad input."""
+        w.undecodable += 1
+        w.pipeline.last_reason = reason
 
     def output(self, w: WinchRun, out: Output, timestamp: int) -> None:
         """What the node publishes for one input, written at that input's receive time."""
-        pipeline = w.pipeline
-        stamp = pipeline.last_stamp
+        stamp = w.pipeline.last_stamp
         if w.first_stamp is None and stamp is not None:
             w.first_stamp = stamp
             w.next_diagnostics = stamp + self.diagnostics_period
         writer = self.writer
-        for sample, (sec, nanosec, frame_id) in out.lengths:
-            w.stamps.append(sample.stamp)
-            w.lengths.append(sample.length)
-            w.length_ns.append(sec * 1_000_000_000 + nanosec)
-            if writer is not None:
-                self.pending.append((w.length_topic, timestamp, w.length_encoder(frame_id).encode(
-                    sec, nanosec, (sample.length,), (sample.velocity,), ())))
+        if out.lengths:
+            for sample, (sec, nanosec, frame_id) in out.lengths:
+                w.stamps.append(sample.stamp)
+                w.lengths.append(sample.length)
+                w.length_ns.append(sec * 1_000_000_000 + nanosec)
+                if writer is not None:
+                    self.pending.append((w.length_topic, timestamp, w.length_encoder(
+                        frame_id).encode(sec, nanosec, (sample.length,), (sample.velocity,),
+                                         ())))
         if out.events:
             w.events += len(out.events)
             if writer is not None:

@@ -42,18 +42,23 @@ class ColourClassifier:
     def classify_rgb(self, rows: Sequence[Sequence[int]]) -> list[int]:
         """One reading per sensor, rows of (r, g, b) ints -> colour ids (0 = no mark)."""
         state = self.state
+        state_rgb = self._state_rgb
         br, bg, bb = self.background
         quiet = self.enter2
+        leave = self.leave2
         for i, (r, g, b) in enumerate(rows):
             current = state[i]
             if current:
-                cr, cg, cb = self._state_rgb[i]
-                if (r - cr) ** 2 + (g - cg) ** 2 + (b - cb) ** 2 <= self.leave2:
+                cr, cg, cb = state_rgb[i]
+                dr, dg, db = r - cr, g - cg, b - cb
+                if dr * dr + dg * dg + db * db <= leave:
                     continue
                 state[i] = 0
-                self._state_rgb[i] = None
-            elif (r - br) ** 2 + (g - bg) ** 2 + (b - bb) ** 2 <= quiet:
-                continue                  # the common case: plain cable, no mark
+                state_rgb[i] = None
+            else:
+                dr, dg, db = r - br, g - bg, b - bb
+                if dr * dr + dg * dg + db * db <= quiet:
+                    continue              # the common case: plain cable, no mark
             best = 0
             best_d = self.enter2
             for cid, (pr, pg, pb) in zip(self.ids, self.rgb):

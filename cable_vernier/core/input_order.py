@@ -40,6 +40,9 @@ class Input(NamedTuple):
     extra: Any = None   # passed through (e.g. the message's frame_id)
 
 
+_new_input = tuple.__new__
+
+
 class StampOrder:
     """Merges the encoder and colour streams of one winch into stamp order.
 
@@ -76,8 +79,12 @@ class StampOrder:
             self.counters['late'] += 1
             return [], 'late'
         last[stream] = stamp
-        self.held[stream].append(Input(stamp, stream, self.seq, value, extra))
-        self.seq += 1
+        seq = self.seq
+        self.seq = seq + 1
+        encoders, colours = self.held
+        # tuple.__new__: the named tuple without its Python-level __new__ (per message)
+        (colours if stream else encoders).append(
+            _new_input(Input, (stamp, stream, seq, value, extra)))
         # Release what no input still to come can precede (see the module docstring): an
         # input at or below the horizon, or one that sorts before the other stream's newest,
         # i.e. (s, ENCODER) < (last colour, COLOURS) <=> s <= last colour, and
@@ -85,16 +92,18 @@ class StampOrder:
         last_encoder, last_colour = last
         # max(last), the same pick with NaN
         horizon = (last_colour if last_colour > last_encoder else last_encoder) - self.max_skew
-        encoders, colours = self.held
         out: list[Input] = []
         while True:
-            if encoders and (not colours or encoders[0].stamp <= colours[0].stamp):
-                item_stamp = encoders[0].stamp
-                if not (item_stamp <= horizon or item_stamp <= last_colour):
-                    break
-                out.append(encoders.popleft())
-            elif colours:
-                item_stamp = colours[0].stamp
+            if encoders:
+                first = encoders[0]
+                if not colours or first[0] <= colours[0][0]:
+                    item_stamp = first[0]
+                    if not (item_stamp <= horizon or item_stamp <= last_colour):
+                        break
+                    out.append(encoders.popleft())
+                    continue
+            if colours:
+                item_stamp = colours[0][0]
                 if not (item_stamp <= horizon or item_stamp < last_encoder):
                     break
                 out.append(colours.popleft())
@@ -102,7 +111,7 @@ class StampOrder:
                 break
         if out:
             last_out = out[-1]
-            key = (last_out.stamp, last_out.stream)
+            key = (last_out[0], last_out[1])
             if key > self.released:
                 self.released = key
         return out, None

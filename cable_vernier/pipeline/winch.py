@@ -50,10 +50,17 @@ class Output:
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Output):
             return NotImplemented
-        return self.lengths == other.lengths and self.events == other.events
+        # lists or tuples (``NOTHING``): the same items
+        return (list(self.lengths) == list(other.lengths)
+                and list(self.events) == list(other.events))
 
     def __repr__(self) -> str:
         return f'Output(lengths={self.lengths!r}, events={self.events!r})'
+
+
+# What most inputs release (a colour reading between marks): one shared Output, immutable
+# (tuples) so that no caller can add to it.
+NOTHING = Output((), ())  # type: ignore[arg-type]
 
 
 class WinchPipeline:
@@ -116,34 +123,41 @@ class WinchPipeline:
             return self.bad('stamp_far', f'{topic} stamp {stamp:.6f} s is {stamp - now:+.3f} s '
                             f'from the clock (stamp_tolerance {tolerance:g} s)')
         released, rejected = self.order.push(stream, stamp, value, extra)
+        if rejected is None:
+            return self.run(released)
         if rejected == 'backwards':
             return self.bad('stamp_backwards', f'{topic} stamp {stamp:.6f} s goes backwards')
-        if rejected == 'late':
-            return self.bad('stamp_late', f'{topic} stamp {stamp:.6f} s arrived after newer '
-                            'inputs of the other stream were processed')
-        return self.run(released)
+        return self.bad('stamp_late', f'{topic} stamp {stamp:.6f} s arrived after newer '
+                        'inputs of the other stream were processed')
 
     def flush(self) -> Output:
         """Process everything held back (a stream went silent, or the end of a bag)."""
         return self.run(self.order.flush())
 
     def run(self, items) -> Output:
-        out = Output()
         est = self.estimator
-        lengths = out.lengths
-        events = out.events
-        for item in items:
-            if item.stream == ENCODER:
-                sample = est.on_encoder(item.stamp, item.value)
-                self.counters['joint_states_used'] += 1
-                self.last_angle = item.value
-                self.last_stamp = item.stamp
+        on_encoder = est.on_encoder
+        on_colours = est.on_colours
+        lengths: list[tuple[LengthSample, Any]] = []
+        events: list[VernierEvent] = []
+        used = 0
+        for stamp, stream, _, value, extra in items:
+            if stream == ENCODER:
+                sample = on_encoder(stamp, value)
+                used += 1
+                self.last_angle = value
+                self.last_stamp = stamp
                 if sample is not None:
-                    lengths.append((sample, item.extra))
+                    lengths.append((sample, extra))
             else:
-                est.on_colours(item.stamp, item.value)
-            events += est.pop_events()
-        return out
+                on_colours(stamp, value)
+            if est.new_events:
+                events += est.pop_events()
+        if used:
+            self.counters['joint_states_used'] += used
+        if lengths or events:
+            return Output(lengths, events)
+        return NOTHING
 
     def reset(self) -> None:
         self.estimator.reset()

@@ -46,6 +46,10 @@ from cable_vernier.core.tracking.pulses import (angle_at, classify, PulseDetecto
                                                 Stuck)
 
 LOG = logging.getLogger(__name__)
+# tuple.__new__: a LengthSample without the named tuple's Python-level __new__ (per sample)
+_new_sample = tuple.__new__
+_isfinite = math.isfinite
+_UNINITIALIZED = EstimatorState.UNINITIALIZED
 
 
 class LengthEstimator(Readout):
@@ -79,6 +83,10 @@ class LengthEstimator(Readout):
         # What the tracking filters use: the radius walks faster without layer geometry.
         self._kf = (p if self.layers.nominal
                     else replace(p, radius_noise=max(p.radius_noise, p.radius_noise_no_layers)))
+        # read per input (params is frozen)
+        self._max_velocity = p.max_velocity
+        self._jump_tolerance = p.jump_tolerance
+        self._colour_latency = p.colour_latency
         self.transitions: list[tuple[float, str, str, str]] = []
         self.counters: dict[str, int] = {}
         # coiled_at_zero given but contradicted by the events (kept across resets)
@@ -104,7 +112,7 @@ class LengthEstimator(Readout):
         self._pending: deque[tuple[float, Any]] = deque()
         self._last_colour_stamp = -math.inf
         self.pulses.reset()
-        self._events_out: list[VernierEvent] = []
+        self.new_events: list[VernierEvent] = []   # since the last pop_events (read only)
         self.classifier.reset()
         self.layers.reset()
         self.health = SensorHealth(self.sensors, self.index, p.health_margin, p.dead_after,
@@ -127,8 +135,8 @@ class LengthEstimator(Readout):
         self.health.clear_position()
 
     def pop_events(self) -> list[VernierEvent]:
-        out = self._events_out
-        self._events_out = []
+        out = self.new_events
+        self.new_events = []
         return out
 
     def set_length(self, length: float, sigma: float = 0.001) -> None:
@@ -229,7 +237,7 @@ class LengthEstimator(Readout):
         except (TypeError, ValueError):
             self.counters['bad_input'] += 1
             return None
-        if not (math.isfinite(stamp) and math.isfinite(angle)):
+        if not (_isfinite(stamp) and _isfinite(angle)):
             self.counters['bad_input'] += 1
             return None
         times = self._times
@@ -240,7 +248,7 @@ class LengthEstimator(Readout):
                 return None
             dt = stamp - last_t
             dtheta = angle - self._angles[-1]
-            if abs(dtheta) > self.params.max_velocity * dt + self.params.jump_tolerance:
+            if abs(dtheta) > self._max_velocity * dt + self._jump_tolerance:
                 self._encoder_jump(stamp, angle, dtheta, dt)
                 return None
             self._velocity = 0.8 * self._velocity + 0.2 * dtheta / dt
@@ -254,10 +262,8 @@ class LengthEstimator(Readout):
             for track in self._tracks:
                 track.theta_a = angle
                 track.t_a = stamp
-        state = self.state
-        if state is EstimatorState.UNINITIALIZED:
+        if self.state is _UNINITIALIZED:
             self._start_filter(stamp, 'first encoder sample')
-            state = self.state
         tracking = self._tracking
         if tracking:
             self._travel += abs(dtheta) * self._active.r
@@ -281,7 +287,8 @@ class LengthEstimator(Readout):
             health = self.health
             if not health.lo <= rho <= health.hi:
                 health.check(rho, track.e, self._travel)
-            return LengthSample(stamp, rho, track.r * self._velocity, self._sigma_at(angle))
+            return _new_sample(LengthSample, (stamp, rho, track.r * self._velocity,
+                                              self._sigma_at(angle)))
         if self.identify.filter is not None and not self.pulses.on:
             # Odometry only up to the colour stream's time and never inside a pulse, so an
             # event (a pulse centre, in the past) never goes back on the filter's travel.
@@ -327,11 +334,11 @@ class LengthEstimator(Readout):
     # Colour readings ---------------------------------------------------------------------
     def on_colours(self, stamp: float, readings: Any) -> None:
         try:
-            stamp = float(stamp) - self.params.colour_latency
+            stamp = float(stamp) - self._colour_latency
         except (TypeError, ValueError):
             self.counters['bad_input'] += 1
             return
-        if not math.isfinite(stamp) or stamp <= self._last_colour_stamp:
+        if not _isfinite(stamp) or stamp <= self._last_colour_stamp:
             self.counters['bad_input'] += 1
             return
         ids, bad = classify(self.classifier, self.sensors, readings)
@@ -342,7 +349,8 @@ class LengthEstimator(Readout):
             return
         self._last_colour_stamp = stamp
         self.counters['colour_readings'] += 1
-        if self._times and stamp <= self._times[-1]:
+        times = self._times
+        if times and stamp <= times[-1]:
             self._colour_at(stamp, ids)
             return
         if len(self._pending) >= self.params.colour_buffer:
@@ -391,8 +399,8 @@ class LengthEstimator(Readout):
         identified, failed = identify.event(sensor, colour, theta)
         if state == EstimatorState.LOST:
             self._transition(EstimatorState.INITIALIZING, 'first event after loss', t)
-        self._events_out.append(VernierEvent(t, sensor, 0, colour, math.nan, math.nan, False,
-                                             'initializing'))
+        self.new_events.append(VernierEvent(t, sensor, 0, colour, math.nan, math.nan, False,
+                                            'initializing'))
         if identified:
             found = identify.identified(sensor, colour, theta, self._angles[-1])
             if found is not None:
@@ -439,8 +447,8 @@ class LengthEstimator(Readout):
         if not healthy:
             self.health.set(k, 'ok', 'consistent event')
         self.counters['events_used'] += 1
-        self._events_out.append(VernierEvent(t, sensor, mark, colour, rho_event, res, True,
-                                             'used'))
+        self.new_events.append(VernierEvent(t, sensor, mark, colour, rho_event, res, True,
+                                            'used'))
         self._events_tracked += 1
         evidence = self.evidence
         if evidence.left and evidence.fitted() and not self._strain_unsettled(theta, t):
@@ -517,8 +525,8 @@ class LengthEstimator(Readout):
     def _reject(self, t: float, sensor: int, mark: int, colour: int, rho: float,
                 residual: float, reason: str) -> None:
         self.counters['events_rejected'] += 1
-        self._events_out.append(VernierEvent(t, sensor, mark, colour, rho, residual, False,
-                                             reason))
+        self.new_events.append(VernierEvent(t, sensor, mark, colour, rho, residual, False,
+                                            reason))
         active = self._active
         plain, strained = self._tracks
         action = after_rejection(plain, strained, active, self.health.ok(sensor - 1),
@@ -550,8 +558,8 @@ class LengthEstimator(Readout):
         self.counters['events_rejected'] += 1
         reason = (f'the colours favour the length {shift * self.dc:+.1f} m away '
                   f'({shift:+d} marks) by {worst:.1f} nats')
-        self._events_out.append(VernierEvent(t, sensor, 0, colour, math.nan, math.nan,
-                                             False, reason))
+        self.new_events.append(VernierEvent(t, sensor, 0, colour, math.nan, math.nan,
+                                            False, reason))
         if self.evidence.left:
             self._unconfirmed(reason, t)
         else:

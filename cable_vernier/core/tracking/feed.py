@@ -2,19 +2,17 @@
 ``on_colours`` (then the events popped after each), no second implementation."""
 from __future__ import annotations
 
-from typing import Any, TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
 from cable_vernier.core.tracking.outputs import FeedResult, LengthSample, VernierEvent
 
-if TYPE_CHECKING:   # for the annotation only
-    from cable_vernier.core.tracking.estimator import LengthEstimator
 
-
-def feed(est: 'LengthEstimator', kinds: Any, stamps: Any, refs: Any, angles: Any,
+def feed(est: Any, kinds: Any, stamps: Any, refs: Any, angles: Any,
          rows: Any) -> FeedResult:
-    """Inputs in their processing order, one by one through the estimator.
+    """Inputs in their processing order, one by one through the estimator ``est`` (a
+    LengthEstimator; not imported here: it imports this module).
 
     Input ``i`` is an encoder sample when ``kinds[i] == 0`` (angle ``angles[refs[i]]``),
     else a colour reading (``rows[refs[i]]``: one (sensors, 3) RGB or (sensors,) id row;

@@ -30,6 +30,7 @@ import numpy as np
 from cable_vernier.core.colors import ColourClassifier
 
 TWO_PI = 2.0 * math.pi
+UINT8 = np.dtype(np.uint8)
 
 
 def classify(classifier: ColourClassifier, sensors: int, readings: Any
@@ -42,10 +43,13 @@ def classify(classifier: ColourClassifier, sensors: int, readings: Any
         except Exception:  # noqa: BLE001 - anything unconvertible is bad input
             return None, 0
     shape = readings.shape
-    if readings.dtype.kind not in 'ui':
+    dtype = readings.dtype
+    # 'is UINT8' first: the common dtype, without a dtype comparison per reading
+    uint8 = dtype is UINT8 or dtype == UINT8
+    if not uint8 and dtype.kind not in 'ui':
         return None, 0
-    if len(shape) == 2 and shape == (sensors, 3):
-        if readings.dtype != np.uint8 and (readings.min() < 0 or readings.max() > 255):
+    if len(shape) == 2 and shape[0] == sensors and shape[1] == 3:
+        if not uint8 and (readings.min() < 0 or readings.max() > 255):
             return None, 0
         return classifier.classify_rgb(readings.tolist()), 0
     if len(shape) == 1 and shape[0] == sensors:
