@@ -19,12 +19,13 @@ tracks. Timed on the same bag in the same run (best of REPEATS):
 - pipeline_only: the node's WinchPipeline (conversions, StampOrder, estimator) fed the already
   deserialized messages (no bag reading);
 - estimator_only: the core estimator fed the already converted inputs one by one (no bag);
-- estimator_feed: the same inputs through LengthEstimator.feed (what replay uses), with the
-  time spent inside the identification filter (core.initialization, called the same way by
-  both) measured on its own.
+- estimator_feed: the same inputs through LengthEstimator.feed (a driver loop over the
+  per-input calls), with the time spent inside the identification filter
+  (core.initialization) measured on its own.
 
 ``time_per_message_us`` splits the replay's time (mcap, no output bag): reading (read_blocks),
-the identification filter, and the rest (decoding, conversions, order, estimator, stats).
+the identification filter, and the rest (decoding, conversions, order, estimator, stats);
+beside it the estimator alone and the pipeline alone, per input.
 
 Prints one JSON object; speeds are bag seconds per wall second (target: replay >= 100).
 Repeats: BENCH_REPLAY_REPEATS (default 5); the load average is printed before and after.
@@ -285,6 +286,8 @@ def main():
             'replay': round(mcap['replay_s'] / messages_count * 1e6, 2),
             'reading': round(mcap['read_blocks_s'] / messages_count * 1e6, 2),
             'identification_filter': round(clock.seconds / messages_count * 1e6, 2),
+            'estimator_per_input': round(core / messages_count * 1e6, 2),
+            'pipeline_per_input': round(piped / messages_count * 1e6, 2),
             'rest': round(rest / messages_count * 1e6, 2),
             'budget_for_100x': round(DURATION / 100 / messages_count * 1e6, 2)}
         for entry in result['storages'].values():
