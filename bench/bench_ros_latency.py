@@ -49,7 +49,9 @@ def measure(kind: str) -> dict:
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     if kind == 'estimator':
         cmd = [sys.executable, '-m', 'cable_vernier.ros.estimator_node', '--ros-args', '-r',
-               f'__ns:={NAMESPACE}', '-p', 'initial_length:=30.0', '--log-level', 'warn']
+               f'__ns:={NAMESPACE}', '-p', 'initial_length:=30.0',
+               # the probe's stamps start at 1 s, not on the node's clock
+               '-p', 'stamp_tolerance:=0.0', '--log-level', 'warn']
     else:
         cmd = [sys.executable, '-c', RELAY.format(ns=NAMESPACE)]
     child = subprocess.Popen(cmd, env=env)

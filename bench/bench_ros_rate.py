@@ -96,8 +96,9 @@ def run_one(kind: str, rate: float) -> dict:
     try:
         if kind == 'estimator':
             from cable_vernier.ros.estimator_node import EstimatorNode
+            # stamp_tolerance 0: the publisher's stamps start at 1 s, not on the node's clock
             node = EstimatorNode(context=context, namespace=NAMESPACE, parameter_overrides=[
-                Parameter('initial_length', value=30.0)])
+                Parameter('initial_length', value=30.0), Parameter('stamp_tolerance', value=0.0)])
             counts = node.counters
         else:
             node = rclpy.create_node('bench_bare_counter', namespace=NAMESPACE,
