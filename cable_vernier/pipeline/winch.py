@@ -50,17 +50,10 @@ class Output:
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Output):
             return NotImplemented
-        # lists or tuples (``NOTHING``): the same items
-        return (list(self.lengths) == list(other.lengths)
-                and list(self.events) == list(other.events))
+        return self.lengths == other.lengths and self.events == other.events
 
     def __repr__(self) -> str:
         return f'Output(lengths={self.lengths!r}, events={self.events!r})'
-
-
-# What most inputs release (a colour reading between marks): one shared Output, immutable
-# (tuples) so that no caller can add to it.
-NOTHING = Output((), ())  # type: ignore[arg-type]
 
 
 class WinchPipeline:
@@ -155,9 +148,7 @@ class WinchPipeline:
                 events += est.pop_events()
         if used:
             self.counters['joint_states_used'] += used
-        if lengths or events:
-            return Output(lengths, events)
-        return NOTHING
+        return Output(lengths, events)
 
     def reset(self) -> None:
         self.estimator.reset()
