@@ -49,9 +49,7 @@ def measure(kind: str) -> dict:
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     if kind == 'estimator':
         cmd = [sys.executable, '-m', 'cable_vernier.ros.estimator_node', '--ros-args', '-r',
-               f'__ns:={NAMESPACE}', '-p', 'initial_length:=30.0',
-               # the probe's stamps start at 1 s, not on the node's clock
-               '-p', 'stamp_tolerance:=0.0', '--log-level', 'warn']
+               f'__ns:={NAMESPACE}', '-p', 'initial_length:=30.0', '--log-level', 'warn']
     else:
         cmd = [sys.executable, '-c', RELAY.format(ns=NAMESPACE)]
     child = subprocess.Popen(cmd, env=env)
@@ -79,11 +77,12 @@ def measure(kind: str) -> dict:
         image = Image(height=6, width=1, encoding='rgb8', step=3, data=bytes([25] * 18))
         count = int(RATE * (DURATION + WARMUP))
         start = time.monotonic()
+        base = time.time_ns()     # stamps on the node's clock: its stamp_tolerance check runs
         for i in range(count):
             target = start + i / RATE
             while time.monotonic() < target:
                 executor.spin_once(timeout_sec=max(0.0, target - time.monotonic()))
-            ns = int(1e9 + i * 1e9 / RATE)
+            ns = base + int(i * 1e9 / RATE)
             joint.header.stamp.sec, joint.header.stamp.nanosec = divmod(ns, 1_000_000_000)
             joint.position[0] = -0.001 * i
             image.header.stamp = joint.header.stamp

@@ -54,6 +54,7 @@ def publisher(rate: float, duration: float) -> None:
     joint = JointState(name=['drum'], position=[0.0], velocity=[0.0], effort=[0.0])
     image = Image(height=config.mast.sensors, width=1, encoding='rgb8', step=3)
     start = time.monotonic()
+    base = time.time_ns()       # stamps on the node's clock: its stamp_tolerance check runs
     for i, s in enumerate(samples):
         target = start + i / rate
         while True:
@@ -62,7 +63,7 @@ def publisher(rate: float, duration: float) -> None:
                 break
             if target - now > 0.002:
                 time.sleep(target - now - 0.001)
-        ns = int(1e9 + i * 1e9 / rate)
+        ns = base + int(i * 1e9 / rate)
         joint.header.stamp.sec, joint.header.stamp.nanosec = divmod(ns, 1_000_000_000)
         joint.position[0] = s.angle
         joints.publish(joint)
@@ -96,9 +97,8 @@ def run_one(kind: str, rate: float) -> dict:
     try:
         if kind == 'estimator':
             from cable_vernier.ros.estimator_node import EstimatorNode
-            # stamp_tolerance 0: the publisher's stamps start at 1 s, not on the node's clock
             node = EstimatorNode(context=context, namespace=NAMESPACE, parameter_overrides=[
-                Parameter('initial_length', value=30.0), Parameter('stamp_tolerance', value=0.0)])
+                Parameter('initial_length', value=30.0)])
             counts = node.counters
         else:
             node = rclpy.create_node('bench_bare_counter', namespace=NAMESPACE,
