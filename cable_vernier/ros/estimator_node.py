@@ -542,6 +542,7 @@ class EstimatorNode(Node):
             message += f'; internal error: {self.last_internal_error}'
         values['auto_init_running'] = self.auto is not None
         values['auto_init_waiting'] = self.auto is not None and self.auto.waiting
+        values['auto_init_travel'] = self.travel() if self.auto is not None else None
         values['last_internal_error'] = self.last_internal_error
         return diagnostic_status(DiagnosticStatus, KeyValue, level,
                                  f'{self.get_fully_qualified_name()}: cable length', message,
