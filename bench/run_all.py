@@ -16,6 +16,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 TIMEOUT_S = 1800
 VENV_PYTHON = os.path.join(os.path.dirname(HERE), '.venv', 'bin', 'python')
 PYTHON = VENV_PYTHON if os.path.exists(VENV_PYTHON) else sys.executable
+ON_REQUEST = {'bench_soak.py'}     # about 20 minutes: not part of a plain run
 
 
 def run(path):
@@ -42,6 +43,8 @@ def main(argv):
     names = sorted(glob.glob(os.path.join(HERE, 'bench_*.py')))
     if argv:
         names = [n for n in names if any(a in os.path.basename(n) for a in argv)]
+    else:   # the long ones run when named (./run.sh bench soak)
+        names = [n for n in names if os.path.basename(n) not in ON_REQUEST]
     results = {}
     ok = True
     for n, path in enumerate(names, 1):

@@ -13,6 +13,7 @@ from cable_vernier.ros.estimator_node import EstimatorNode
 from cable_vernier.ros.sim_node import SimNode
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from std_srvs.srv import Trigger
 from test_ros_estimator import FAST, params
 
 
@@ -157,3 +158,31 @@ def test_the_program_confines_discovery_by_default_and_finds_a_winch_process():
                               env=env, capture_output=True, text=True, timeout=120)
         assert done.returncode == 0, done.stdout + done.stderr
         assert answers(done.stdout)['/w1'].startswith('/w1: ok: identified'), done.stdout
+
+
+def test_a_stall_from_lagging_inputs_says_the_inputs_lag():
+    # The soak's finding: an overloaded receiver reads joint_states from before the command,
+    # sees no motion and stops (right), and the answer says why (stamps 3 s old).
+    from builtin_interfaces.msg import Time
+    from ros_helpers import RosContext
+    from sensor_msgs.msg import JointState
+    from test_ros_estimator import Probe, start
+    with RosContext() as ros:
+        est, _ = start(ros, est={'auto_init.stall_timeout': 0.3}, with_sim=False)
+        probe = Probe(ros)            # subscribes drum_velocity_command: a winch driver
+        joints = probe.node.create_publisher(JointState, 'joint_states', 1000)
+        assert probe.spin(lambda: joints.get_subscription_count() > 0)
+
+        def publish_old():
+            t = est.now() - 3.0
+            msg = JointState(name=['drum'], position=[0.0], velocity=[0.0], effort=[0.0])
+            msg.header.stamp = Time(sec=int(t), nanosec=int((t % 1) * 1e9))
+            joints.publish(msg)
+        client = probe.node.create_client(Trigger, 'winch_estimator/auto_init')
+        assert client.wait_for_service(timeout_sec=10.0)
+        future = client.call_async(Trigger.Request())
+        assert probe.spin(lambda: publish_old() or future.done(), 20.0)
+        message = future.result().message
+        assert not future.result().success and message.startswith('stall: drum moved'), message
+        assert 'inputs lag' in message, message
+        assert probe.commands[-1] == 0.0

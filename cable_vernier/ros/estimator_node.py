@@ -440,8 +440,15 @@ class EstimatorNode(Node):
             span = angles[-1][0] - angles[0][0]
             moved = abs(angles[-1][1] - angles[0][1])
             if moved < 0.2 * abs(auto.velocity) * span:
+                # A receiver far behind its inputs reads samples from before the command:
+                # still a stop (the drum cannot be supervised), but say why.
+                lag = now - angles[-1][0]
+                why = (f' (the newest joint_states is stamped {lag:.1f} s before the node '
+                       'clock: the inputs lag, e.g. an overloaded receiver)'
+                       if lag > window else '')
                 self.finish_auto_init(False, f'stall: drum moved {moved:.3f} rad in '
-                                      f'{span:.2f} s while commanded {auto.velocity} rad/s')
+                                      f'{span:.2f} s while commanded {auto.velocity} rad/s'
+                                      + why)
 
     def finish_auto_init(self, success: bool, message: str) -> None:
         """The one exit of auto-init: stop the drum, then answer."""
