@@ -24,7 +24,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-    ] + share('config/**/*.yaml') + share('config/**/*.dbc') + share('launch/*.py'),
+    ] + share('config/**/*.yaml') + share('config/**/*.dbc') + share('config/**/*.xml')
+    + share('launch/*.py'),
     install_requires=['setuptools', 'numpy>=2.0,<2.5', 'pyyaml', 'python-can', 'cantools',
                       'matplotlib', 'rosbags'],
     extras_require={'test': ['pytest', 'hypothesis']},
