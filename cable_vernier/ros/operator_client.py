@@ -21,6 +21,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -191,9 +192,10 @@ class OperatorClient:
                 DiagnosticArray, '/diagnostics', lambda m: self.on_diagnostics(m, cs.by_node),
                 100))
             for c in calls:
+                # Only the latest length is shown: best effort, a short queue.
                 cs.subscriptions.append(self.node.create_subscription(
                     JointState, f'{c.namespace.rstrip("/")}/cable_length',
-                    lambda m, c=c: self.on_length(m, c), 100))
+                    lambda m, c=c: self.on_length(m, c), qos_profile_sensor_data))
         return cs
 
     def close_calls(self, cs: Calls) -> None:
