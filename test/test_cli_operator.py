@@ -11,6 +11,7 @@ import time
 from cable_vernier import cli
 from cable_vernier.ros.estimator_node import EstimatorNode
 from cable_vernier.ros.sim_node import SimNode
+import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from std_srvs.srv import Trigger
@@ -160,9 +161,13 @@ def test_the_program_confines_discovery_by_default_and_finds_a_winch_process():
         assert answers(done.stdout)['/w1'].startswith('/w1: ok: identified'), done.stdout
 
 
-def test_a_stall_from_lagging_inputs_says_the_inputs_lag():
-    # The soak's finding: an overloaded receiver reads joint_states from before the command,
-    # sees no motion and stops (right), and the answer says why (stamps 3 s old).
+@pytest.mark.parametrize('lag, says', [
+    (3.0, 'inputs lag'),                               # older than the stall window
+    (10.0, 'arrived, none used: last bad input: joint_states stamp')])   # refused: too old
+def test_a_stall_from_lagging_inputs_says_why(lag, says):
+    # The soak's finding: an overloaded receiver reads joint_states from before the command
+    # (or so old that they are refused), sees no motion and stops (right): the answer says
+    # why.
     from builtin_interfaces.msg import Time
     from ros_helpers import RosContext
     from sensor_msgs.msg import JointState
@@ -174,7 +179,7 @@ def test_a_stall_from_lagging_inputs_says_the_inputs_lag():
         assert probe.spin(lambda: joints.get_subscription_count() > 0)
 
         def publish_old():
-            t = est.now() - 3.0
+            t = est.now() - lag
             msg = JointState(name=['drum'], position=[0.0], velocity=[0.0], effort=[0.0])
             msg.header.stamp = Time(sec=int(t), nanosec=int((t % 1) * 1e9))
             joints.publish(msg)
@@ -183,6 +188,6 @@ def test_a_stall_from_lagging_inputs_says_the_inputs_lag():
         future = client.call_async(Trigger.Request())
         assert probe.spin(lambda: publish_old() or future.done(), 20.0)
         message = future.result().message
-        assert not future.result().success and message.startswith('stall: drum moved'), message
-        assert 'inputs lag' in message, message
+        assert not future.result().success and message.startswith('stall: '), message
+        assert says in message, message
         assert probe.commands[-1] == 0.0

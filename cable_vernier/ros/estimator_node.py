@@ -133,6 +133,8 @@ class AutoInit:
     restarts: int = 0               # estimator's init_restarts when auto-init started
     angles: deque = field(default_factory=deque)   # (stamp, angle) over the stall window
     waiting: bool = False           # no subscriber of drum_velocity_command yet
+    inputs_at_start: tuple = (0, 0)  # joint_states received, used when commanding began
+    last_used: float | None = None  # node clock when a joint_states sample was last used
 
 
 class EstimatorNode(Node):
@@ -286,7 +288,7 @@ class EstimatorNode(Node):
         if pipeline.last_stamp is not None and pipeline.last_stamp != self.seen_stamp:
             self.seen_stamp = pipeline.last_stamp
             if self.auto is not None:
-                self.last_encoder_time = self.now()
+                self.last_encoder_time = self.auto.last_used = self.now()
                 self.auto.angles.append((pipeline.last_stamp, pipeline.last_angle))
         msg = self.length_msg
         for sample, header in out.lengths:
@@ -367,6 +369,9 @@ class EstimatorNode(Node):
         auto.start_time = self.now()
         auto.start_angle = self.pipeline.last_angle
         auto.angles.clear()
+        auto.last_used = None
+        counters = self.pipeline.counters
+        auto.inputs_at_start = (counters['joint_states'], counters['joint_states_used'])
         self.get_logger().info(f'auto-init: driving the drum at {auto.velocity} rad/s')
         self.command(auto.velocity)
 
@@ -426,10 +431,16 @@ class EstimatorNode(Node):
             return
         window = self.p['auto_init.stall_timeout']
         now = self.now()
-        if elapsed > window and (self.last_encoder_time is None
-                                 or now - self.last_encoder_time > window):
+        # Samples used, not samples arrived: refused ones (stale, far stamps) show nothing
+        # of the drum, which must not turn blind for the whole auto_init.timeout.
+        if elapsed > window and (auto.last_used is None or now - auto.last_used > window):
+            counters = self.pipeline.counters
+            arrived = counters['joint_states'] - auto.inputs_at_start[0]
+            used = counters['joint_states_used'] - auto.inputs_at_start[1]
+            refused = (f' ({arrived} arrived, none used: last bad input: '
+                       f'{self.pipeline.last_reason})' if arrived and not used else '')
             self.finish_auto_init(False, f'stall: no joint_states for {window} s while '
-                                  'commanding the drum')
+                                  'commanding the drum' + refused)
             return
         # The drum's motion over the last `window` s of its own samples (their stamps), so a
         # busy receiver that reads them late does not see a stall.
