@@ -321,6 +321,7 @@ def live(args, tmp):
                 'truth_rate_hz': round(s['truth_count'] / elapsed, 1),
                 'lag_p50_ms': lag_percentile(lags, 50), 'lag_p99_ms': lag_percentile(lags, 99),
                 'lag_max_ms': lag_percentile(lags, 100),
+                'stamp_far': d.get('stamp_far'), 'stamp_late': d.get('stamp_late'),
                 'state': d.get('state'), 'level_message': d.get('message')}
         result['per_winch'] = per
         result['wrong_total'] = sum(p['wrong'] for p in per.values())
