@@ -133,7 +133,7 @@ class AutoInit:
     restarts: int = 0               # estimator's init_restarts when auto-init started
     angles: deque = field(default_factory=deque)   # (stamp, angle) over the stall window
     waiting: bool = False           # no subscriber of drum_velocity_command yet
-    inputs_at_start: tuple = (0, 0)  # joint_states received, used when commanding began
+    joints_at_start: int = 0        # joint_states received when commanding began
     last_used: float | None = None  # node clock when a joint_states sample was last used
 
 
@@ -370,8 +370,7 @@ class EstimatorNode(Node):
         auto.start_angle = self.pipeline.last_angle
         auto.angles.clear()
         auto.last_used = None
-        counters = self.pipeline.counters
-        auto.inputs_at_start = (counters['joint_states'], counters['joint_states_used'])
+        auto.joints_at_start = self.pipeline.counters['joint_states']
         self.get_logger().info(f'auto-init: driving the drum at {auto.velocity} rad/s')
         self.command(auto.velocity)
 
@@ -431,16 +430,20 @@ class EstimatorNode(Node):
             return
         window = self.p['auto_init.stall_timeout']
         now = self.now()
-        # Samples used, not samples arrived: refused ones (stale, far stamps) show nothing
-        # of the drum, which must not turn blind for the whole auto_init.timeout.
-        if elapsed > window and (auto.last_used is None or now - auto.last_used > window):
-            counters = self.pipeline.counters
-            arrived = counters['joint_states'] - auto.inputs_at_start[0]
-            used = counters['joint_states_used'] - auto.inputs_at_start[1]
-            refused = (f' ({arrived} arrived, none used: last bad input: '
-                       f'{self.pipeline.last_reason})' if arrived and not used else '')
+        if elapsed > window and (self.last_encoder_time is None
+                                 or now - self.last_encoder_time > window):
             self.finish_auto_init(False, f'stall: no joint_states for {window} s while '
-                                  'commanding the drum' + refused)
+                                  'commanding the drum')
+            return
+        # Samples that arrive but are all refused (stale, far stamps) show nothing of the
+        # drum: it must not turn blind until auto_init.timeout. Twice the window, so that
+        # samples merely held by the stamp ordering do not count.
+        if elapsed > 2 * window and (auto.last_used is None
+                                     or now - auto.last_used > 2 * window):
+            arrived = self.pipeline.counters['joint_states'] - auto.joints_at_start
+            self.finish_auto_init(False, f'stall: no joint_states used for {2 * window:g} s '
+                                  f'while commanding the drum ({arrived} arrived, none used: '
+                                  f'last bad input: {self.pipeline.last_reason or "none"})')
             return
         # The drum's motion over the last `window` s of its own samples (their stamps), so a
         # busy receiver that reads them late does not see a stall.
