@@ -134,6 +134,7 @@ class AutoInit:
     angles: deque = field(default_factory=deque)   # (stamp, angle) over the stall window
     waiting: bool = False           # no subscriber of drum_velocity_command yet
     joints_at_start: int = 0        # joint_states received when commanding began
+    refused_at_start: int = 0       # inputs refused as bad input by then
     last_used: float | None = None  # node clock when a joint_states sample was last used
 
 
@@ -371,6 +372,7 @@ class EstimatorNode(Node):
         auto.angles.clear()
         auto.last_used = None
         auto.joints_at_start = self.pipeline.counters['joint_states']
+        auto.refused_at_start = self.refused()
         self.get_logger().info(f'auto-init: driving the drum at {auto.velocity} rad/s')
         self.command(auto.velocity)
 
@@ -436,10 +438,10 @@ class EstimatorNode(Node):
                                   'commanding the drum')
             return
         # Samples that arrive but are all refused (stale, far stamps) show nothing of the
-        # drum: it must not turn blind until auto_init.timeout. Twice the window, so that
-        # samples merely held by the stamp ordering do not count.
-        if elapsed > 2 * window and (auto.last_used is None
-                                     or now - auto.last_used > 2 * window):
+        # drum: it must not turn blind until auto_init.timeout. Only with refusals, so that
+        # samples held by the stamp ordering (a burst after a busy moment) do not count.
+        if elapsed > 2 * window and self.refused() > auto.refused_at_start and (
+                auto.last_used is None or now - auto.last_used > 2 * window):
             arrived = self.pipeline.counters['joint_states'] - auto.joints_at_start
             self.finish_auto_init(False, f'stall: no joint_states used for {2 * window:g} s '
                                   f'while commanding the drum ({arrived} arrived, none used: '
@@ -463,6 +465,12 @@ class EstimatorNode(Node):
                 self.finish_auto_init(False, f'stall: drum moved {moved:.3f} rad in '
                                       f'{span:.2f} s while commanded {auto.velocity} rad/s'
                                       + why)
+
+    def refused(self) -> int:
+        """Inputs refused as bad input so far (every stream)."""
+        c = self.pipeline.counters
+        return (c['bad_joint_states'] + c['bad_color_readings'] + c['stamp_backwards']
+                + c['stamp_late'] + c['stamp_far'])
 
     def finish_auto_init(self, success: bool, message: str) -> None:
         """The one exit of auto-init: stop the drum, then answer."""
