@@ -288,9 +288,14 @@ class EstimatorNode(Node):
                                    throttle_duration_sec=5.0)
         if pipeline.last_stamp is not None and pipeline.last_stamp != self.seen_stamp:
             self.seen_stamp = pipeline.last_stamp
-            if self.auto is not None:
-                self.last_encoder_time = self.auto.last_used = self.now()
-                self.auto.angles.append((pipeline.last_stamp, pipeline.last_angle))
+            auto = self.auto
+            if auto is not None:
+                self.last_encoder_time = auto.last_used = self.now()
+                # Only samples stamped after the command began say how the drum answers it:
+                # a backlog (a receiver just started, or behind) is not a stall. A receiver
+                # behind by L s judges L s later; past stamp_tolerance its inputs are refused.
+                if not auto.waiting and pipeline.last_stamp >= auto.start_time:
+                    auto.angles.append((pipeline.last_stamp, pipeline.last_angle))
         msg = self.length_msg
         for sample, header in out.lengths:
             msg.header.stamp = header.stamp
