@@ -24,7 +24,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-    ] + share('config/**/*.yaml') + share('config/**/*.dbc') + share('launch/*.py'),
+    ] + share('config/**/*.yaml') + share('config/**/*.dbc') + share('config/**/*.xml')
+    + share('launch/*.py'),
     # rosbags: only its public API is used (Reader/Writer, typesys), tested with 0.11.9; the
     # mcap packages write a bag as another tool would, for the tests; numpy below 2.5: the
     # golden test's arrays are exact.

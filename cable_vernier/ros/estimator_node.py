@@ -53,6 +53,9 @@ class AutoInit:
     restarts: int = 0               # estimator's init_restarts when auto-init started
     angles: deque = field(default_factory=deque)   # (stamp, angle) over the stall window
     waiting: bool = False           # no subscriber of drum_velocity_command yet
+    joints_at_start: int = 0        # joint_states received when commanding began
+    refused_at_start: int = 0       # inputs refused as bad input by then
+    last_used: float | None = None  # node clock when a joint_states sample was last used
 
 
 class EstimatorNode(Node):
@@ -211,9 +214,14 @@ class EstimatorNode(Node):
                                    throttle_duration_sec=5.0)
         if pipeline.last_stamp is not None and pipeline.last_stamp != self.seen_stamp:
             self.seen_stamp = pipeline.last_stamp
-            if self.auto is not None:
-                self.last_encoder_time = self.now()
-                self.auto.angles.append((pipeline.last_stamp, pipeline.last_angle))
+            auto = self.auto
+            if auto is not None:
+                self.last_encoder_time = auto.last_used = self.now()
+                # Only samples stamped after the command began say how the drum answers it:
+                # a backlog (a receiver just started, or behind) is not a stall. A receiver
+                # behind by L s judges L s later; past stamp_tolerance its inputs are refused.
+                if not auto.waiting and pipeline.last_stamp >= auto.start_time:
+                    auto.angles.append((pipeline.last_stamp, pipeline.last_angle))
         msg = self.length_msg
         for sample, header in out.lengths:
             msg.header.stamp = header.stamp
@@ -289,6 +297,9 @@ class EstimatorNode(Node):
         auto.start_time = self.now()
         auto.start_angle = self.pipeline.last_angle
         auto.angles.clear()
+        auto.last_used = None
+        auto.joints_at_start = self.pipeline.counters['joint_states']
+        auto.refused_at_start = self.refused()
         self.get_logger().info(f'auto-init: driving the drum at {auto.velocity} rad/s')
         self.command(auto.velocity)
 
@@ -353,6 +364,16 @@ class EstimatorNode(Node):
             self.finish_auto_init(False, f'stall: no joint_states for {window} s while '
                                   'commanding the drum')
             return
+        # Samples that arrive but are all refused (stale, far stamps) show nothing of the
+        # drum: it must not turn blind until auto_init.timeout. Only with refusals, so that
+        # samples held by the stamp ordering (a burst after a busy moment) do not count.
+        if elapsed > 2 * window and self.refused() > auto.refused_at_start and (
+                auto.last_used is None or now - auto.last_used > 2 * window):
+            arrived = self.pipeline.counters['joint_states'] - auto.joints_at_start
+            self.finish_auto_init(False, f'stall: no joint_states used for {2 * window:g} s '
+                                  f'while commanding the drum ({arrived} arrived, none used: '
+                                  f'last bad input: {self.pipeline.last_reason or "none"})')
+            return
         # The drum's motion over the last `window` s of its own samples (their stamps), so a
         # busy receiver that reads them late does not see a stall.
         angles = auto.angles
@@ -362,8 +383,21 @@ class EstimatorNode(Node):
             span = angles[-1][0] - angles[0][0]
             moved = abs(angles[-1][1] - angles[0][1])
             if moved < 0.2 * abs(auto.velocity) * span:
+                # A receiver far behind its inputs reads samples from before the command:
+                # still a stop (the drum cannot be supervised), but say why.
+                lag = now - angles[-1][0]
+                why = (f' (the newest joint_states is stamped {lag:.1f} s before the node '
+                       'clock: the inputs lag, e.g. an overloaded receiver)'
+                       if lag > window else '')
                 self.finish_auto_init(False, f'stall: drum moved {moved:.3f} rad in '
-                                      f'{span:.2f} s while commanded {auto.velocity} rad/s')
+                                      f'{span:.2f} s while commanded {auto.velocity} rad/s'
+                                      + why)
+
+    def refused(self) -> int:
+        """Inputs refused as bad input so far (every stream)."""
+        c = self.pipeline.counters
+        return (c['bad_joint_states'] + c['bad_color_readings'] + c['stamp_backwards']
+                + c['stamp_late'] + c['stamp_far'])
 
     def finish_auto_init(self, success: bool, message: str) -> None:
         """The one exit of auto-init: stop the drum, then answer."""
@@ -464,6 +498,7 @@ class EstimatorNode(Node):
             message += f'; internal error: {self.last_internal_error}'
         values['auto_init_running'] = self.auto is not None
         values['auto_init_waiting'] = self.auto is not None and self.auto.waiting
+        values['auto_init_travel'] = self.travel() if self.auto is not None else None
         values['last_internal_error'] = self.last_internal_error
         return diagnostic_status(DiagnosticStatus, KeyValue, level,
                                  f'{self.get_fully_qualified_name()}: cable length', message,
