@@ -18,6 +18,7 @@ from cable_vernier import __version__
 from cable_vernier.core.errors import VernierError
 
 from cable_vernier import commands
+from cable_vernier.commands.common import UsageError
 
 
 def command_modules() -> list:
@@ -27,10 +28,6 @@ def command_modules() -> list:
         if hasattr(module, 'NAME') and hasattr(module, 'run'):
             found.append(module)
     return sorted(found, key=lambda m: m.NAME)
-
-
-class UsageError(Exception):
-    """A bad command line; the message names the argument."""
 
 
 class Parser(argparse.ArgumentParser):

@@ -70,7 +70,7 @@ def network() -> str:
 
 
 def check_selection(args: argparse.Namespace) -> None:
-    from cable_vernier.cli import UsageError
+    from cable_vernier.commands.common import UsageError
     if getattr(args, 'all', False) and args.namespaces:
         raise UsageError('give winch namespaces or --all, not both')
     if not getattr(args, 'all', False) and not args.namespaces:

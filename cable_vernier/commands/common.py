@@ -14,6 +14,10 @@ from cable_vernier.core.errors import ConfigError
 from cable_vernier.core.sequences import parse_sequence
 
 
+class UsageError(Exception):
+    """A bad command line; the message names the argument."""
+
+
 def length_arg(text: str) -> Fraction:
     """A length argument, kept exact (argparse type)."""
     try:
