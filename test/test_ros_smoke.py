@@ -73,5 +73,10 @@ def test_trigger_across_processes():
             assert spin_until(ros.executor, future.done)
             assert future.result().message == 'from another process'
     finally:
+        # (what is tested is the call; a loaded machine has let the server miss SIGTERM)
         server.terminate()
-        server.wait(timeout=10)
+        try:
+            server.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            server.kill()
+            server.wait(timeout=10)
