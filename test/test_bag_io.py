@@ -283,26 +283,6 @@ def test_a_bag_from_the_mcap_package_is_read_alone_and_packed_into_a_directory(t
         assert [m.data.tolist() for m in images[:2]] == [[0] * 18, [1] * 18]
 
 
-def test_bag_adapters_import_no_rclpy():
-    """bag/ is the layer below ros/: no rclpy or ROS message package, not even lazily."""
-    import ast
-    from pathlib import Path
-    ros = {'rclpy', 'rosgraph_msgs', 'sensor_msgs', 'std_msgs', 'builtin_interfaces',
-           'diagnostic_msgs', 'rcl_interfaces'}
-    folder = Path(__file__).resolve().parent.parent / 'cable_vernier' / 'bag'
-    files = sorted(folder.glob('*.py'))
-    assert len(files) >= 4
-    for path in files:
-        for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'))):
-            if isinstance(node, ast.Import):
-                tops = {a.name.split('.')[0] for a in node.names}
-            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-                tops = {node.module.split('.')[0]}
-            else:
-                continue
-            assert not tops & ros, f'{path.name} imports {tops & ros}'
-
-
 def test_compressed_bag_whose_metadata_the_files_do_not_match_is_refused(tmp_path):
     """File-compressed bags are read through rosbags' directory reader (it decompresses
     them), which pairs topics only on equal QoS: what it leaves out is refused when the read

@@ -17,6 +17,14 @@ LAYERS = [
     ('cli', '__main__'),
 ]
 RANK = {room: rank for rank, rooms in enumerate(LAYERS) for room in rooms}
+ROS = {'rclpy', 'rosgraph_msgs', 'sensor_msgs', 'std_msgs', 'builtin_interfaces',
+       'diagnostic_msgs', 'rcl_interfaces', 'std_srvs'}
+# Libraries a room must not import (the adapters' libraries live in the rooms above).
+FORBIDDEN = {
+    'core': {'can', 'cantools', 'rosbags', 'yaml', 'matplotlib'} | ROS,
+    'pipeline': {'can', 'cantools', 'rosbags', 'matplotlib'} | ROS,
+    'bag': {'can', 'cantools', 'matplotlib'} | ROS,
+}
 
 
 def module_name(path):
@@ -29,13 +37,29 @@ def room(module):
     return parts[1] if len(parts) > 1 else ''
 
 
-def imports(path):
-    """Every cable_vernier module ``path`` imports, anywhere in the file."""
+def parse(path):
     tree = ast.parse(path.read_text(encoding='utf-8'))
     # Imports only for type checkers (`if TYPE_CHECKING:`) never run.
     for node in ast.walk(tree):
         if isinstance(node, ast.If) and getattr(node.test, 'id', '') == 'TYPE_CHECKING':
             node.body = []
+    return tree
+
+
+def libraries(path):
+    """The top-level names of every absolute import in ``path``, lazy ones included."""
+    tops = set()
+    for node in ast.walk(parse(path)):
+        if isinstance(node, ast.Import):
+            tops.update(a.name.split('.')[0] for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            tops.add(node.module.split('.')[0])
+    return tops
+
+
+def imports(path):
+    """Every cable_vernier module ``path`` imports, anywhere in the file."""
+    tree = parse(path)
     found = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
@@ -95,3 +119,16 @@ def test_no_import_circle():
         if node not in state:
             visit(node)
     assert not circles, 'import circles: ' + '; '.join(circles)
+
+
+def test_lower_rooms_import_no_adapter_library():
+    """The core, the pipeline and bag/ run without rclpy (bag replay starts no ROS)."""
+    found = []
+    for room, forbidden in FORBIDDEN.items():
+        files = sorted((PACKAGE / room).rglob('*.py'))
+        assert len(files) >= 3, room
+        for path in files:
+            bad = libraries(path) & forbidden
+            if bad:
+                found.append(f'{path.relative_to(PACKAGE)} imports {sorted(bad)}')
+    assert not found, '; '.join(found)

@@ -58,20 +58,6 @@ def test_manifest_names_every_dependency():
             f'<exec_depend>{ROSDEP_KEYS[module]}</exec_depend>'
 
 
-def test_core_imports_no_adapter_library():
-    forbidden = {'rclpy', 'can', 'cantools', 'rosbags', 'yaml', 'matplotlib'}
-    for path in sorted((ROOT / 'cable_vernier' / 'core').rglob('*.py')):
-        tree = ast.parse(path.read_text(encoding='utf-8'))
-        for node in ast.walk(tree):
-            if isinstance(node, ast.Import):
-                tops = {a.name.split('.')[0] for a in node.names}
-            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-                tops = {node.module.split('.')[0]}
-            else:
-                continue
-            assert not tops & forbidden, f'{path.name} imports {tops & forbidden}'
-
-
 def test_flake8_clean():
     paths = [p for p in ('cable_vernier', 'test', 'bench', 'launch', 'setup.py')
              if (ROOT / p).exists()]
