@@ -57,16 +57,17 @@ def run_nodes(program: str, build: Callable[[], list], args: Sequence[str] | Non
         print(f'{program}: error: bad ROS arguments: {first}', file=sys.stderr)
         return 2
     previous = signal.signal(signal.SIGTERM, raise_interrupt)
-    nodes = []
+    nodes: list = []
     executor = None
     try:
+        # One handler for Ctrl-C and SIGTERM however far start-up got: a stop while the
+        # nodes are built or added to the executor is a clean stop too, not a traceback.
         try:
-            nodes.extend(build())
+            built = build()
         except VernierError as exc:
             print(f'{program}: error: {exc}', file=sys.stderr)
             return 2
-        except (KeyboardInterrupt, ExternalShutdownException):
-            return 0        # stopped while starting: the finally stops what was built
+        nodes.extend(built)
         executor = SingleThreadedExecutor()
         for node in nodes:
             executor.add_node(node)
@@ -74,12 +75,11 @@ def run_nodes(program: str, build: Callable[[], list], args: Sequence[str] | Non
         end = None
         if duration is not None and clock is not None:
             end = clock.now().nanoseconds + int(duration * 1e9)
-        try:
-            # Short waits so Ctrl-C is seen even when no message arrives.
-            while rclpy.ok() and (end is None or clock.now().nanoseconds < end):
-                executor.spin_once(timeout_sec=0.1)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
+        # Short waits so Ctrl-C is seen even when no message arrives.
+        while rclpy.ok() and (end is None or clock.now().nanoseconds < end):
+            executor.spin_once(timeout_sec=0.1)
+        return 0
+    except (KeyboardInterrupt, ExternalShutdownException):
         return 0
     finally:
         if rclpy.ok():
