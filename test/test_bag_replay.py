@@ -251,6 +251,9 @@ def test_replay_command_errors(mcap_bag, tmp_path, capsys):
     assert '--initial-length' in capsys.readouterr().err
     assert main(['replay', str(tmp_path / 'none')]) == 2
     assert 'no such bag' in capsys.readouterr().err
+    # options go through the node's parameter table, as a parameters file does
+    assert main(['replay', str(mcap_bag), '--max-skew', '50']) == 2
+    assert 'max_skew' in capsys.readouterr().err
     with pytest.raises(BagCorruptError):
         replay_bag(broken, config=CONFIG)
 

@@ -105,12 +105,14 @@ def run(args: argparse.Namespace) -> int:
             values = node_parameters(document, ns, '--params') if args.params else {}
             if ns in configs or default_config is not None:
                 values.pop('config_file', None)  # --config wins over the file
+            # the options win over the file, and go through the same check against the
+            # node's parameter table
+            for key in ('drum_joint', 'cable_name', 'max_skew'):
+                if getattr(args, key) is not None:
+                    values[key] = getattr(args, key)
             setup = setup_from_parameters(ns, values, configs.get(ns, base),
                                           lambda name: config_value(name, '--params'),
                                           '--params')
-            for key in ('drum_joint', 'cable_name', 'max_skew'):
-                if getattr(args, key) is not None:
-                    setattr(setup, key, getattr(args, key))
             if ns in lengths or default_length is not None:
                 setup.initial_length = lengths.get(ns, default_length)
             setups.append(setup)
