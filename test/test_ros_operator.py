@@ -9,9 +9,12 @@ import pytest
 from rosgraph_msgs.msg import Clock
 from ros_helpers import RosContext, spin_until
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
+from cable_vernier.core.errors import ConfigError
+from cable_vernier.ros.estimator_node import EstimatorNode
+from cable_vernier.ros.sim_node import SimNode
+from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
-from test_ros_estimator import params, Probe, start
+from test_ros_estimator import FAST, params, Probe, start
 
 
 def stamp(t):
@@ -191,3 +194,49 @@ def test_a_late_tick_does_not_slow_the_simulated_drum():
         stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in joints]
         steps = [b - a for a, b in zip(stamps, stamps[1:]) if b > t0]
         assert max(steps) < 0.006 and min(steps) > 0.004     # 200 Hz, none skipped
+
+
+class StandInController:
+    """What a ros2_control JointGroupVelocityController receives: a Float64MultiArray on its
+    commands topic, one entry per joint. It drives the simulated drum with its joint's entry
+    (the simulator listens to a Float64) and keeps every array for the test."""
+
+    def __init__(self, ros, joint_index, topic='/velocity_controller/commands'):
+        self.arrays = []
+        self.node = ros.node('velocity_controller')
+        drum = self.node.create_publisher(Float64, 'drum_velocity_command', 10)
+
+        def on_commands(msg):
+            self.arrays.append(list(msg.data))
+            drum.publish(Float64(data=msg.data[joint_index]))
+        self.node.create_subscription(Float64MultiArray, topic, on_commands, 100)
+
+
+def test_auto_init_drives_the_drum_through_a_ros2_control_controller():
+    with RosContext() as ros:
+        controller = StandInController(ros, joint_index=1)
+        sim = SimNode(context=ros.context, parameter_overrides=params(
+            {'rate': 200.0, 'command_timeout': 2.0}))
+        est = EstimatorNode(
+            context=ros.context, parameter_overrides=params({
+                **FAST, 'auto_init.command_topic': '/velocity_controller/commands',
+                'auto_init.command_type': 'float64_array', 'auto_init.command_index': 1,
+                'auto_init.command_size': 3}))
+        for node in (sim, est):
+            ros.executor.add_node(node)
+        probe = Probe(ros)
+        answer = probe.call('winch_estimator/auto_init', timeout=30.0)
+        assert answer.success, answer.message
+        assert controller.arrays and all(len(a) == 3 for a in controller.arrays)
+        assert controller.arrays[0] == [0.0, -8.0, 0.0]       # FAST: velocity 8, coil
+        assert all(a[0] == 0.0 and a[2] == 0.0 for a in controller.arrays)
+        assert probe.spin(lambda: controller.arrays[-1] == [0.0, 0.0, 0.0])
+        assert sim.sample.true_length < 30.0 - 0.5          # the drum did move
+
+
+def test_a_command_index_outside_the_controller_is_refused():
+    with RosContext() as ros:
+        with pytest.raises(ConfigError, match='auto_init.command_index'):
+            EstimatorNode(context=ros.context, parameter_overrides=params({
+                'auto_init.command_type': 'float64_array', 'auto_init.command_index': 3,
+                'auto_init.command_size': 3}))

@@ -97,6 +97,20 @@ NODE_SPECS = [
     ParamSpec('auto_init.match_timeout', 5.0, 's', 'auto-init first waits this long for a '
               'subscriber of drum_velocity_command (the winch driver), then fails', 0.0,
               600.0),
+    ParamSpec('auto_init.command_topic', 'drum_velocity_command', '', 'topic of the drum '
+              'velocity command (relative: in the winch\'s namespace), e.g. '
+              '/velocity_controller/commands for a ros2_control controller', read_only=True),
+    ParamSpec('auto_init.command_type', 'float64', '', 'message of the drum velocity '
+              'command: float64 (std_msgs/Float64, rad/s) or float64_array (std_msgs/'
+              'Float64MultiArray, the commands of a ros2_control forward_command_controller or '
+              'JointGroupVelocityController, one entry per joint)',
+              choices=('float64', 'float64_array'), read_only=True),
+    ParamSpec('auto_init.command_index', 0, '', 'float64_array: the drum joint\'s entry in '
+              'the controller\'s joints', 0, 1023, read_only=True),
+    ParamSpec('auto_init.command_size', 1, '', 'float64_array: how many joints the controller '
+              'commands; the other entries are sent 0 rad/s (those drums are held still while '
+              'auto-init runs: give each winch its own controller if they must keep moving)',
+              1, 1024, read_only=True),
     ParamSpec('state_file', '', '', 'file keeping the last length, radius and encoder angle '
               'for a warm start after a restart; empty = none', read_only=True),
     ParamSpec('state_save_period', 1.0, 's', 'how often the state file is rewritten while '

@@ -23,6 +23,7 @@ import sys
 from typing import Any
 
 import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
+from cable_vernier.core.errors import ConfigError
 from cable_vernier.pipeline.node_parameters import (ALL_NODE_SPECS, CONFIG_FILE,
                                                     estimator_params, geometry_specs,
                                                     ROS_BUILTIN)
@@ -104,7 +105,15 @@ class EstimatorNode(Node):
         self.length_pub = self.create_publisher(JointState, 'cable_length', 100)
         self.events_pub = self.create_publisher(Float64MultiArray, 'vernier_events', 100)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.command_pub = self.create_publisher(Float64, 'drum_velocity_command', 10)
+        self.command_array = self.p['auto_init.command_type'] == 'float64_array'
+        if self.command_array and not (self.p['auto_init.command_index']
+                                       < self.p['auto_init.command_size']):
+            raise ConfigError('auto_init.command_index', f'{self.p["auto_init.command_index"]} '
+                              'is not an entry of an array of auto_init.command_size '
+                              f'{self.p["auto_init.command_size"]}')
+        self.command_pub = self.create_publisher(
+            Float64MultiArray if self.command_array else Float64,
+            self.p['auto_init.command_topic'], 10)
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, qos)
         self.create_subscription(Image, 'color_readings', self.on_color_readings, qos)
         # Its own group: while the coroutine waits, the default (mutually exclusive) group
@@ -304,7 +313,12 @@ class EstimatorNode(Node):
         self.command(auto.velocity)
 
     def command(self, velocity: float) -> None:
-        self.command_pub.publish(Float64(data=float(velocity)))
+        if self.command_array:
+            data = [0.0] * self.p['auto_init.command_size']
+            data[self.p['auto_init.command_index']] = float(velocity)
+            self.command_pub.publish(Float64MultiArray(data=data))
+        else:
+            self.command_pub.publish(Float64(data=float(velocity)))
 
     def travel(self) -> float:
         auto = self.auto
