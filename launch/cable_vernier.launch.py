@@ -27,6 +27,7 @@ def nodes_of(context):
     for winch in spec.winches:
         actions.append(Node(package='cable_vernier', executable='winch_estimator',
                             namespace=winch.name, output='screen',
+                            remappings=list(winch.remap.items()),
                             parameters=[{**spec.common, **winch.estimator}]))
         if winch.sim is not None:
             actions.append(Node(package='cable_vernier', executable='winch_sim',

@@ -83,6 +83,28 @@ def test_nodes_of_every_winch_run_in_their_namespaces():
         assert abs(lengths[-1].position[0] - 19.819) < 1e-3
 
 
+def test_ros2_control_sample_remaps_the_inputs_and_commands_the_controller():
+    spec = load_bringup(str(ROOT / 'config' / 'bringup_ros2_control.yaml'))
+    with RosContext() as ros:
+        nodes = create_nodes(spec, context=ros.context)
+        assert [n.get_fully_qualified_name() for n in nodes] == [
+            f'/winch{i}/winch_estimator' for i in range(1, 5)]
+        for i, node in enumerate(nodes):
+            topics = {sub.topic_name for sub in node.subscriptions}
+            assert topics == {'/joint_states', f'/winch{i + 1}/color_readings'}
+            assert node.command_pub.topic_name == '/winch_velocity_controller/commands'
+            assert node.p['auto_init.command_index'] == i
+            assert node.p['drum_joint'] == f'drum{i + 1}'
+
+
+@pytest.mark.parametrize('remap', [[], {'joint_states': 'a b'}, {'joint states': '/x'},
+                                   {'joint_states': 'x:=y'}])
+def test_bad_remappings_name_the_key(remap):
+    with pytest.raises(ConfigError) as info:
+        parse_bringup({'winches': [{'name': 'a', 'remap': remap}]})
+    assert info.value.key.startswith('winches[0].remap'), info.value.key
+
+
 def cli(*args, timeout=60):
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     return [sys.executable, '-m', 'cable_vernier.cli', *args], env
@@ -190,6 +212,7 @@ def test_launch_file_matches_the_entry_points_and_the_bringup_statically():
         assert side in fields
         assert nodes[executable]['namespace'] == 'winch.name'
         assert nodes[executable]['parameters'] == f'[{{**spec.common, **winch.{side}}}]'
+    assert nodes['winch_estimator']['remappings'] == 'list(winch.remap.items())'
     assert nodes['can_bridge']['namespace'] == "'/'"
     assert nodes['can_bridge']['parameters'] == '[bridge_parameters(spec)]'
     # Its one argument is the bring-up file; the default one loads.

@@ -19,6 +19,8 @@ Bring-up file (YAML)::
           auto_init: {velocity: 4.0}     # nested mappings are dotted: auto_init.velocity
         sim:                 # parameters of /winch1/winch_sim; `sim: false` = no simulator
           sim.initial_length: 14.9
+        remap:               # optional: topic remappings of this winch's estimator
+          joint_states: /joint_states     # e.g. ros2_control's joint_state_broadcaster
 
 Every key is checked: an unknown top-level key, winch key or parameter name is a ConfigError
 naming it (``winches[0].estimator.auto_init.velocty: unknown parameter``).
@@ -44,10 +46,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 NAME_PATTERN = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
+TOPIC_PATTERN = re.compile(r'^[~/]?[A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*$')
 ALWAYS_DECLARED = {'use_sim_time', 'start_type_description_service'}
 CAN_MODES = ('simulated', 'real')
 CAN_KEYS = ('mode', 'interface', 'channel', 'bitrate', 'dbc', 'bridge')
-WINCH_KEYS = ('name', 'winch_id', 'estimator', 'sim')
+WINCH_KEYS = ('name', 'winch_id', 'estimator', 'sim', 'remap')
 # can_bridge parameters the bring-up derives (from `can` and the winches), not set by hand
 DERIVED_BRIDGE = {'interface': 'can.interface', 'channel': 'can.channel',
                   'bitrate': 'can.bitrate', 'dbc': 'can.dbc', 'winches': 'winches[].name',
@@ -70,6 +73,7 @@ class WinchSpec:
     estimator: dict[str, Any] = field(default_factory=dict)
     sim: dict[str, Any] | None = field(default_factory=dict)   # None: no simulator
     winch_id: int | None = None        # on CAN; None without a `can` section
+    remap: dict[str, str] = field(default_factory=dict)   # the estimator's topic remappings
 
 
 @dataclass
@@ -224,8 +228,32 @@ def parse_bringup(data: Any) -> BringupSpec:
             if can_spec.mode == 'simulated' and sim is None:
                 raise ConfigError(f'{key}.sim', 'can.mode simulated simulates every winch on '
                                   'the bus (false is for can.mode real)')
-        winches.append(WinchSpec(name, flatten(est, f'{key}.estimator'), sim, winch_id))
+        winches.append(WinchSpec(name, flatten(est, f'{key}.estimator'), sim, winch_id,
+                                 parse_remap(w.get('remap', {}), f'{key}.remap')))
     return BringupSpec(winches, common, can_spec)
+
+
+def parse_remap(raw: Any, key: str) -> dict[str, str]:
+    """``{topic: new name}`` of one estimator; names as ROS writes them (no spaces, no :=)."""
+    if not isinstance(raw, Mapping):
+        raise ConfigError(key, 'must be a mapping of topic: new topic')
+    remap = {}
+    for name, new in raw.items():
+        for text in (name, new):
+            if not isinstance(text, str) or not TOPIC_PATTERN.match(text):
+                raise ConfigError(f'{key}.{name}', f'not a topic name: {text!r}')
+        remap[name] = new
+    return remap
+
+
+def remap_arguments(remap: Mapping[str, str]) -> list[str]:
+    """The node's command-line arguments for these remappings."""
+    if not remap:
+        return []
+    args = ['--ros-args']
+    for name, new in remap.items():
+        args += ['-r', f'{name}:={new}']
+    return args
 
 
 def load_bringup(path: str) -> BringupSpec:
@@ -399,7 +427,8 @@ def create_can_nodes(spec: BringupSpec, nodes: list[Node], **kwargs: Any) -> Non
     for i, winch in enumerate(spec.winches):
         where = f'winches[{i}]'
         estimators.append(make_node('estimator', f'/{winch.name}', spec.common,
-                                    winch.estimator, f'{where}.estimator', **kwargs))
+                                    winch.estimator, f'{where}.estimator',
+                                    cli_args=remap_arguments(winch.remap), **kwargs))
         nodes.append(estimators[-1])
     if simulated:
         for i, winch in enumerate(spec.winches):
@@ -430,7 +459,8 @@ def create_nodes(spec: BringupSpec, **kwargs: Any) -> list[Node]:
             for i, winch in enumerate(spec.winches):
                 where = f'winches[{i}]'
                 nodes.append(make_node('estimator', f'/{winch.name}', spec.common,
-                                       winch.estimator, f'{where}.estimator', **kwargs))
+                                       winch.estimator, f'{where}.estimator',
+                                       cli_args=remap_arguments(winch.remap), **kwargs))
                 if winch.sim is not None:
                     nodes.append(make_node('sim', f'/{winch.name}', spec.common, winch.sim,
                                            f'{where}.sim', **kwargs))
