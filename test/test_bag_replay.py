@@ -14,6 +14,7 @@ from cable_vernier.bag.errors import (BagCorruptError, MissingTopicError,
                                       WrongMessageTypeError)
 from cable_vernier.bag.io import BagReader
 from cable_vernier.bag.replay import replay_bag, WinchSetup
+from cable_vernier.bag.replay_stats import RESOLUTION
 from cable_vernier.cli import main
 from cable_vernier.config_file import load_config
 from cable_vernier.core.simulator import SimScenario, WinchSimulator
@@ -124,7 +125,8 @@ def test_replay_gives_the_pipeline_lengths_and_true_errors(mcap_bag, tmp_path):
     assert winch['compared'] == len(errors) == winch['samples']
     assert winch['rms'] == pytest.approx(math.sqrt(np.mean(errors ** 2)), rel=1e-9)
     assert winch['max'] == pytest.approx(errors.max(), rel=1e-9)
-    assert winch['p99'] == pytest.approx(np.percentile(errors, 99), rel=1e-9)
+    # p99 from replay's histogram: within its stated resolution (relative 2**-11)
+    assert winch['p99'] == pytest.approx(np.percentile(errors, 99), rel=RESOLUTION)
     assert [m.name for m in lengths[:1]] == [['cable']]
     first = runs[0].stamps[0]
     assert winch['initialized_at'] == pytest.approx(first - 50.0 - 1 / RATE, abs=1e-6)

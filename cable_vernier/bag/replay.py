@@ -17,6 +17,10 @@ Outputs per winch: ``cable_length`` (JointState, stamped with its joint_states s
 ``vernier_events`` (Float64MultiArray, rows of EVENT_FIELDS), ``/diagnostics`` every
 ``diagnostics_period`` seconds of stamp time; and, when the bag holds
 ``true_cable_length``, the RMS, p99 and max error against it.
+
+The figures are computed as the replay goes, block by block (``bag.replay_stats``), in
+bounded memory; every length, stamp and truth sample is kept only with ``keep_samples``
+(``WinchRun.lengths`` and the like), which the command line turns on for ``--plot`` only.
 """
 from __future__ import annotations
 
@@ -32,6 +36,7 @@ from cable_vernier.bag.errors import MissingTopicError
 from cable_vernier.bag.fast_cdr import JointStateEncoder
 from cable_vernier.bag.io import BagReader, BagWriter, message_class
 from cable_vernier.bag.replay_blocks import Converted, OK, TopicBlock, UNDECODABLE
+from cable_vernier.bag.replay_stats import RecordedMatch, TruthMatch
 from cable_vernier.core.config import WinchConfig
 from cable_vernier.core.errors import ConfigError
 from cable_vernier.core.estimator import EstimatorParams
@@ -90,22 +95,34 @@ class WinchSetup:
     stamp_tolerance: float = DEFAULT_STAMP_TOLERANCE   # s; 0 = no check (as the node)
 
 
+class SamplesNotKept(RuntimeError):
+    """A run's samples were asked for, but the replay ran without ``keep_samples``."""
+
+
 @dataclass
 class WinchRun:
-    """State and results of one winch during a replay."""
+    """State and results of one winch during a replay.
+
+    The samples of the current block wait in the ``block_*`` lists, then go to the figures
+    (``flush_block``); with ``keep_samples`` they are also kept whole (``stamps``,
+    ``lengths``, ``length_ns``, ``truth_stamps``, ``truth``)."""
 
     setup: WinchSetup
     joint_topic: str
     colour_topic: str
     truth_topic: str | None
     recorded_topic: str | None = None   # NS/cable_length recorded from a live node
+    keep_samples: bool = True
     pipeline: WinchPipeline = field(init=False)
-    stamps: list[float] = field(default_factory=list)      # of the lengths, s
-    lengths: list[float] = field(default_factory=list)
-    truth_stamps: list[float] = field(default_factory=list)
-    truth: list[float] = field(default_factory=list)
-    length_ns: list[int] = field(default_factory=list)     # header stamps of the lengths
-    recorded: list[tuple[int, float]] = field(default_factory=list)
+    block_stamps: list[float] = field(default_factory=list)    # of the lengths, s
+    block_lengths: list[float] = field(default_factory=list)
+    block_ns: list[int] = field(default_factory=list)          # their header stamps, ns
+    block_truth_stamps: list[float] = field(default_factory=list)
+    block_truth: list[float] = field(default_factory=list)
+    block_recorded: list[tuple[int, float]] = field(default_factory=list)
+    published: int = 0                  # lengths before this block
+    first_length_stamp: float | None = None
+    peak_retained: int = 0              # most samples held at a block's end (memory bound)
     events: int = 0
     undecodable: int = 0
     unread: int = 0        # messages the bag's metadata counts but the storage did not give
@@ -125,6 +142,71 @@ class WinchRun:
                                       s.stamp_tolerance)
         if s.initial_length > 0.0:
             self.pipeline.estimator.set_length(s.initial_length, s.initial_length_sigma)
+        self.truth_match = TruthMatch() if self.truth_topic else None
+        self.recorded_match = RecordedMatch(self.recorded_topic) if self.recorded_topic \
+            else None
+        self.kept: dict[str, list] | None = None
+        if self.keep_samples:
+            self.kept = {'stamps': [], 'lengths': [], 'length_ns': [], 'truth_stamps': [],
+                         'truth': []}
+
+    def flush_block(self) -> None:
+        """The block's samples into the figures (and into the kept lists)."""
+        stamps, lengths = self.block_stamps, self.block_lengths
+        if stamps and self.first_length_stamp is None:
+            self.first_length_stamp = stamps[0]
+        if self.truth_match is not None:
+            self.truth_match.update(self.block_truth_stamps, self.block_truth, stamps, lengths,
+                                    self.pipeline.last_stamp)
+        if self.recorded_match is not None:
+            self.recorded_match.update(self.block_ns, lengths, self.block_recorded)
+        if self.kept is not None:
+            kept = self.kept
+            kept['stamps'] += stamps
+            kept['lengths'] += lengths
+            kept['length_ns'] += self.block_ns
+            kept['truth_stamps'] += self.block_truth_stamps
+            kept['truth'] += self.block_truth
+        self.peak_retained = max(self.peak_retained, self.retained + len(stamps) + len(
+            self.block_truth) + len(self.block_recorded))
+        self.published += len(lengths)
+        for buffer in (stamps, lengths, self.block_ns, self.block_truth_stamps,
+                       self.block_truth, self.block_recorded):
+            buffer.clear()
+
+    @property
+    def retained(self) -> int:
+        """Samples the figures hold between blocks (without the kept lists)."""
+        return sum(m.retained for m in (self.truth_match, self.recorded_match)
+                   if m is not None)
+
+    def _kept(self, name: str) -> list:
+        if self.kept is None:
+            raise SamplesNotKept(f'{self.namespace}: replay ran without keep_samples: no '
+                                 f'{name} kept (the figures are in the report)')
+        return self.kept[name]
+
+    @property
+    def stamps(self) -> list[float]:
+        """Stamps of the lengths, s (``keep_samples`` only)."""
+        return self._kept('stamps')
+
+    @property
+    def lengths(self) -> list[float]:
+        return self._kept('lengths')
+
+    @property
+    def length_ns(self) -> list[int]:
+        """Header stamps of the lengths, ns."""
+        return self._kept('length_ns')
+
+    @property
+    def truth_stamps(self) -> list[float]:
+        return self._kept('truth_stamps')
+
+    @property
+    def truth(self) -> list[float]:
+        return self._kept('truth')
 
     @property
     def namespace(self) -> str:
@@ -145,7 +227,8 @@ class WinchRun:
     @property
     def counters(self) -> dict[str, int]:
         return {**self.pipeline.counters, 'undecodable': self.undecodable,
-                'unread': self.unread, 'lengths_published': len(self.lengths),
+                'unread': self.unread,
+                'lengths_published': self.published + len(self.block_lengths),
                 'events': self.events}
 
 
@@ -213,57 +296,15 @@ def setup_from_parameters(namespace: str, values: dict[str, Any], base: WinchCon
     return setup
 
 
-def error_stats(stamps: list[float], lengths: list[float], truth_stamps: list[float],
-                truth: list[float]) -> dict[str, float | int | None]:
-    """RMS, p99 and max of |length - truth|, the estimate sorted by stamp and the truth
-    interpolated at its stamps (only inside the truth's time span).
-
-    The truth is read with the rule the estimator's inputs are (``StampOrder``): a sample
-    stamped before the newest one seen is dropped, and counted in ``truth_backwards``. A
-    clock that steps back (a simulator restarted, another run recorded on top) would
-    otherwise interleave two runs' truths, and the figures would measure that, not the
-    lengths."""
-    ts = np.asarray(truth_stamps, dtype=np.float64)
-    forward = ts >= np.concatenate(([-math.inf], np.maximum.accumulate(ts)[:-1])) \
-        if ts.size else np.zeros(0, dtype=bool)
-    backwards = int(ts.size - np.count_nonzero(forward))
-    none = {'compared': 0, 'rms': None, 'p99': None, 'max': None, 'truth_backwards': backwards}
-    if not forward.any() or not stamps:
-        return none
-    ts = ts[forward]
-    tv = np.asarray(truth, dtype=np.float64)[forward]
-    order = np.argsort(np.asarray(stamps, dtype=np.float64), kind='stable')
-    t = np.asarray(stamps, dtype=np.float64)[order]
-    inside = (t >= ts[0]) & (t <= ts[-1])
-    if not inside.any():
-        return none
-    errors = np.abs(np.asarray(lengths, dtype=np.float64)[order][inside]
-                    - np.interp(t[inside], ts, tv))
-    return {'compared': int(errors.size), 'rms': float(np.sqrt(np.mean(errors ** 2))),
-            'p99': float(np.percentile(errors, 99)), 'max': float(errors.max()),
-            'truth_backwards': backwards}
-
-
-def recorded_comparison(w: 'WinchRun') -> dict[str, Any] | None:
-    """Replay against the cable_length recorded in the bag (what the live node published):
-    same stamps and values, or how far apart."""
-    if w.recorded_topic is None:
-        return None
-    recorded = dict(w.recorded)
-    mine = list(zip(w.length_ns, (float(v) for v in w.lengths)))
-    differences = [abs(value - recorded[ns]) for ns, value in mine if ns in recorded]
-    return {'topic': w.recorded_topic, 'samples': len(w.recorded), 'matched': len(differences),
-            'identical': mine == w.recorded,
-            'max_difference': max(differences) if differences else None}
-
-
 class Replay:
     """One pass over a bag; ``run()`` returns the report; ``writer`` (optional) gets the
     outputs."""
 
     def __init__(self, bag: BagReader, setups: Iterable[WinchSetup],
-                 writer: BagWriter | None = None, diagnostics_period: float = 1.0) -> None:
+                 writer: BagWriter | None = None, diagnostics_period: float = 1.0,
+                 keep_samples: bool = True, block: int = BLOCK) -> None:
         self.bag = bag
+        self.block = block
         self.writer = writer
         self.pending: list[tuple[str, int, bytes]] = []   # outputs not yet written
         self.diagnostics_period = diagnostics_period
@@ -288,10 +329,9 @@ class Replay:
             else:
                 truth = None
             recorded = topic_in(ns, 'cable_length')
-            if recorded in topics and topics[recorded].msgtype == JOINT_STATE:
-                self.winches.append(WinchRun(setup, joint, colour, truth, recorded))
-            else:
-                self.winches.append(WinchRun(setup, joint, colour, truth))
+            if recorded not in topics or topics[recorded].msgtype != JOINT_STATE:
+                recorded = None
+            self.winches.append(WinchRun(setup, joint, colour, truth, recorded, keep_samples))
         # topic -> [(winch, what)]
         self.routes: dict[str, list[tuple[WinchRun, str]]] = {}
         for w in self.winches:
@@ -332,7 +372,7 @@ class Replay:
         read = dict.fromkeys(routes, 0)
         handlers = {'joint': self.on_joint, 'colour': self.on_colour, 'truth': self.on_truth,
                     'recorded': self.on_recorded}
-        for conns, times, data in bag.raw_columns(list(routes), BLOCK):
+        for conns, times, data in bag.raw_columns(list(routes), self.block):
             # Per topic: the positions of its messages in the block, then their conversions.
             where: dict[str, list[int]] = {}
             for k, connection in enumerate(conns):
@@ -364,9 +404,12 @@ class Replay:
                 for w, handler, status, result, header in uses[k]:
                     handler(w, status[i], result[i], header[i], timestamp)
             self.write_pending()
+            for w in self.winches:
+                w.flush_block()
         for w in self.winches:
             self.output(w, w.pipeline.flush(), last_time or 0)
             self.check_unread(w, read)
+            w.flush_block()
         self.write_pending()
         return self.report()
 
@@ -413,15 +456,15 @@ class Replay:
         if status == UNDECODABLE:
             self.undecodable(w, result)
         elif status == OK:
-            w.truth_stamps.append(result[0])
-            w.truth.append(result[1])
+            w.block_truth_stamps.append(result[0])
+            w.block_truth.append(result[1])
 
     def on_recorded(self, w: WinchRun, status: int, result: Any, header: Any,
                     timestamp: int) -> None:
         if status == UNDECODABLE:
             self.undecodable(w, result)
         elif status == OK:
-            w.recorded.append(result)
+            w.block_recorded.append(result)
 
     @staticmethod
     def undecodable(w: WinchRun, reason: str) -> None:
@@ -438,9 +481,9 @@ class Replay:
         writer = self.writer
         if out.lengths:
             for sample, (sec, nanosec, frame_id) in out.lengths:
-                w.stamps.append(sample.stamp)
-                w.lengths.append(sample.length)
-                w.length_ns.append(sec * 1_000_000_000 + nanosec)
+                w.block_stamps.append(sample.stamp)
+                w.block_lengths.append(sample.length)
+                w.block_ns.append(sec * 1_000_000_000 + nanosec)
                 if writer is not None:
                     self.pending.append((w.length_topic, timestamp, w.length_encoder(
                         frame_id).encode(sec, nanosec, (sample.length,), (sample.velocity,),
@@ -504,22 +547,28 @@ class Replay:
     def report(self) -> dict:
         winches = []
         for w in self.winches:
-            stats = error_stats(w.stamps, w.lengths, w.truth_stamps, w.truth)
+            stats = NO_TRUTH if w.truth_match is None else w.truth_match.figures()
             initialized = None
-            if w.stamps and w.first_stamp is not None:
-                initialized = w.stamps[0] - w.first_stamp
+            if w.first_length_stamp is not None and w.first_stamp is not None:
+                initialized = w.first_length_stamp - w.first_stamp
             state = w.estimator.state
             winches.append({
-                'namespace': w.namespace, 'samples': len(w.lengths), 'compared':
+                'namespace': w.namespace, 'samples': w.published, 'compared':
                 stats['compared'], 'rms': stats['rms'], 'p99': stats['p99'],
                 'max': stats['max'], 'truth_backwards': stats['truth_backwards'],
+                'truth_window_missed': stats['truth_window_missed'],
                 'initialized_at': initialized,
                 'final_state': str(getattr(state, 'value', state)),
                 'final_length': w.estimator.length, 'truth': w.truth_topic is not None,
                 'counters': w.counters, 'last_bad_input': w.pipeline.last_reason,
                 'stamp_check': bool(w.clock_check), 'clock_offset': w.clock_offset,
-                'recorded': recorded_comparison(w)})
+                'recorded': None if w.recorded_match is None
+                else w.recorded_match.figures()})
         return {'bag': self.bag.name, 'winches': winches}
+
+
+NO_TRUTH = {'compared': 0, 'rms': None, 'p99': None, 'max': None, 'truth_backwards': 0,
+            'truth_window_missed': 0}
 
 
 def decide_clock_check(w: WinchRun, c: Any, times: list[int]) -> None:
@@ -542,24 +591,26 @@ def decide_clock_check(w: WinchRun, c: Any, times: list[int]) -> None:
 
 def replay_bag(path: str | Path, setups: Iterable[WinchSetup] | None = None,
                config: WinchConfig | None = None, out: str | Path | None = None,
-               out_storage: str = 'mcap') -> tuple[dict, list[WinchRun]]:
+               out_storage: str = 'mcap', keep_samples: bool = True
+               ) -> tuple[dict, list[WinchRun]]:
     """Replay a bag: every winch found (or the given setups); outputs into ``out`` if given.
-    Returns the report and the per-winch runs (lengths in ``run.lengths``)."""
+    Returns the report and the per-winch runs (lengths in ``run.lengths`` when
+    ``keep_samples``: memory grows with the bag then, about 100 bytes per length)."""
     with BagReader(path) as bag:
         if setups is None:
             if config is None:
                 raise ValueError('give setups or a config')
             setups = [WinchSetup(ns, config) for ns in find_winches(bag)]
-        return replay_open_bag(bag, setups, out, out_storage)
+        return replay_open_bag(bag, setups, out, out_storage, keep_samples)
 
 
 def replay_open_bag(bag: BagReader, setups: Iterable[WinchSetup],
-                    out: str | Path | None = None, out_storage: str = 'mcap'
-                    ) -> tuple[dict, list[WinchRun]]:
+                    out: str | Path | None = None, out_storage: str = 'mcap',
+                    keep_samples: bool = True) -> tuple[dict, list[WinchRun]]:
     """The replay of an open bag, its outputs into ``out`` if given (closed on every exit)."""
     writer = BagWriter(out, out_storage).open() if out is not None else None
     try:
-        replay = Replay(bag, setups, writer)
+        replay = Replay(bag, setups, writer, keep_samples=keep_samples)
         report = replay.run()
     finally:
         if writer is not None:

@@ -40,7 +40,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--storage', choices=sorted(STORAGES), default='mcap',
                         help='storage of --out (default mcap)')
     parser.add_argument('--plot', metavar='FILE', help='PNG of the error against '
-                        'true_cable_length (or of the length when the bag has no truth)')
+                        'true_cable_length (or of the length when the bag has no truth); '
+                        'keeps every length in memory (about 100 bytes each)')
     parser.add_argument('--json', action='store_true', help='machine-readable output')
 
 
@@ -114,7 +115,10 @@ def run(args: argparse.Namespace) -> int:
             if ns in lengths or default_length is not None:
                 setup.initial_length = lengths.get(ns, default_length)
             setups.append(setup)
-        report, runs = replay_open_bag(bag, setups, args.out, args.storage)
+        # Every sample is kept only for the plot: without it, memory stays flat however long
+        # the bag (the figures are computed as the replay goes).
+        report, runs = replay_open_bag(bag, setups, args.out, args.storage,
+                                       keep_samples=bool(args.plot))
     if args.plot:
         plot(runs, args.plot)
         report['plot'] = args.plot
@@ -165,12 +169,12 @@ def plot(winches, path: str) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
     fig, ax = plt.subplots(figsize=(9, 4.5))
-    with_truth = any(w.truth for w in winches)
+    with_truth = any(w.truth_topic and w.truth for w in winches)
     for w in winches:
         if not w.stamps:
             continue
         t = np.asarray(w.stamps)
-        if with_truth and w.truth:
+        if with_truth and w.truth_topic and w.truth:
             order = np.argsort(w.truth_stamps)
             truth = np.interp(t, np.asarray(w.truth_stamps)[order], np.asarray(w.truth)[order])
             ax.plot(t - t[0], (np.asarray(w.lengths) - truth) * 1000, lw=0.8,
