@@ -97,38 +97,43 @@ path, repeats, keep = sys.argv[1], int(sys.argv[2]), sys.argv[3] == '1'
 config = load_config('paper29')
 options = {} if 'keep_samples' not in inspect.signature(replay_bag).parameters else {
     'keep_samples': keep}
-best = None
+wall = cpu = None
 for _ in range(repeats):
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.process_time()
     replay_bag(path, config=config, **options)
-    seconds = time.perf_counter() - start
-    best = seconds if best is None else min(best, seconds)
-print(json.dumps(best))
+    seconds, cpu_s = time.perf_counter() - start, time.process_time() - start_cpu
+    wall = seconds if wall is None else min(wall, seconds)
+    cpu = cpu_s if cpu is None else min(cpu, cpu_s)
+print(json.dumps([wall, cpu]))
 """
 
 
 def speed(trees, bags, rounds, repeats):
-    """Best replay time per (bag, code), the codes alternating in every round."""
+    """Best replay time per (bag, code), wall and CPU (the process's own: less disturbed by
+    the other jobs of a shared machine), the codes alternating in every round, their order
+    reversed every other round."""
     runs = [('baseline', trees['baseline'], True)] if 'baseline' in trees else []
     runs += [('current_keep_samples', trees['current'], True),
              ('current_streaming', trees['current'], False)]
     out = {}
     for bag_name, (path, bag_seconds) in bags.items():
-        best = {}
-        for _ in range(rounds):
-            for name, tree, keep in runs:
+        wall, cpu = {}, {}
+        for k in range(rounds):
+            for name, tree, keep in (runs if k % 2 == 0 else runs[::-1]):
                 done = subprocess.run([sys.executable, '-c', TIMED, path, str(repeats),
                                        '1' if keep else '0'], capture_output=True, text=True,
                                       env={**os.environ, 'PYTHONPATH': tree}, cwd=tree,
                                       check=True)
-                seconds = json.loads(done.stdout)
-                best[name] = min(best.get(name, seconds), seconds)
-        entry = {name: {'s': round(t, 3), 'x_realtime': round(bag_seconds / t, 1)}
-                 for name, t in best.items()}
-        if 'baseline' in best:
-            for name in best:
+                w, c = json.loads(done.stdout)
+                wall[name] = min(wall.get(name, w), w)
+                cpu[name] = min(cpu.get(name, c), c)
+        entry = {name: {'wall_s': round(wall[name], 3), 'cpu_s': round(cpu[name], 3),
+                        'x_realtime': round(bag_seconds / wall[name], 1)} for name in wall}
+        if 'baseline' in wall:
+            for name in wall:
                 if name != 'baseline':
-                    entry[name]['time_vs_baseline'] = round(best[name] / best['baseline'], 3)
+                    entry[name]['wall_vs_baseline'] = round(wall[name] / wall['baseline'], 3)
+                    entry[name]['cpu_vs_baseline'] = round(cpu[name] / cpu['baseline'], 3)
         out[bag_name] = entry
     return out
 

@@ -3,6 +3,7 @@
 blocks' samples, while the figures equal those computed on the whole arrays (RMS and max to
 rounding, p99 within the histogram's stated resolution)."""
 import math
+import re
 
 import numpy as np
 import pytest
@@ -37,10 +38,11 @@ def joint_state(t, name, position):
                  velocity=np.array([0.0]), effort=np.array([0.0]))
 
 
-def write_long_bag(path, recorded=None):
-    """One winch coiling 6 m, then on a sinusoid, for SECONDS. The truth is received 40 ms
-    after the inputs (the lengths wait for it), and for one second its stamps step back 2 s.
-    ``recorded``: (stamp ns, value) written as the winch's cable_length, 30 ms late."""
+def write_long_bag(path, recorded=None, truth_delay=0.04):
+    """One winch coiling 6 m, then on a sinusoid, for SECONDS. The truth is received
+    ``truth_delay`` s after the inputs (the lengths wait for it), and for one second its
+    stamps step back 2 s. ``recorded``: (stamp ns, value) written as the winch's
+    cable_length, 30 ms late."""
     sim = WinchSimulator(CONFIG, SimScenario(), seed=3)
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
         js = writer.add_connection('/w1/joint_states', JS, typestore=STORE)
@@ -63,7 +65,7 @@ def write_long_bag(path, recorded=None):
                              step=3, data=s.rgb.reshape(-1).copy())
             records.append((receive + 1000, im, STORE.serialize_cdr(image, IMAGE)))
             t_truth = t - 2.0 if STEP_BACK_AT <= t_run < STEP_BACK_AT + 1.0 else t
-            records.append((receive + 40_000_000, tr, STORE.serialize_cdr(
+            records.append((receive + int(truth_delay * 1e9), tr, STORE.serialize_cdr(
                 joint_state(t_truth, 'cable', s.true_length), JS)))
         while pending:
             ns, value = pending.pop()
@@ -226,3 +228,22 @@ def test_recorded_match_pairs_in_order_and_by_stamp():
     del recorded[2000:2010]
     gap.update(ns, values, recorded)
     assert gap.figures()['matched'] == 4990 and not gap.figures()['identical']
+
+
+def test_a_truth_lagging_beyond_the_window_is_counted_and_said(tmp_path, capsys):
+    """The truth stored 40 s after the inputs (another recorder's clock on the receive
+    times): lengths wait WINDOW s for it, no longer; those are counted, never silently left
+    out, and the command warns. The ones compared are still right."""
+    from cable_vernier.cli import main
+    path = write_long_bag(tmp_path / 'late_truth', truth_delay=WINDOW + 10.0)
+    _, full = replay(path, True, 512)
+    report, run = replay(path, False, 512)
+    reference = full_array_figures(full.stamps, full.lengths, full.truth_stamps, full.truth)
+    missed = report['truth_window_missed']
+    assert missed > 0.1 * SECONDS * RATE
+    assert report['compared'] + missed == reference['compared']
+    assert report['max'] <= reference['max'] and report['compared'] > 0
+    assert run.peak_retained <= (WINDOW + 1.0) * RATE + 512
+    assert main(['replay', str(path)]) == 0     # blocks of 8192: other lengths wait
+    assert re.search(r'/w1: warning: [1-9]\d* lengths were not compared',
+                     capsys.readouterr().out)

@@ -136,6 +136,7 @@ def mm(value: float | None) -> str:
 
 
 def print_table(report: dict) -> None:
+    from cable_vernier.bag.replay_stats import WINDOW
     print(f'{"winch":<16} {"lengths":>8} {"init at s":>9} {"rms mm":>8} {"p99 mm":>8} '
           f'{"max mm":>8}  state')
     for w in report['winches']:
@@ -157,6 +158,11 @@ def print_table(report: dict) -> None:
             print(f'{w["namespace"]}: warning: {w["truth_backwards"]} true_cable_length '
                   'samples stamped before a newer one were left out of the error figures '
                   '(the truth\'s clock stepped back)')
+        if w.get('truth_window_missed'):
+            print(f'{w["namespace"]}: warning: {w["truth_window_missed"]} lengths were not '
+                  'compared: the truth they needed had left the window replay keeps (their '
+                  f'stamps went back, or the truth lagged them by more than {WINDOW:g} s in '
+                  'the bag)')
     if not any(w['truth'] for w in report['winches']):
         print('(no true_cable_length in the bag: no error figures)')
     if 'out' in report:
