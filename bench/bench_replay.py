@@ -243,12 +243,13 @@ def main():
             raw_read, _ = best(lambda: read_only(path))
             decoded, _ = best(lambda: read_decode(path))
             blocks, _ = best(lambda: read_blocks(path))
-            full, (report, _) = best(lambda: replay_bag(path, config=config))
+            full, (report, _) = best(lambda: replay_bag(path, config=config,
+                                                        keep_samples=False))
             out = os.path.join(work, f'out_{name}')
 
             def with_output():
                 shutil.rmtree(out, ignore_errors=True)
-                return replay_bag(path, config=config, out=out)
+                return replay_bag(path, config=config, out=out, keep_samples=False)
             full_out, (out_report, _) = best(with_output)
             winch = report['winches'][0]
             assert report == out_report   # the output bag changes nothing

@@ -2,6 +2,7 @@
 (``cable_vernier.bag.replay_stats``), and what they hold between blocks stays within a few
 blocks' samples, while the figures equal those computed on the whole arrays (RMS and max to
 rounding, p99 within the histogram's stated resolution)."""
+import functools
 import math
 import re
 
@@ -38,43 +39,47 @@ def joint_state(t, name, position):
                  velocity=np.array([0.0]), effort=np.array([0.0]))
 
 
-def write_long_bag(path, recorded=None, truth_delay=0.04):
-    """One winch coiling 6 m, then on a sinusoid, for SECONDS. The truth is received
-    ``truth_delay`` s after the inputs (the lengths wait for it), and for one second its
-    stamps step back 2 s. ``recorded``: (stamp ns, value) written as the winch's
-    cable_length, 30 ms late."""
+@functools.lru_cache(maxsize=None)
+def sim_records(truth_delay):
+    """(receive ns, topic, CDR) of one winch coiling 6 m, then on a sinusoid, for SECONDS.
+    The truth is received ``truth_delay`` s after the inputs (the lengths wait for it), and
+    for one second its stamps step back 2 s."""
     sim = WinchSimulator(CONFIG, SimScenario(), seed=3)
+    records = []
+    for k in range(int(SECONDS * RATE)):
+        t_run = k / RATE
+        v = -12.0 if t_run < 6.0 else 8.0 * math.sin(2 * math.pi * (t_run - 6.0) / 8.0)
+        s = sim.step(1.0 / RATE, v)
+        t = 100.0 + s.stamp
+        receive = int(round(t * 1e9)) + 300_000
+        records.append((receive, 'joint_states',
+                        STORE.serialize_cdr(joint_state(t, 'drum', s.angle), JS)))
+        image = T[IMAGE](header=T['std_msgs/msg/Header'](stamp=stamp(t), frame_id='mast'),
+                         height=s.rgb.shape[0], width=1, encoding='rgb8', is_bigendian=0,
+                         step=3, data=s.rgb.reshape(-1).copy())
+        records.append((receive + 1000, 'color_readings', STORE.serialize_cdr(image, IMAGE)))
+        t_truth = t - 2.0 if STEP_BACK_AT <= t_run < STEP_BACK_AT + 1.0 else t
+        records.append((receive + int(truth_delay * 1e9), 'true_cable_length',
+                        STORE.serialize_cdr(joint_state(t_truth, 'cable', s.true_length), JS)))
+    return records
+
+
+def write_long_bag(path, recorded=None, truth_delay=0.04):
+    """``sim_records`` as a bag; ``recorded``: (stamp ns, value) written as the winch's
+    cable_length, 30 ms late."""
+    records = list(sim_records(truth_delay))
+    for ns, value in recorded or []:
+        msg = joint_state(0.0, 'cable', value)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 10**9)
+        records.append((ns + 30_000_000, 'cable_length', STORE.serialize_cdr(msg, JS)))
+    records.sort(key=lambda r: r[0])
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        js = writer.add_connection('/w1/joint_states', JS, typestore=STORE)
-        im = writer.add_connection('/w1/color_readings', IMAGE, typestore=STORE)
-        tr = writer.add_connection('/w1/true_cable_length', JS, typestore=STORE)
-        out = writer.add_connection('/w1/cable_length', JS, typestore=STORE) \
-            if recorded is not None else None
-        pending = list(recorded or [])[::-1]
-        records = []
-        for k in range(int(SECONDS * RATE)):
-            t_run = k / RATE
-            v = -12.0 if t_run < 6.0 else 8.0 * math.sin(2 * math.pi * (t_run - 6.0) / 8.0)
-            s = sim.step(1.0 / RATE, v)
-            t = 100.0 + s.stamp
-            receive = int(round(t * 1e9)) + 300_000
-            records.append((receive, js, STORE.serialize_cdr(joint_state(t, 'drum', s.angle),
-                                                             JS)))
-            image = T[IMAGE](header=T['std_msgs/msg/Header'](stamp=stamp(t), frame_id='mast'),
-                             height=s.rgb.shape[0], width=1, encoding='rgb8', is_bigendian=0,
-                             step=3, data=s.rgb.reshape(-1).copy())
-            records.append((receive + 1000, im, STORE.serialize_cdr(image, IMAGE)))
-            t_truth = t - 2.0 if STEP_BACK_AT <= t_run < STEP_BACK_AT + 1.0 else t
-            records.append((receive + int(truth_delay * 1e9), tr, STORE.serialize_cdr(
-                joint_state(t_truth, 'cable', s.true_length), JS)))
-        while pending:
-            ns, value = pending.pop()
-            msg = joint_state(0.0, 'cable', value)
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 10**9)
-            records.append((ns + 30_000_000, out, STORE.serialize_cdr(msg, JS)))
-        records.sort(key=lambda r: r[0])
-        for receive, conn, data in records:
-            writer.write(conn, receive, data)
+        conns = {name: writer.add_connection(f'/w1/{name}', IMAGE if name == 'color_readings'
+                                             else JS, typestore=STORE)
+                 for name in ('joint_states', 'color_readings', 'true_cable_length')
+                 + (('cable_length',) if recorded is not None else ())}
+        for receive, name, data in records:
+            writer.write(conns[name], receive, data)
     return path
 
 
