@@ -595,7 +595,8 @@ def replay_bag(path: str | Path, setups: Iterable[WinchSetup] | None = None,
                ) -> tuple[dict, list[WinchRun]]:
     """Replay a bag: every winch found (or the given setups); outputs into ``out`` if given.
     Returns the report and the per-winch runs (lengths in ``run.lengths`` when
-    ``keep_samples``: memory grows with the bag then, about 100 bytes per length)."""
+    ``keep_samples``: memory grows with the bag then, about 200 bytes per length with its
+    truth sample)."""
     with BagReader(path) as bag:
         if setups is None:
             if config is None:

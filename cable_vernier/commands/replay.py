@@ -41,7 +41,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='storage of --out (default mcap)')
     parser.add_argument('--plot', metavar='FILE', help='PNG of the error against '
                         'true_cable_length (or of the length when the bag has no truth); '
-                        'keeps every length in memory (about 100 bytes each)')
+                        'keeps every length in memory (about 200 bytes each)')
     parser.add_argument('--json', action='store_true', help='machine-readable output')
 
 
