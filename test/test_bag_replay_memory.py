@@ -122,10 +122,11 @@ def test_memory_stays_bounded_and_figures_equal_the_full_arrays(long_bag):
     assert streamed['truth_backwards'] == int(RATE) and streamed['truth_window_missed'] == 0
     assert {k: v for k, v in streamed.items() if k != 'counters'} == \
         {k: v for k, v in kept.items() if k != 'counters'}
-    # What the figures held at a block's end: the block's samples (512 messages of three
-    # topics) and, at most, the lengths of the second the truth stepped back (they wait for
-    # a truth stamped after them), nowhere near the bag's 17,500 lengths and truth samples.
-    assert 0 < run.peak_retained <= block + RATE
+    # What replay held for the figures: samples waiting to go in (a block's worth: 512,
+    # plus one block of the bag) and, at most, the lengths of the second the truth stepped
+    # back (they wait for a truth stamped after them), nowhere near the bag's 17,500 lengths
+    # and 17,500 truth samples.
+    assert 0 < run.peak_retained <= 2 * block + RATE
     assert run.retained <= 2 * RATE * 0.05 + 4        # at the end: the truth's bracket
     with pytest.raises(SamplesNotKept, match='keep_samples'):
         run.lengths
@@ -146,11 +147,11 @@ def test_recorded_comparison_streams_with_a_lagging_recorder(long_bag, tmp_path)
                                       'matched': len(recorded) - 100, 'identical': False,
                                       'max_difference': pytest.approx(0.001, abs=1e-9)}
         if block == 512:
-            assert run.peak_retained <= 512 + RATE
+            assert run.peak_retained <= 2 * 512 + RATE
     exact = write_long_bag(tmp_path / 'same', list(zip(full.length_ns, full.lengths)))
     report, run = replay(exact, False, 512)
     assert report['recorded']['identical'] and report['recorded']['max_difference'] == 0.0
-    assert run.peak_retained <= 512 + RATE
+    assert run.peak_retained <= 2 * 512 + RATE
 
 
 def test_histogram_percentiles_within_the_stated_resolution():
@@ -248,7 +249,7 @@ def test_a_truth_lagging_beyond_the_window_is_counted_and_said(tmp_path, capsys)
     assert missed > 0.1 * SECONDS * RATE
     assert report['compared'] + missed == reference['compared']
     assert report['max'] <= reference['max'] and report['compared'] > 0
-    assert run.peak_retained <= (WINDOW + 1.0) * RATE + 512
+    assert run.peak_retained <= (WINDOW + 1.0) * RATE + 2 * 512
     assert main(['replay', str(path)]) == 0     # blocks of 8192: other lengths wait
     assert re.search(r'/w1: warning: [1-9]\d* lengths were not compared',
                      capsys.readouterr().out)

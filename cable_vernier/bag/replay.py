@@ -103,8 +103,8 @@ class SamplesNotKept(RuntimeError):
 class WinchRun:
     """State and results of one winch during a replay.
 
-    The samples of the current block wait in the ``block_*`` lists, then go to the figures
-    (``flush_block``); with ``keep_samples`` they are also kept whole (``stamps``,
+    The samples wait in the ``block_*`` lists until they number a block, then go to the
+    figures (``flush_block``); with ``keep_samples`` they are also kept whole (``stamps``,
     ``lengths``, ``length_ns``, ``truth_stamps``, ``truth``)."""
 
     setup: WinchSetup
@@ -122,7 +122,7 @@ class WinchRun:
     block_recorded: list[tuple[int, float]] = field(default_factory=list)
     published: int = 0                  # lengths before this block
     first_length_stamp: float | None = None
-    peak_retained: int = 0              # most samples held at a block's end (memory bound)
+    peak_retained: int = 0              # most samples held at a flush (the memory bound)
     events: int = 0
     undecodable: int = 0
     unread: int = 0        # messages the bag's metadata counts but the storage did not give
@@ -404,8 +404,10 @@ class Replay:
                 for w, handler, status, result, header in uses[k]:
                     handler(w, status[i], result[i], header[i], timestamp)
             self.write_pending()
-            for w in self.winches:
-                w.flush_block()
+            for w in self.winches:   # the figures take a winch's samples a block at a time
+                if len(w.block_stamps) + len(w.block_truth) + len(w.block_recorded) >= \
+                        self.block:
+                    w.flush_block()
         for w in self.winches:
             self.output(w, w.pipeline.flush(), last_time or 0)
             self.check_unread(w, read)

@@ -2,9 +2,9 @@
 ``true_cable_length`` (count, RMS, max, p99) and the comparison with a recorded
 ``cable_length``.
 
-Replay collects the samples of one block of the bag (``replay.BLOCK`` messages) in plain
-lists, then hands them here: each call works on arrays, so the per-message cost stays a list
-append. What is kept between blocks is bounded:
+Replay collects a winch's samples in plain lists and hands them here once they number a
+block (``replay.BLOCK``, 8192) or the bag ends: each call works on arrays, so the
+per-message cost stays a list append. What is kept between calls is bounded:
 
 - ``ErrorHistogram``: count, sum of squares, min and max exactly, and a histogram of
   logarithmic bins for the percentiles: 1024 bins per octave from 2**-30 m (about 1 nm) to
@@ -59,7 +59,10 @@ class ErrorHistogram:
         self.sum_sq += float(np.dot(values, values))
         self.min = min(self.min, float(values.min()))
         self.max = max(self.max, float(values.max()))
-        self.counts += np.bincount(bin_of(values), minlength=_BINS)
+        index = bin_of(values)
+        low = int(index.min())
+        found = np.bincount(index - low)      # over the bins in use only: cheap
+        self.counts[low:low + found.size] += found
 
     @property
     def rms(self) -> float | None:
