@@ -491,8 +491,8 @@ def replay(args, tmp):
             'at_90_percent': round(rss[-tenth], 1), 'max': round(max(rss), 1),
             'last': round(rss[-1], 1), 'samples': len(rss),
             'series': [round(r, 1) for r in rss[::max(1, len(rss) // 40)]]}
-    keys = ('namespace', 'samples', 'compared', 'rms', 'p99', 'max', 'initialized_at',
-            'final_state')
+    keys = ('namespace', 'samples', 'compared', 'rms', 'p99', 'max', 'truth_window_missed',
+            'initialized_at', 'final_state')
     result['per_winch'] = [{k: w.get(k) for k in keys} for w in report['winches']]
     return result
 

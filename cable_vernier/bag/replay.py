@@ -120,7 +120,7 @@ class WinchRun:
     block_truth_stamps: list[float] = field(default_factory=list)
     block_truth: list[float] = field(default_factory=list)
     block_recorded: list[tuple[int, float]] = field(default_factory=list)
-    published: int = 0                  # lengths before this block
+    published: int = 0                  # lengths already given to the figures
     first_length_stamp: float | None = None
     peak_retained: int = 0              # most samples held at a flush (the memory bound)
     events: int = 0
