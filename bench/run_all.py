@@ -16,7 +16,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 TIMEOUT_S = 1800
 VENV_PYTHON = os.path.join(os.path.dirname(HERE), '.venv', 'bin', 'python')
 PYTHON = VENV_PYTHON if os.path.exists(VENV_PYTHON) else sys.executable
-ON_REQUEST = {'bench_soak.py'}     # about 20 minutes: not part of a plain run
+ON_REQUEST = {'bench_soak.py',         # about 20 minutes: not part of a plain run
+              'bench_replay_memory.py'}   # a 1 GB bag, 3 minutes and more
 
 
 def run(path):
