@@ -19,7 +19,7 @@ import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
 from cable_vernier.app.bringup import create_nodes
 from cable_vernier.can.bridge_node import CanBridgeNode
 from cable_vernier.can.codec import WINCH_ID_SPAN
-from cable_vernier.can.sim_node import CanSimNode
+from cable_vernier.can.sim_node import CANOPEN_DRIVE_BASE, CANOPEN_ENCODER_BASE, CanSimNode
 from cable_vernier.core.errors import ConfigError
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -29,11 +29,13 @@ SIM_DEFAULTS = {'config_file': 'paper29', 'drum_joint': 'drum', 'frame_id': 'mas
 
 def build_can_path(winches: Sequence[tuple[str, dict[str, Any]]], interface: str = 'virtual',
                    channel: str | None = None, bridge_parameters: dict[str, Any] | None = None,
-                   **node_kwargs: Any) -> list[Node]:
+                   protocol: str = 'dbc', **node_kwargs: Any) -> list[Node]:
     """CanSimNode per winch (in its namespace) then the can_bridge node (namespace '/').
 
     ``winches``: (namespace such as '/winch1' or 'winch1', winch_sim parameters) per winch.
     ``channel``: default a fresh virtual channel name, so two demos never share a bus.
+    ``protocol``: 'dbc' (every device on the DBC) or 'canopen' (CiA 406 encoder at node-ID
+    0x40 + winch id, CiA 402 drive at 0x50 + winch id, the colour board on the DBC).
     ``node_kwargs`` (e.g. ``context=``) go to every node. All nodes are destroyed if one
     fails to start (ConfigError naming the parameter).
     """
@@ -49,7 +51,7 @@ def build_can_path(winches: Sequence[tuple[str, dict[str, Any]]], interface: str
     try:
         for winch_id, (namespace, params) in enumerate(winches):
             own = {'can.heartbeat_period': 0.5, **params, 'can.interface': interface,
-                   'can.channel': channel, 'can.winch_id': winch_id}
+                   'can.channel': channel, 'can.winch_id': winch_id, 'can.protocol': protocol}
             nodes.append(CanSimNode(namespace='/' + namespace.strip('/'),
                                     parameter_overrides=[Parameter(k, value=v)
                                                          for k, v in own.items()],
@@ -72,7 +74,13 @@ def build_can_path(winches: Sequence[tuple[str, dict[str, Any]]], interface: str
                   'frame_id': frame_id,
                   # simulated devices share a loaded Python process: their heartbeats jitter
                   # (0.5 s period, silent after 2.5 s)
-                  'heartbeat_tolerance': 5.0, **(bridge_parameters or {})}
+                  'heartbeat_tolerance': 5.0}
+        if protocol == 'canopen':
+            count = len(names)
+            bridge.update({'canopen_encoder_ids': [CANOPEN_ENCODER_BASE + i for i in range(count)],
+                           'canopen_drive_ids': [CANOPEN_DRIVE_BASE + i for i in range(count)],
+                           'canopen_heartbeat_period': 0.5})
+        bridge.update(bridge_parameters or {})
         nodes.append(CanBridgeNode(namespace='/', parameter_overrides=[
             Parameter(k, value=v) for k, v in bridge.items()], **node_kwargs))
     except Exception:
@@ -83,7 +91,7 @@ def build_can_path(winches: Sequence[tuple[str, dict[str, Any]]], interface: str
 
 
 def create_nodes_via_can(spec: Any, interface: str = 'virtual', channel: str | None = None,
-                         **node_kwargs: Any) -> list[Node]:
+                         protocol: str = 'dbc', **node_kwargs: Any) -> list[Node]:
     """A bring-up spec (``cable_vernier.app.bringup.BringupSpec``) run with its simulated
     winches behind a CAN bus: the estimators as ``create_nodes`` makes them, then
     ``build_can_path`` for every winch that has a simulator (its ``common`` + ``sim``
@@ -96,7 +104,7 @@ def create_nodes_via_can(spec: Any, interface: str = 'virtual', channel: str | N
         return estimators
     try:
         return estimators + build_can_path(simulated, interface=interface, channel=channel,
-                                           **node_kwargs)
+                                           protocol=protocol, **node_kwargs)
     except Exception:
         for node in estimators:
             node.destroy_node()

@@ -49,7 +49,12 @@ class DemoOptions:
     period: float = 40.0            # s, platform trajectory period
     blend: float = 6.0              # s to bring the cables from their init end to the path
     gain: float = 2.0               # 1/s, proportional term of the cable position loop
-    via: str = 'ros'                # 'ros': winch_sim topics; 'can': through can_bridge
+    via: str = 'ros'                # 'ros': winch_sim topics; 'can': through can_bridge (DBC
+    #                                 devices); 'canopen': CiA 406 encoders, CiA 402 drives
+
+    @property
+    def via_protocol(self) -> str:
+        return 'canopen' if self.via == 'canopen' else 'dbc'
 
 
 @dataclass
@@ -240,8 +245,8 @@ def run_demo(options: DemoOptions, progress: Progress | None = None) -> dict[str
     executor = SingleThreadedExecutor(context=context)
     nodes = []
     try:
-        if options.via == 'can':     # sim -> CAN (virtual bus) -> can_bridge -> estimator
-            nodes = create_nodes_via_can(spec, context=context)
+        if options.via in ('can', 'canopen'):   # sim -> CAN (virtual bus) -> can_bridge
+            nodes = create_nodes_via_can(spec, context=context, protocol=options.via_protocol)
         else:
             nodes = create_nodes(spec, context=context)
         for node in nodes:     # the progress bar and the table tell the story

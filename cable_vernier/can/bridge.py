@@ -238,18 +238,8 @@ class BridgeCore:
             self.counters['unconfigured_winch'] += 1
             return None
         if isinstance(decoded, EncoderFrame):
-            total = winch.unwrapper.update(decoded.counts)
-            if winch.sequence.update(decoded.sequence):
-                winch.counters['encoder_frames_lost'] = winch.sequence.lost
-            winch.encoder_frames += 1
-            angle = total * 2.0 * math.pi / winch.spec.counts_per_rev
-            velocity = decoded.velocity
-            if velocity is None:
-                dt = stamp - winch.angle_stamp
-                velocity = (angle - winch.angle) / dt if winch.angle is not None and dt > 0 \
-                    else 0.0
-            winch.angle, winch.angle_stamp = angle, stamp
-            return AngleOut(winch.spec.name, stamp, angle, velocity)
+            return self.encoder(winch, decoded.counts, decoded.sequence, decoded.velocity,
+                                stamp)
         if isinstance(decoded, ColourFrame):
             out = winch.colours.add(decoded, stamp, winch.counters)
             if out is None:
@@ -273,6 +263,21 @@ class BridgeCore:
         if isinstance(decoded, CommandFrame):
             self.counters['foreign_command'] += 1   # another node commanding a drive
         return None
+
+    def encoder(self, winch: WinchState, counts: int, sequence: int | None,
+                velocity: float | None, stamp: float) -> AngleOut:
+        """One encoder sample (DBC frame or CANopen PDO): counter unwrapped, drum angle."""
+        total = winch.unwrapper.update(counts)
+        if sequence is not None and winch.sequence.update(sequence):
+            winch.counters['encoder_frames_lost'] = winch.sequence.lost
+        winch.encoder_frames += 1
+        angle = total * 2.0 * math.pi / winch.spec.counts_per_rev
+        if velocity is None:
+            dt = stamp - winch.angle_stamp
+            velocity = (angle - winch.angle) / dt if winch.angle is not None and dt > 0 \
+                else 0.0
+        winch.angle, winch.angle_stamp = angle, stamp
+        return AngleOut(winch.spec.name, stamp, angle, velocity)
 
     def error_frame(self, arbitration_id: int, data: bytes) -> BusEvent:
         self.counters['error_frames'] += 1

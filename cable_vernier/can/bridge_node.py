@@ -28,7 +28,10 @@ from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Float64
 
 from cable_vernier.can.bridge import (AngleOut, BridgeCore, BusEvent, ColoursOut, WinchSpec)
-from cable_vernier.can.codec import CanCodec, DEVICES
+from cable_vernier.can.canopen_bridge import CanopenSide, EVENTS as CANOPEN_EVENTS, reception_ns
+from cable_vernier.can.canopen_devices import eds_path
+from cable_vernier.can.canopen_master import CanopenWinch, cob_ids
+from cable_vernier.can.codec import CanCodec, DEVICES, REQUIRED_SIGNALS
 from cable_vernier.config_file import load_config
 from cable_vernier.core.errors import ConfigError
 from cable_vernier.pipeline.diagnostics import diagnostic_status, ERROR, OK, WARN
@@ -63,6 +66,23 @@ PARAMETERS = [ParamSpec(*spec, read_only=True) for spec in [
     ('diagnostics_period', 1.0, 's', 'period of /diagnostics', 0.01, 3600.0),
     ('queue_limit', 100000, 'frames', 'frames waiting for the executor beyond which new ones '
      'are dropped (and counted)', 10, 10_000_000),
+    ('canopen_encoder_ids', [0], '', 'CANopen node-ID of each winch\'s CiA 406 encoder (one '
+     'per winch; 0: that encoder is a DBC device; [0]: no CANopen encoder)'),
+    ('canopen_encoder_eds', [''], '', 'EDS file of each CANopen encoder (path or name in '
+     'config/; one entry serves all; "": the shipped cia406_encoder.eds)'),
+    ('canopen_drive_ids', [0], '', 'CANopen node-ID of each winch\'s CiA 402 drive (one per '
+     'winch; 0: that drive is a DBC device; [0]: no CANopen drive)'),
+    ('canopen_drive_eds', [''], '', 'EDS file of each CANopen drive (path or name in config/; '
+     'one entry serves all; "": the shipped cia402_drive.eds)'),
+    ('canopen_heartbeat_period', 0.1, 's', 'heartbeat period written into every CANopen '
+     'device (0x1017)', 0.001, 65.0),
+    ('canopen_startup_timeout', 3.0, 's', 'how long start-up waits for the CANopen devices to '
+     'be configured (a wrong device or resolution then stops the node; a device that does '
+     'not answer is retried every second)', 0.0, 3600.0),
+    ('encoder_restart_service', 'winch_estimator/reset', '', 'std_srvs/Trigger called, '
+     'relative to the winch namespace, when a CANopen encoder restarted: joint_states resume '
+     'once it answered ("": resume at once; only for encoders that keep their count across '
+     'a power cycle)'),
 ]]
 
 DRAIN_BATCH = 2000
@@ -75,14 +95,17 @@ class BusReader(threading.Thread):
     listener handles errors, retries recv in a tight loop; this reader stops at the first
     error and lets the node reopen the bus with back-off."""
 
-    def __init__(self, bus: can.BusABC, frames: queue.SimpleQueue, wake, limit: int) -> None:
+    def __init__(self, bus: can.BusABC, frames: queue.SimpleQueue, wake, limit: int,
+                 canopen: Any = None) -> None:
         super().__init__(name='can_bridge_reader', daemon=True)
         self.bus = bus
+        self.canopen = canopen     # CanopenMaster: takes the COB-IDs it subscribes
         self.frames = frames
         self.wake = wake
         self.limit = limit
         self.stopping = threading.Event()
         self.overflow = 0
+        self.canopen_errors = 0
 
     def run(self) -> None:
         while not self.stopping.is_set():
@@ -94,6 +117,14 @@ class BusReader(threading.Thread):
                     self.wake()
                 return
             if message is None:
+                continue
+            co = self.canopen
+            if co is not None and not message.is_error_frame and \
+                    co.handles(message.arbitration_id):
+                try:   # canopen's callbacks (SDO answers, PDO, heartbeat) put their events
+                    co.notify(message.arbitration_id, message.data, message.timestamp)
+                except Exception:  # noqa: BLE001 - like canopen's own listener: never stop
+                    self.canopen_errors += 1
                 continue
             if self.frames.qsize() >= self.limit:
                 self.overflow += 1
@@ -109,9 +140,19 @@ class CanBridgeNode(Node):
         super().__init__(node_name, **kwargs)
         self.p = self.declare_parameters_checked()
         self.codec = CanCodec(self.p['dbc'] or None)
-        self.core = BridgeCore(self.codec, self.winch_specs(),
+        specs, canopen_winches = self.winch_specs()
+        self.core = BridgeCore(self.codec, specs,
                                heartbeat_period=self.p['heartbeat_period'],
                                heartbeat_tolerance=self.p['heartbeat_tolerance'])
+        self.frames: queue.SimpleQueue = queue.SimpleQueue()
+        self.send_errors = 0
+        self.last_error = ''
+        self.canopen: CanopenSide | None = None
+        if canopen_winches:
+            check_cob_ids(self.codec, specs, canopen_winches)
+            self.canopen = CanopenSide(self, self.core, canopen_winches,
+                                       self.p['canopen_heartbeat_period'],
+                                       self.p['encoder_restart_service'], time.monotonic)
         self.joint_pubs: dict[str, Any] = {}
         self.colour_pubs: dict[str, Any] = {}
         self.commanded: set[str] = set()
@@ -124,21 +165,18 @@ class CanBridgeNode(Node):
             self.create_subscription(Float64, prefix + 'drum_velocity_command',
                                      lambda msg, n=name: self.on_command(n, msg), 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.frames: queue.SimpleQueue = queue.SimpleQueue()
         self.pending = False
         self.guard = self.create_guard_condition(self.drain)
         self.bus: can.BusABC | None = None
         self.reader: BusReader | None = None
         self.bus_state = 'closed'
         self.bus_detail = ''
-        self.last_error = ''
         self.reconnects = 0
         self.open_failures = 0
         self.backoff = self.p['reconnect_min']
         self.next_attempt = 0.0
         self.overflow_before = 0
         self.published = {'joint_states': 0, 'color_readings': 0}
-        self.send_errors = 0
         self.commands_not_sent = 0
         self.last_diagnostics = 0.0
         self.last_frame = time.monotonic()
@@ -146,7 +184,34 @@ class CanBridgeNode(Node):
         self.next_silence_reopen = 0.0
         self.silence_reopens = 0
         self.open_bus()
+        if self.canopen is not None:
+            try:
+                self.start_canopen()
+            except Exception:
+                self.close_bus()
+                self.canopen.close()
+                raise
         self.create_timer(0.1, self.maintain)
+
+    def start_canopen(self) -> None:
+        """Configure every CANopen device, waiting up to canopen_startup_timeout: a device
+        that is not the one configured (wrong profile, resolution) stops the node here."""
+        side = self.canopen
+        side.start()
+        deadline = time.monotonic() + self.p['canopen_startup_timeout']
+        while time.monotonic() < deadline:
+            self.drain()
+            devices = list(side.devices())
+            if all(d.ready or d.permanent for _, _, d in devices):
+                break
+            time.sleep(0.005)
+        for state, device, d in side.devices():
+            if d.permanent:
+                raise ConfigError(f'canopen_{device}_ids', d.error)
+            if not d.ready:
+                self.get_logger().warning(f'{state.spec.name or "winch"} {device} (node '
+                                          f'{getattr(state.spec, device + "_id")}) not '
+                                          f'configured yet: {d.error or "no answer"}; retrying')
 
     # parameters ---------------------------------------------------------------------------
 
@@ -156,23 +221,45 @@ class CanBridgeNode(Node):
             raise ConfigError('reconnect_max', 'must not be below reconnect_min')
         return values
 
-    def winch_specs(self) -> list[WinchSpec]:
+    def winch_specs(self) -> tuple[list[WinchSpec], list[CanopenWinch]]:
         names, ids, files = self.p['winches'], self.p['winch_ids'], self.p['config_files']
+        per_winch = {}
+        for key in ('canopen_encoder_ids', 'canopen_drive_ids', 'canopen_encoder_eds',
+                    'canopen_drive_eds'):
+            value = self.p[key]
+            if key.endswith('_ids') and value == [0]:
+                value = [0] * len(names)
+            if key.endswith('_eds') and len(value) == 1:
+                value = value * len(names)
+            if len(value) != len(names):
+                raise ConfigError(key, f'{len(value)} entries for {len(names)} winches')
+            per_winch[key] = value
         if len(ids) != len(names):
             raise ConfigError('winch_ids', f'{len(ids)} ids for {len(names)} winches')
         if len(files) not in (1, len(names)):
             raise ConfigError('config_files', f'{len(files)} files for {len(names)} winches '
                               '(give one for all, or one per winch)')
-        specs = []
+        specs, canopen_winches = [], []
         for index, (name, winch_id) in enumerate(zip(names, ids)):
             source = files[index if len(files) > 1 else 0]
             try:
                 config = load_config(source)
             except ConfigError as exc:
                 raise ConfigError('config_files', f'{source}: {exc}') from None
+            encoder_id = per_winch['canopen_encoder_ids'][index]
+            drive_id = per_winch['canopen_drive_ids'][index]
+            # a device on CANopen has no DBC heartbeat: its NMT heartbeat is consumed instead
+            devices = tuple(d for d in self.p['devices']
+                            if not (d == 'encoder' and encoder_id or d == 'drive' and drive_id))
             specs.append(WinchSpec(name.strip('/'), winch_id, config.mast.sensors,
-                                   config.drum.counts_per_rev, tuple(self.p['devices'])))
-        return specs
+                                   config.drum.counts_per_rev, devices))
+            if encoder_id or drive_id:
+                canopen_winches.append(CanopenWinch(
+                    winch_id, name.strip('/'), config.drum.counts_per_rev, encoder_id,
+                    eds_path(per_winch['canopen_encoder_eds'][index], 'cia406_encoder.eds'),
+                    drive_id, eds_path(per_winch['canopen_drive_eds'][index],
+                                       'cia402_drive.eds')))
+        return specs, canopen_winches
 
     # the bus ------------------------------------------------------------------------------
 
@@ -189,7 +276,10 @@ class CanBridgeNode(Node):
             self.bus_down(f'cannot open {self.p["interface"]} {self.p["channel"]}: {exc}')
             return
         self.bus = bus
-        self.reader = BusReader(bus, self.frames, self.wake, self.p['queue_limit'])
+        master = self.canopen.master if self.canopen is not None else None
+        if master is not None:
+            master.attach(bus)
+        self.reader = BusReader(bus, self.frames, self.wake, self.p['queue_limit'], master)
         self.reader.start()
         self.bus_state = 'up'
         self.bus_detail = ''
@@ -201,6 +291,8 @@ class CanBridgeNode(Node):
     def close_bus(self) -> None:
         reader, bus = self.reader, self.bus
         self.reader, self.bus = None, None
+        if self.canopen is not None:
+            self.canopen.master.attach(None)
         if reader is not None:
             reader.stopping.set()
             self.overflow_before += reader.overflow
@@ -233,6 +325,10 @@ class CanBridgeNode(Node):
         for health in silent:
             self.get_logger().warning(f'{health.winch or "winch"} {health.device}: no '
                                       'heartbeat')
+            if self.canopen is not None:
+                self.canopen.silent(health)
+        if self.canopen is not None:
+            self.canopen.maintain()
         if silent or now - self.last_diagnostics >= self.p['diagnostics_period']:
             self.publish_diagnostics()
 
@@ -259,6 +355,11 @@ class CanBridgeNode(Node):
 
     # frames -------------------------------------------------------------------------------
 
+    def post(self, item: Any) -> None:
+        """From any thread (the CANopen callbacks): an item for the executor."""
+        self.frames.put(item)
+        self.wake()
+
     def wake(self) -> None:
         # Called from the reader thread; trigger() is thread-safe. One trigger per batch.
         if not self.pending:
@@ -284,10 +385,17 @@ class CanBridgeNode(Node):
                 self.bus_down(f'bus error: {type(item).__name__}: {item}')
                 continue
             try:
+                if isinstance(item, CANOPEN_EVENTS):
+                    out = self.canopen.handle(item, now_ns, wall)
+                    if out is not None:
+                        self.publish_angle(out, int(round(out.stamp * 1e9)))
+                    continue
                 self.handle_frame(item, now_ns, wall)
             except Exception as exc:  # noqa: BLE001 - a bad frame never stops the bridge
                 self.core.counters['handler_errors'] += 1
-                self.get_logger().error(f'frame 0x{item.arbitration_id:x} not handled: {exc}')
+                what = f'frame 0x{item.arbitration_id:x}' if isinstance(item, can.Message) \
+                    else type(item).__name__
+                self.get_logger().error(f'{what} not handled: {exc}')
         self.heard()
         self.wake()   # more than one batch waiting: come back after other callbacks
 
@@ -296,24 +404,14 @@ class CanBridgeNode(Node):
         self.silence_backoff = self.p['reconnect_min']
 
     def handle_frame(self, message: can.Message, now_ns: int, wall: float) -> None:
-        # Reception time on the node clock: now, minus how long the frame waited since the
-        # interface timestamped it (when that timestamp is plausible).
-        waited = wall - message.timestamp
-        stamp_ns = now_ns - int(waited * 1e9) if 0.0 <= waited < 1.0 else now_ns
+        stamp_ns = reception_ns(now_ns, wall, message.timestamp)
         out = self.core.handle(message.arbitration_id, bytes(message.data), stamp_ns * 1e-9,
                                message.is_extended_id, message.is_remote_frame,
                                message.is_error_frame)
         if out is None:
             return
         if isinstance(out, AngleOut):
-            msg = JointState()
-            msg.header.stamp = stamp_msg(stamp_ns)
-            msg.name = [self.p['drum_joint']]
-            msg.position = [out.angle]
-            msg.velocity = [out.velocity]
-            msg.effort = [0.0]
-            self.joint_pubs[out.winch].publish(msg)
-            self.published['joint_states'] += 1
+            self.publish_angle(out, stamp_ns)
         elif isinstance(out, ColoursOut):
             image = Image()
             image.header.stamp = stamp_msg(int(round(out.stamp * 1e9)))
@@ -329,6 +427,16 @@ class CanBridgeNode(Node):
         elif isinstance(out, BusEvent):
             self.bus_event(out)
 
+    def publish_angle(self, out: AngleOut, stamp_ns: int) -> None:
+        msg = JointState()
+        msg.header.stamp = stamp_msg(stamp_ns)
+        msg.name = [self.p['drum_joint']]
+        msg.position = [out.angle]
+        msg.velocity = [out.velocity]
+        msg.effort = [0.0]
+        self.joint_pubs[out.winch].publish(msg)
+        self.published['joint_states'] += 1
+
     def bus_event(self, event: BusEvent) -> None:
         self.core.counters[f'bus_event_{event.kind}'] += 1
         if event.kind == 'bus_off':
@@ -342,6 +450,15 @@ class CanBridgeNode(Node):
     # commands -----------------------------------------------------------------------------
 
     def on_command(self, winch: str, msg: Float64) -> None:
+        side = self.canopen
+        winch_id = self.core.by_name[winch].spec.winch_id
+        if side is not None and winch_id in side.winches and side.winches[winch_id].spec.drive_id:
+            problem = side.command(winch_id, float(msg.data))
+            if problem:
+                self.commands_not_sent += problem.startswith('drive not configured')
+                self.get_logger().warning(f'{winch or "winch"}: {problem}',
+                                          throttle_duration_sec=1.0)
+            return
         arbitration_id, data, extended, problem = self.core.command(winch, float(msg.data))
         if problem:
             self.get_logger().warning(f'{winch or "winch"}: {problem}: sending a stop')
@@ -364,6 +481,8 @@ class CanBridgeNode(Node):
 
     def stop(self) -> None:
         """Command a stop to every drive this bridge has commanded, then close the bus."""
+        if self.canopen is not None:
+            self.canopen.stop()
         for winch in sorted(self.commanded):
             arbitration_id, data, extended, _ = self.core.command(winch, 0.0)
             self.send(can.Message(arbitration_id=arbitration_id, data=data,
@@ -372,6 +491,8 @@ class CanBridgeNode(Node):
 
     def destroy_node(self) -> None:
         self.close_bus()
+        if self.canopen is not None:
+            self.canopen.close()
         super().destroy_node()
 
     # diagnostics --------------------------------------------------------------------------
@@ -434,6 +555,12 @@ class CanBridgeNode(Node):
                     level, message = 1, 'sensor fault reported'
             else:
                 values.update(commands=counters['commands'], bad_commands=counters['bad_command'])
+            own = self.canopen.status_of(winch_id, device) if self.canopen else None
+            if own is not None:
+                override, text, extra = own
+                values.update(extra)
+                if override >= level:
+                    level, message = override, text
             label = winch.spec.name or self.get_namespace().strip('/') or 'winch'
             result.append(status(level, f'{self.get_fully_qualified_name()}: {label}/{device}',
                                  message, f'{self.p["interface"]}:{self.p["channel"]}:'
@@ -449,6 +576,22 @@ class CanBridgeNode(Node):
             self.diag_pub.publish(msg)
         except Exception as exc:  # noqa: BLE001 - during shutdown
             self.get_logger().debug(f'diagnostics not published: {exc}')
+
+
+def check_cob_ids(codec: CanCodec, specs: list[WinchSpec],
+                  canopen_winches: list[CanopenWinch]) -> None:
+    """No CANopen device may use an ID the DBC gives a served winch (two senders, one ID)."""
+    taken = {}
+    for spec in specs:
+        for name in REQUIRED_SIGNALS:
+            taken[codec.arbitration_id(name, spec.winch_id)] = f'{name} of winch {spec.winch_id}'
+    for w in canopen_winches:
+        for device, node_id in (('encoder', w.encoder_id), ('drive', w.drive_id)):
+            for cob in sorted(cob_ids(node_id)) if node_id else ():
+                if cob in taken and not codec.is_extended(taken[cob].split()[0]):
+                    raise ConfigError(f'canopen_{device}_ids', f'node-ID {node_id} uses COB-ID '
+                                      f'0x{cob:03x}, the DBC ID of {taken[cob]} '
+                                      f'({codec.path}): choose another node-ID')
 
 
 def stamp_msg(nanoseconds: int):

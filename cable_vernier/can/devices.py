@@ -87,6 +87,7 @@ class SimulatedCanDevices:
         self.command_ids: dict[int, int] = {}
         self.frames_sent = 0
         self.send_errors = 0
+        self.canopen: Any = None     # SimulatedCanopenDevices on the same bus, if any
 
     def add(self, winch: SimulatedWinch) -> SimulatedWinch:
         if winch.winch_id in self.winches:

@@ -16,7 +16,9 @@ import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
 import can
 from rcl_interfaces.msg import ParameterDescriptor
 
-from cable_vernier.can.codec import CanCodec, WINCH_ID_SPAN
+from cable_vernier.can.canopen_devices import (SimulatedCanopenDevices, SimulatedDrive402,
+                                               SimulatedEncoder406)
+from cable_vernier.can.codec import CanCodec, DEVICES, WINCH_ID_SPAN
 from cable_vernier.can.devices import SimulatedCanDevices, SimulatedWinch
 from cable_vernier.core.errors import ConfigError
 from cable_vernier.ros.sim_node import SimNode, truth_message
@@ -29,7 +31,15 @@ CAN_PARAMETERS: dict[str, tuple[Any, str]] = {
     'can.heartbeat_period': (0.2, 'heartbeat period of every device (s)'),
     'can.colour_every': (1, 'a colour cycle every N simulation steps'),
     'can.counter_offset': (0, 'encoder counter value at drum angle 0 (counts)'),
+    'can.protocol': ('dbc', "'dbc': every device sends the DBC's frames; 'canopen': the "
+                     'encoder is a CiA 406 and the drive a CiA 402 CANopen device (the colour '
+                     'board stays on the DBC)'),
+    'can.encoder_node_id': (0, 'CANopen node-ID of the encoder (0: 0x40 + winch id)'),
+    'can.drive_node_id': (0, 'CANopen node-ID of the drive (0: 0x50 + winch id)'),
+    'can.encoder_eds': ('', 'EDS of the simulated encoder ("": config/cia406_encoder.eds)'),
+    'can.drive_eds': ('', 'EDS of the simulated drive ("": config/cia402_drive.eds)'),
 }
+CANOPEN_ENCODER_BASE, CANOPEN_DRIVE_BASE = 0x40, 0x50
 
 
 class CanSimNode(SimNode):
@@ -57,19 +67,42 @@ class CanSimNode(SimNode):
             raise ConfigError('can.winch_id', f'must be in 0..{WINCH_ID_SPAN - 1}')
         if self.can_p['can.heartbeat_period'] <= 0 or self.can_p['can.colour_every'] < 1:
             raise ConfigError('can.heartbeat_period', 'must be positive (and colour_every >= 1)')
+        protocol = self.can_p['can.protocol']
+        if protocol not in ('dbc', 'canopen'):
+            raise ConfigError('can.protocol', f"must be 'dbc' or 'canopen' (got {protocol!r})")
         self.shared_key = (self.can_p['can.interface'], self.can_p['can.channel'],
-                           self.can_p['can.dbc'])
+                           self.can_p['can.dbc'], protocol)
         self.devices = shared_devices(self.shared_key)
+        self.encoder = self.drive = None
         try:
             self.winch = self.devices.add(SimulatedWinch(
                 winch_id, self.sim, self.config.drum.counts_per_rev, self.config.mast.sensors,
                 colour_every=self.can_p['can.colour_every'],
                 heartbeat_period=self.can_p['can.heartbeat_period'],
                 command_timeout=self.p['command_timeout'],
-                counter_offset=self.can_p['can.counter_offset']))
+                counter_offset=self.can_p['can.counter_offset'],
+                devices=('colour',) if protocol == 'canopen' else DEVICES))
+            if protocol == 'canopen':
+                self.add_canopen_devices(winch_id)
         except ConfigError as exc:
             release_devices(self.shared_key, -1)   # closes the bus if nobody else uses it
             raise ConfigError('can.winch_id', exc.message) from None
+
+    def add_canopen_devices(self, winch_id: int) -> None:
+        co = self.devices.canopen
+        encoder_id = self.can_p['can.encoder_node_id'] or CANOPEN_ENCODER_BASE + winch_id
+        drive_id = self.can_p['can.drive_node_id'] or CANOPEN_DRIVE_BASE + winch_id
+        for node_id in (encoder_id, drive_id):
+            if node_id in co.devices or not 1 <= node_id <= 127:
+                raise ConfigError('can.encoder_node_id', f'node-ID {node_id} taken or not in '
+                                  '1..127')
+        self.encoder = co.add(SimulatedEncoder406(
+            co.network, encoder_id, self.config.drum.counts_per_rev,
+            self.can_p['can.encoder_eds'], counter_offset=self.can_p['can.counter_offset']))
+        self.drive = co.add(SimulatedDrive402(co.network, drive_id, self.can_p['can.drive_eds'],
+                                              command_timeout=self.p['command_timeout']))
+        self.encoder.boot()
+        self.drive.boot()
 
     def advance(self, now: float) -> None:
         """One step over the whole time since the last tick: the devices send one set of
@@ -80,8 +113,14 @@ class CanSimNode(SimNode):
             return
         self.sim_time = now
         previous = self.sample
-        self.devices.receive_commands()
+        if self.drive is None:
+            self.devices.receive_commands()
+        else:   # the CiA 402 drive decides the drum's velocity
+            self.winch.command = self.drive.step(dt)
+            self.winch.command_time = self.winch.time
         sample = self.devices.step_winch(self.winch, dt)
+        if self.encoder is not None:
+            self.encoder.update(float(sample.angle))
         self.sample = sample
         self.truth_pub.publish(truth_message(self.get_clock().now().to_msg(),
                                              self.p['cable_name'], previous, sample, dt))
@@ -91,6 +130,9 @@ class CanSimNode(SimNode):
         self.winch.command_time = None
 
     def destroy_node(self) -> None:
+        for device in (self.encoder, self.drive):
+            if device is not None:
+                self.devices.canopen.remove(device.node_id)
         release_devices(self.shared_key, self.winch.winch_id)
         super().destroy_node()
 
@@ -98,13 +140,13 @@ class CanSimNode(SimNode):
 # The CanSimNodes of one process share one bus per (interface, channel, dbc): on the virtual
 # interface every receiver costs a deep copy of every frame, so one device-side bus instead
 # of one per winch keeps a 4-winch demo within real time.
-SHARED: dict[tuple[str, str, str], SimulatedCanDevices] = {}
+SHARED: dict[tuple[str, str, str, str], SimulatedCanDevices] = {}
 
 
-def shared_devices(key: tuple[str, str, str]) -> SimulatedCanDevices:
+def shared_devices(key: tuple[str, str, str, str]) -> SimulatedCanDevices:
     devices = SHARED.get(key)
     if devices is None:
-        interface, channel, dbc = key
+        interface, channel, dbc, protocol = key
         codec = CanCodec(dbc or None)
         try:
             bus = can.Bus(interface=interface, channel=channel)
@@ -112,16 +154,22 @@ def shared_devices(key: tuple[str, str, str]) -> SimulatedCanDevices:
             raise ConfigError('can.interface', f'cannot open {interface} {channel}: '
                               f'{exc}') from None
         devices = SHARED[key] = SimulatedCanDevices(bus, codec)
+        # CANopen: a canopen.Network (its can.Notifier) takes every received frame; the DBC
+        # devices then only send
+        devices.canopen = SimulatedCanopenDevices(bus) if protocol == 'canopen' else None
     return devices
 
 
-def release_devices(key: tuple[str, str, str], winch_id: int) -> None:
+def release_devices(key: tuple[str, str, str, str], winch_id: int) -> None:
     devices = SHARED.get(key)
     if devices is None:
         return
     devices.remove(winch_id)
     if not devices.winches:
         del SHARED[key]
+        if devices.canopen is not None:
+            devices.canopen.close()      # also shuts the bus down
+            return
         try:
             devices.bus.shutdown()
         except Exception:  # noqa: BLE001 - already closed

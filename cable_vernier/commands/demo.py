@@ -31,10 +31,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--init-velocity', type=positive_float_arg, default=4.0,
                         metavar='RAD_S', help='drum speed during auto-init (default 4)')
     parser.add_argument('--seed', type=int, default=0, help='noise seed (default 0)')
-    parser.add_argument('--via', choices=('ros', 'can'), default='ros',
+    parser.add_argument('--via', choices=('ros', 'can', 'canopen'), default='ros',
                         help='ros: winch_sim publishes the sensor topics (default); can: the '
                         'simulated encoders, colour sensors and drives are CAN devices on a '
-                        'python-can virtual bus, decoded by a can_bridge node')
+                        'python-can virtual bus, decoded by a can_bridge node; canopen: the '
+                        'same with CiA 406 encoders and CiA 402 drives as canopen LocalNodes')
 
 
 def mm(value: Any) -> str:
