@@ -23,6 +23,7 @@ import sys
 from typing import Any
 
 import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
+from cable_vernier.core.errors import ConfigError
 from cable_vernier.pipeline.node_parameters import (ALL_NODE_SPECS, CONFIG_FILE,
                                                     estimator_params, geometry_specs,
                                                     ROS_BUILTIN)
@@ -35,10 +36,10 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import ClockChange, JumpThreshold
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from sensor_msgs.msg import Image, JointState
-from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import Trigger
 
 
@@ -104,9 +105,13 @@ class EstimatorNode(Node):
         self.length_pub = self.create_publisher(JointState, 'cable_length', 100)
         self.events_pub = self.create_publisher(Float64MultiArray, 'vernier_events', 100)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.command_pub = self.create_publisher(Float64, 'drum_velocity_command', 10)
+        self.command_pub = self.create_command_publisher()
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, qos)
         self.create_subscription(Image, 'color_readings', self.on_color_readings, qos)
+        # a CANopen drive's fault, from can_bridge (latched): auto-init fails with its reason
+        self.create_subscription(String, 'drive_fault', self.on_drive_fault, QoSProfile(
+            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.drive_fault = ''
         # Its own group: while the coroutine waits, the default (mutually exclusive) group
         # stays free for the subscriptions and timers that drive it to completion.
         self.create_service(Trigger, '~/auto_init', self.on_auto_init,
@@ -303,8 +308,28 @@ class EstimatorNode(Node):
         self.get_logger().info(f'auto-init: driving the drum at {auto.velocity} rad/s')
         self.command(auto.velocity)
 
+    def create_command_publisher(self):
+        """drum_velocity_command, or a ros2_control controller's commands topic."""
+        if not self.p['auto_init.command_topic']:
+            return self.create_publisher(Float64, 'drum_velocity_command', 10)
+        if self.p['auto_init.command_joint_index'] >= self.p['auto_init.command_joint_count']:
+            raise ConfigError('auto_init.command_joint_index', 'must be below '
+                              'auto_init.command_joint_count')
+        return self.create_publisher(Float64MultiArray, self.p['auto_init.command_topic'], 10)
+
     def command(self, velocity: float) -> None:
-        self.command_pub.publish(Float64(data=float(velocity)))
+        if not self.p['auto_init.command_topic']:
+            self.command_pub.publish(Float64(data=float(velocity)))
+            return
+        values = [self.p['auto_init.command_other_joints']] * \
+            self.p['auto_init.command_joint_count']
+        values[self.p['auto_init.command_joint_index']] = float(velocity)
+        self.command_pub.publish(Float64MultiArray(data=values))
+
+    def on_drive_fault(self, msg: String) -> None:
+        self.drive_fault = msg.data
+        if msg.data and self.auto is not None:
+            self.finish_auto_init(False, f'drive fault: {msg.data}')
 
     def travel(self) -> float:
         auto = self.auto
@@ -316,6 +341,9 @@ class EstimatorNode(Node):
         """Timer: keep commanding while running, and check limits when no sample comes."""
         auto = self.auto
         if auto is None:
+            return
+        if self.drive_fault:
+            self.finish_auto_init(False, f'drive fault: {self.drive_fault}')
             return
         if auto.waiting:
             if self.command_pub.get_subscription_count() > 0:
