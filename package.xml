@@ -25,6 +25,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-can</exec_depend>
   <exec_depend>python3-cantools</exec_depend>
+  <exec_depend version_gte="2.4" version_lt="2.5">python3-canopen</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend version_gte="0.11.9" version_lt="0.12">python3-rosbags</exec_depend>
 

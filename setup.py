@@ -25,12 +25,14 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ] + share('config/**/*.yaml') + share('config/**/*.dbc') + share('config/**/*.xml')
+    + share('config/**/*.eds')
     + share('launch/*.py'),
     # rosbags: only its public API is used (Reader/Writer, typesys), tested with 0.11.9; the
     # mcap packages write a bag as another tool would, for the tests; numpy below 2.5: the
-    # golden test's arrays are exact.
+    # golden test's arrays are exact. canopen: the CANopen path of can_bridge and its simulated
+    # CiA 406/402 devices, public API only (Network, RemoteNode, LocalNode), tested with 2.4.1.
     install_requires=['setuptools', 'numpy>=2.0,<2.5', 'pyyaml', 'python-can', 'cantools',
-                      'matplotlib', 'rosbags>=0.11.9,<0.12'],
+                      'matplotlib', 'rosbags>=0.11.9,<0.12', 'canopen>=2.4,<2.5'],
     extras_require={'test': ['pytest', 'hypothesis', 'mcap>=1.6,<2',
                              'mcap-ros2-support>=0.6,<0.7']},
     zip_safe=True,

@@ -22,6 +22,7 @@ ROSDEP_KEYS = {
     'numpy': 'python3-numpy', 'yaml': 'python3-yaml', 'can': 'python3-can',
     'cantools': 'python3-cantools', 'matplotlib': 'python3-matplotlib',
     'rosbags': 'python3-rosbags', 'setuptools': 'python3-setuptools',
+    'canopen': 'python3-canopen',
 }
 
 
