@@ -29,3 +29,18 @@ def test_demo_via_refuses_unknown_paths():
     result = subprocess.run([sys.executable, '-m', 'cable_vernier.cli', 'demo', '--via',
                              'serial'], capture_output=True, text=True, env=env, timeout=60)
     assert result.returncode == 2 and '--via' in result.stderr
+
+
+def test_demo_via_canopen_json():
+    """The same demo with CiA 406 encoders and CiA 402 drives (canopen LocalNodes) behind the
+    bridge's CANopen path."""
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', MPLBACKEND='Agg')
+    result = subprocess.run([sys.executable, '-m', 'cable_vernier.cli', 'demo', '--via',
+                             'canopen', '--winches', '1', '--duration', '3',
+                             '--init-velocity', '8', '--json', '--plot', ''],
+                            capture_output=True, text=True, env=env, timeout=120)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert 'CAN bus virtual' in result.stderr
+    [winch] = json.loads(result.stdout)['winches']
+    assert winch['initialized'] is True and winch['samples'] > 100
+    assert 0 < winch['rms'] <= winch['max'] < 0.1

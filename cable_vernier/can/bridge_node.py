@@ -31,7 +31,7 @@ from cable_vernier.can.bridge import (AngleOut, BridgeCore, BusEvent, ColoursOut
 from cable_vernier.can.canopen_bridge import CanopenSide, EVENTS as CANOPEN_EVENTS, reception_ns
 from cable_vernier.can.canopen_devices import eds_path
 from cable_vernier.can.canopen_master import CanopenWinch, cob_ids
-from cable_vernier.can.codec import CanCodec, DEVICES, REQUIRED_SIGNALS
+from cable_vernier.can.codec import CanCodec, DEVICES
 from cable_vernier.config_file import load_config
 from cable_vernier.core.errors import ConfigError
 from cable_vernier.pipeline.diagnostics import diagnostic_status, ERROR, OK, WARN
@@ -45,7 +45,9 @@ PARAMETERS = [ParamSpec(*spec, read_only=True) for spec in [
     ('channel', 'can0', '', 'python-can channel of the interface'),
     ('bitrate', 500000, 'bit/s', 'bitrate passed to the interface (0: leave it as set up; '
      'socketcan takes it from `ip link`)', 0, 10_000_000),
-    ('dbc', '', '', 'DBC file of the frames (empty: the shipped config/cable_vernier.dbc)'),
+    ('dbc', '', '', 'DBC file of the frames (empty: the one the mapping file names)'),
+    ('dbc_mapping', '', '', 'YAML mapping each role the bridge needs to a message and signal '
+     'of the DBC (empty: config/cable_vernier_mapping.yaml, the shipped DBC\'s names)'),
     ('winches', [''], '', 'namespace of each winch served (relative to the node; "" = the '
      "node's own namespace)"),
     ('winch_ids', [0], '', 'winch id of each winch on the bus (0..15, added to the DBC base '
@@ -139,7 +141,7 @@ class CanBridgeNode(Node):
     def __init__(self, node_name: str = 'can_bridge', **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
         self.p = self.declare_parameters_checked()
-        self.codec = CanCodec(self.p['dbc'] or None)
+        self.codec = CanCodec(self.p['dbc'] or None, self.p['dbc_mapping'] or None)
         specs, canopen_winches = self.winch_specs()
         self.core = BridgeCore(self.codec, specs,
                                heartbeat_period=self.p['heartbeat_period'],
@@ -459,6 +461,12 @@ class CanBridgeNode(Node):
                 self.get_logger().warning(f'{winch or "winch"}: {problem}',
                                           throttle_duration_sec=1.0)
             return
+        if not self.codec.has('DriveVelocityCommand'):
+            self.commands_not_sent += 1
+            self.get_logger().warning(f'{winch or "winch"}: the DBC mapping has no '
+                                      'drive_velocity role: command not sent',
+                                      throttle_duration_sec=5.0)
+            return
         arbitration_id, data, extended, problem = self.core.command(winch, float(msg.data))
         if problem:
             self.get_logger().warning(f'{winch or "winch"}: {problem}: sending a stop')
@@ -483,7 +491,7 @@ class CanBridgeNode(Node):
         """Command a stop to every drive this bridge has commanded, then close the bus."""
         if self.canopen is not None:
             self.canopen.stop()
-        for winch in sorted(self.commanded):
+        for winch in sorted(self.commanded) if self.codec.has('DriveVelocityCommand') else ():
             arbitration_id, data, extended, _ = self.core.command(winch, 0.0)
             self.send(can.Message(arbitration_id=arbitration_id, data=data,
                                   is_extended_id=extended))
@@ -583,7 +591,7 @@ def check_cob_ids(codec: CanCodec, specs: list[WinchSpec],
     """No CANopen device may use an ID the DBC gives a served winch (two senders, one ID)."""
     taken = {}
     for spec in specs:
-        for name in REQUIRED_SIGNALS:
+        for name in codec.messages:
             taken[codec.arbitration_id(name, spec.winch_id)] = f'{name} of winch {spec.winch_id}'
     for w in canopen_winches:
         for device, node_id in (('encoder', w.encoder_id), ('drive', w.drive_id)):

@@ -94,8 +94,9 @@ class SimulatedCanDevices:
             raise ConfigError('winch_id', f'{winch.winch_id} already simulated on this bus')
         self.codec.arbitration_id('EncoderPosition', winch.winch_id)   # checks the range
         self.winches[winch.winch_id] = winch
-        self.command_ids[self.codec.arbitration_id('DriveVelocityCommand', winch.winch_id)] = \
-            winch.winch_id
+        if self.codec.has('DriveVelocityCommand'):
+            self.command_ids[self.codec.arbitration_id('DriveVelocityCommand',
+                                                       winch.winch_id)] = winch.winch_id
         return winch
 
     def remove(self, winch_id: int) -> None:
@@ -183,6 +184,8 @@ class SimulatedCanDevices:
                 continue
             name = {'encoder': 'EncoderHeartbeat', 'colour': 'ColourHeartbeat',
                     'drive': 'DriveHeartbeat'}[device]
+            if not self.codec.has(name):
+                continue            # this DBC (its mapping) gives the device no heartbeat
             self.send(*self.codec.encode_heartbeat(
                 w.winch_id, device, w.heartbeat_period, w.states.get(device, OPERATIONAL),
                 w.errors.get(device, 0)), self.codec.is_extended(name))

@@ -27,7 +27,8 @@ CAN_PARAMETERS: dict[str, tuple[Any, str]] = {
     'can.interface': ('virtual', 'python-can interface of the simulated devices'),
     'can.channel': ('cable_vernier', 'python-can channel of the simulated devices'),
     'can.winch_id': (0, 'winch id of this winch on the bus (0..15)'),
-    'can.dbc': ('', 'DBC file (empty: the shipped config/cable_vernier.dbc)'),
+    'can.dbc': ('', 'DBC file (empty: the one the mapping names)'),
+    'can.dbc_mapping': ('', 'DBC mapping YAML (empty: config/cable_vernier_mapping.yaml)'),
     'can.heartbeat_period': (0.2, 'heartbeat period of every device (s)'),
     'can.colour_every': (1, 'a colour cycle every N simulation steps'),
     'can.counter_offset': (0, 'encoder counter value at drum angle 0 (counts)'),
@@ -71,7 +72,7 @@ class CanSimNode(SimNode):
         if protocol not in ('dbc', 'canopen'):
             raise ConfigError('can.protocol', f"must be 'dbc' or 'canopen' (got {protocol!r})")
         self.shared_key = (self.can_p['can.interface'], self.can_p['can.channel'],
-                           self.can_p['can.dbc'], protocol)
+                           self.can_p['can.dbc'], self.can_p['can.dbc_mapping'], protocol)
         self.devices = shared_devices(self.shared_key)
         self.encoder = self.drive = None
         try:
@@ -140,14 +141,14 @@ class CanSimNode(SimNode):
 # The CanSimNodes of one process share one bus per (interface, channel, dbc): on the virtual
 # interface every receiver costs a deep copy of every frame, so one device-side bus instead
 # of one per winch keeps a 4-winch demo within real time.
-SHARED: dict[tuple[str, str, str, str], SimulatedCanDevices] = {}
+SHARED: dict[tuple[str, ...], SimulatedCanDevices] = {}
 
 
-def shared_devices(key: tuple[str, str, str, str]) -> SimulatedCanDevices:
+def shared_devices(key: tuple[str, ...]) -> SimulatedCanDevices:
     devices = SHARED.get(key)
     if devices is None:
-        interface, channel, dbc, protocol = key
-        codec = CanCodec(dbc or None)
+        interface, channel, dbc, mapping, protocol = key
+        codec = CanCodec(dbc or None, mapping or None)
         try:
             bus = can.Bus(interface=interface, channel=channel)
         except Exception as exc:  # noqa: BLE001 - python-can raises many types here
@@ -160,7 +161,7 @@ def shared_devices(key: tuple[str, str, str, str]) -> SimulatedCanDevices:
     return devices
 
 
-def release_devices(key: tuple[str, str, str, str], winch_id: int) -> None:
+def release_devices(key: tuple[str, ...], winch_id: int) -> None:
     devices = SHARED.get(key)
     if devices is None:
         return

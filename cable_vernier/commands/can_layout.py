@@ -15,7 +15,10 @@ COLUMNS = ('message', 'ID (winch 0)', 'DLC', 'sender', 'signal', 'bits', 'type',
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--dbc', metavar='FILE',
-                        help='DBC file (default: the shipped config/cable_vernier.dbc)')
+                        help='DBC file (default: the one the mapping names)')
+    parser.add_argument('--mapping', metavar='FILE',
+                        help='DBC mapping YAML (default: the shipped '
+                        'config/cable_vernier_mapping.yaml)')
     parser.add_argument('--markdown', action='store_true', help='a Markdown table')
     parser.add_argument('--json', action='store_true', help='machine-readable output')
 
@@ -31,7 +34,7 @@ def layout(codec: CanCodec) -> list[dict[str, Any]]:
     """One row per signal of the bridge's messages, in DBC order."""
     rows = []
     for message in codec.database.messages:
-        if message.name not in codec.messages:
+        if message.name not in codec.dbc_names:
             continue
         for signal in message.signals:
             meaning = signal.comment or ''
@@ -72,7 +75,7 @@ def cells(row: dict[str, Any]) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    codec = CanCodec(args.dbc)
+    codec = CanCodec(args.dbc, args.mapping)
     rows = layout(codec)
     if args.json:
         print_json({'dbc': codec.path, 'winch_ids': WINCH_ID_SPAN,
