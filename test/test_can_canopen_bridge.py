@@ -211,3 +211,39 @@ def test_start_up_errors_name_the_values():
             bridge.destroy_node()
     finally:
         devices.close()
+
+
+def test_lost_pdos_and_a_drive_reboot_while_moving():
+    with RosContext() as ros:
+        sim, bridge, estimator = graph(ros)
+        probe = ros.node('probe', namespace='/winch1')
+        joints, diagnostics = [], []
+        probe.create_subscription(JointState, 'joint_states', joints.append, 1000)
+        probe.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 100)
+        operator = probe.create_publisher(Float64, 'drum_velocity_command', 10)
+
+        def drive(seconds, condition=lambda: True):
+            end = sim.sim.t + seconds
+
+            def go():
+                operator.publish(Float64(data=2.0))
+                return sim.sim.t > end and condition()
+            assert spin_until(ros.executor, go, 10.0 + seconds)
+        drive(0.5, lambda: abs(sim.sim.omega) > 1.0)
+        # PDOs lost for 0.3 s while the drum turns: counted, and the angle is still right
+        sim.encoder.drop_pdos = True
+        drive(0.3)
+        sim.encoder.drop_pdos = False
+        count = len(joints)
+        drive(0.3, lambda: len(joints) > count + 10)
+        state = bridge.canopen.winches[0]
+        assert state.gaps.lost > 10
+        assert abs(joints[-1].position[0] - sim.sample.angle) < 0.05
+        assert spin_until(ros.executor, lambda: int(device_status(
+            diagnostics, 'encoder')[2]['pdo_lost']) > 10, 2.0)
+        # the drive reboots while commanded: configured again, enabled by the next commands
+        sim.drive.reboot()
+        assert spin_until(ros.executor, lambda: state.drive.restarts == 1, 2.0)
+        drive(0.5, lambda: sim.drive.machine.state == cia402.ENABLED and
+              abs(sim.sim.omega) > 1.0)
+        assert sim.drive.boots == 2 and state.drive.ready
