@@ -114,6 +114,9 @@ def bridge(frames):
         Parameter('devices', value=['colour']),
         Parameter('canopen_encoder_ids', value=[NODE_BASE + i for i in range(WINCHES)]),
         Parameter('encoder_restart_service', value=''),
+        # the queued backlog delays heartbeats too: no silence verdict while it drains
+        Parameter('canopen_heartbeat_period', value=1.0),
+        Parameter('heartbeat_tolerance', value=100.0),
         Parameter('queue_limit', value=10 * len(frames))])
     executor.add_node(node)
     try:
@@ -126,10 +129,11 @@ def bridge(frames):
         node.reader = BusReader(node.bus, node.frames, node.wake, 10 * len(frames),
                                 node.canopen.master)
         node.reader.start()
-        deadline = start + 600.0
+        deadline = start + 120.0
         while node.published['joint_states'] - before < len(frames) and \
                 time.perf_counter() < deadline:
             executor.spin_once(timeout_sec=0.1)
+        assert all(w.encoder.ready and not w.hold for w in node.canopen.winches.values())
         elapsed = time.perf_counter() - start
         published = node.published['joint_states'] - before
     finally:

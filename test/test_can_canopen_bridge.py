@@ -247,3 +247,16 @@ def test_lost_pdos_and_a_drive_reboot_while_moving():
         drive(0.5, lambda: sim.drive.machine.state == cia402.ENABLED and
               abs(sim.sim.omega) > 1.0)
         assert sim.drive.boots == 2 and state.drive.ready
+
+
+def test_a_restart_whose_boot_up_was_lost_is_seen_in_the_heartbeat():
+    with RosContext() as ros:
+        sim, bridge, estimator = graph(ros)
+        state = bridge.canopen.winches[0]
+        assert spin_until(ros.executor, lambda: state.encoder.ready and not state.hold, 5.0)
+        spin_until(ros.executor, lambda: False, 0.5)      # past the start-up grace
+        sim.encoder.reboot(bootup_lost=True)
+        sim.encoder.node.sdo[0x1017].raw = 100            # its own default heartbeat
+        assert spin_until(ros.executor, lambda: state.encoder.restarts == 1, 3.0)
+        assert spin_until(ros.executor, lambda: state.encoder.ready and not state.hold, 5.0)
+        assert sim.encoder.node.nmt.state == 'OPERATIONAL'

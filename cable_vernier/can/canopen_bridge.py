@@ -35,6 +35,7 @@ from cable_vernier.can.codec import CounterUnwrapper, NMT_STATES
 EVENTS = (Position, Status, Heartbeat, Emergency, Configured)
 INT32_MAX = (1 << 31) - 1
 RETRY = 1.0     # s between two configuration attempts of a device that did not answer
+PRE_OPERATIONAL = 127
 
 
 @dataclass
@@ -45,6 +46,7 @@ class DeviceState:
     permanent: bool = False
     next_try: float = 0.0
     configurations: int = 0
+    configured_at: float = 0.0    # monotonic, the last successful configuration
     restarts: int = 0
     last_emcy: str = ''
 
@@ -130,6 +132,12 @@ class CanopenSide:
         """The device restarted (or may have): configure it again; an encoder's count may
         have restarted too, so its winch's estimator must forget the length."""
         d = getattr(state, device)
+        if device == 'drive' and d.ready:
+            # a drive that went silent may still be running: stop it if it still listens
+            try:
+                self.master.send_drive(state.spec.winch_id, CW_QUICK_STOP, 0)
+            except Exception:  # noqa: BLE001 - the bus is gone
+                pass
         d.ready = False
         d.restarts += 1
         self.node.get_logger().warning(f'{state.spec.name or "winch"} {device}: {why}; '
@@ -206,7 +214,7 @@ class CanopenSide:
         health = self.core.devices[(state.spec.winch_id, event.device)]
         health.last_heartbeat = event.received
         health.period = self.master.heartbeat_ms / 1000.0
-        health.state = 0 if event.state == 0 else event.state
+        health.state = event.state
         health.state_name = {0: 'boot', 4: 'stopped', 5: 'operational',
                              127: 'pre_operational'}.get(event.state,
                                                          NMT_STATES.get(event.state, ''))
@@ -220,6 +228,11 @@ class CanopenSide:
                 self.request(state, event.device, d)
         elif was_silent and d.ready:
             self.restarted(state, event.device, 'heartbeat back after a silence')
+        elif event.state == PRE_OPERATIONAL and d.ready and \
+                event.received - d.configured_at > 2.0 * health.period:
+            # we started it: pre-operational again means it restarted (its boot-up lost)
+            self.restarted(state, event.device, 'pre-operational heartbeat (the device '
+                           'restarted without a boot-up message)')
 
     def silent(self, health: DeviceHealth) -> None:
         """BridgeCore found this CANopen device silent: it may be rebooting."""
@@ -270,6 +283,7 @@ class CanopenSide:
             return
         d.ready, d.error = True, ''
         d.configurations += 1
+        d.configured_at = self.monotonic()
         if event.device == 'encoder':
             winch = self.core.winches[state.spec.winch_id]
             if winch.unwrapper.modulus != event.total_range:

@@ -76,22 +76,25 @@ class _Device:
     def preset(self) -> None:
         """Values a real device keeps in its non-volatile memory (set again on reboot)."""
 
-    def boot(self) -> None:
-        """Power-on: boot-up message, then Pre-operational (heartbeat from 0x1017)."""
+    def boot(self, bootup_lost: bool = False) -> None:
+        """Power-on: boot-up message, then Pre-operational (heartbeat from 0x1017);
+        ``bootup_lost``: straight to Pre-operational, no boot-up frame on the bus."""
         with self.lock:
             self.boots += 1
             self.operational = False
-            self.node.nmt.state = 'INITIALISING'      # sends the boot-up frame
+            if not bootup_lost:
+                self.node.nmt.state = 'INITIALISING'      # sends the boot-up frame
             self.node.nmt.state = 'PRE-OPERATIONAL'
 
-    def reboot(self) -> None:
-        """A power cycle: volatile configuration lost (PDO mapping, heartbeat), boot-up sent."""
+    def reboot(self, bootup_lost: bool = False) -> None:
+        """A power cycle: volatile configuration lost (PDO mapping, heartbeat), boot-up sent
+        (``bootup_lost``: not seen on the bus)."""
         with self.lock:
             self.node.nmt.stop_heartbeat()
             self.node.data_store.clear()
             self.preset()
             self.reset_application()
-            self.boot()
+            self.boot(bootup_lost)
 
     def reset_application(self) -> None:
         pass

@@ -117,6 +117,7 @@ class CanopenMaster:
         self.drives: dict[int, Any] = {}
         self.command_pdo: dict[int, Any] = {}
         self.node_ids: set[int] = set()
+        self.listened: set[int] = set()     # id() of the PDO maps our callback is on
         for w in winches:
             for device, node_id, eds in (('encoder', w.encoder_id, w.encoder_eds),
                                          ('drive', w.drive_id, w.drive_eds)):
@@ -201,10 +202,10 @@ class CanopenMaster:
         pdo = self.mapped_pdo(node.tpdo, (POSITION_VALUE,))
         if pdo is None:
             pdo = self.map_pdo(node.tpdo[1], (POSITION_VALUE,), 254)
-        if not getattr(pdo, 'cable_vernier_callback', False):
+        if id(pdo) not in self.listened:
             pdo.add_callback(lambda m, i=winch_id: self.put(
                 Position(i, int(m[POSITION_VALUE].raw), m.timestamp or 0.0)))
-            pdo.cable_vernier_callback = True
+            self.listened.add(id(pdo))
         node.nmt.state = 'OPERATIONAL'
         return Configured(winch_id, 'encoder', True, '', total_range=total)
 
@@ -233,9 +234,9 @@ class CanopenMaster:
         tpdo = self.mapped_pdo(node.tpdo, (STATUSWORD,))
         if tpdo is None:
             tpdo = self.map_pdo(node.tpdo[1], (STATUSWORD,), 254)
-        if not getattr(tpdo, 'cable_vernier_callback', False):
+        if id(tpdo) not in self.listened:
             tpdo.add_callback(lambda m, i=winch_id: self.put(Status(i, int(m[STATUSWORD].raw))))
-            tpdo.cable_vernier_callback = True
+            self.listened.add(id(tpdo))
         self.command_pdo[winch_id] = rpdo
         self.put(Status(winch_id, int(node.sdo[STATUSWORD].raw)))
         node.nmt.state = 'OPERATIONAL'
