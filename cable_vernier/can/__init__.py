@@ -1,4 +1,7 @@
-"""CAN adapters: the DBC codec, the bridge's frame logic, simulated CAN devices, the bridge node.
+"""CAN adapters: the DBC codec (with its mapping files), the bridge's frame logic, simulated
+CAN devices, the CANopen side (``cia402`` state machine, ``canopen_master`` without ROS,
+``canopen_devices`` simulated CiA 406 / 402 LocalNodes), the bridge node.
 
-Importing this package does not import rclpy; only ``bridge_node`` and ``demo_path`` do.
+Importing this package does not import rclpy; only ``bridge_node``, ``canopen_bridge`` and
+``sim_node`` do.
 """

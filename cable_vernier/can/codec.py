@@ -224,6 +224,10 @@ class CanCodec:
             self.to_dbc.setdefault(name, {})[signal] = dbc_signal
             self.to_logical.setdefault(name, {})[dbc_signal] = signal
         self.dbc_names = {m.name for m in self.messages.values()}
+        # messages whose every signal is mapped to itself need no renaming (the hot path)
+        self.renamed = {name for name, message in self.messages.items()
+                        if any(self.to_logical[name].get(s.name) != s.name
+                               for s in message.signals)}
         # (extended, arbitration id) -> (message name, winch id); IDs must not overlap
         self.by_id: dict[tuple[bool, int], tuple[str, int]] = {}
         for name, message in self.messages.items():
@@ -325,8 +329,11 @@ class CanCodec:
             raw = message.decode(bytes(data), decode_choices=False, scaling=True)
         except Exception as exc:  # cantools DecodeError, or anything a broken DBC causes
             return self.drop('undecodable', arbitration_id, f'{name}: {exc}')
-        names = self.to_logical[name]
-        values = {names[k]: v for k, v in raw.items() if k in names}
+        if name in self.renamed:
+            names = self.to_logical[name]
+            values = {names[k]: v for k, v in raw.items() if k in names}
+        else:
+            values = raw
         for signal, low, high in self.limits[name]:
             value = values[signal]
             if value < low or value > high:
