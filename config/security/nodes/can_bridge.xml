@@ -1,7 +1,9 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!-- can_bridge (cable_vernier/can/bridge_node.py) in the root namespace, serving the winches
      of config/bringup_cdpr4_can.yaml (parameter winches: winch1..winch4); another robot
-     lists its own winches here. -->
+     lists its own winches here. A bridge with CANopen drives and encoders (parameters
+     canopen_*) also publishes winchN/drive_fault, replies to winchN/drive_fault_reset and
+     requests winchN/winch_estimator/reset (encoder_restart_service). -->
 <profile xmlns:xi="http://www.w3.org/2001/XInclude">
   <xi:include href="common.xml" xpointer="xpointer(/profile/*)"/>
   <topics publish="ALLOW">

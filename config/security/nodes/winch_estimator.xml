@@ -12,6 +12,7 @@
   <topics subscribe="ALLOW">
     <topic>joint_states</topic>
     <topic>color_readings</topic>
+    <topic>drive_fault</topic>
   </topics>
   <services reply="ALLOW">
     <service>~/auto_init</service>
