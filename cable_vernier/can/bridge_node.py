@@ -178,6 +178,7 @@ class CanBridgeNode(Node):
         self.backoff = self.p['reconnect_min']
         self.next_attempt = 0.0
         self.overflow_before = 0
+        self.canopen_errors_before = 0
         self.published = {'joint_states': 0, 'color_readings': 0}
         self.commands_not_sent = 0
         self.last_diagnostics = 0.0
@@ -298,6 +299,7 @@ class CanBridgeNode(Node):
         if reader is not None:
             reader.stopping.set()
             self.overflow_before += reader.overflow
+            self.canopen_errors_before += reader.canopen_errors
             reader.join(timeout=1.0)
         if bus is not None:
             try:
@@ -529,6 +531,8 @@ class CanBridgeNode(Node):
                   'unconfigured_winch': c['unconfigured_winch'],
                   'error_frames': c['error_frames'], 'bus_off': c['bus_off'],
                   'bus_errors': c['bus_errors'], 'queue_overflow': self.overflow(),
+                  'canopen_errors': self.canopen_errors_before + (
+                      self.reader.canopen_errors if self.reader else 0),
                   'send_errors': self.send_errors, 'commands_not_sent': self.commands_not_sent,
                   'published_joint_states': self.published['joint_states'],
                   'published_color_readings': self.published['color_readings'],
