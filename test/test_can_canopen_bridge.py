@@ -260,3 +260,26 @@ def test_a_restart_whose_boot_up_was_lost_is_seen_in_the_heartbeat():
         assert spin_until(ros.executor, lambda: state.encoder.restarts == 1, 3.0)
         assert spin_until(ros.executor, lambda: state.encoder.ready and not state.hold, 5.0)
         assert sim.encoder.node.nmt.state == 'OPERATIONAL'
+
+
+def test_a_bring_up_file_with_canopen_devices():
+    """mode simulated: the winches' simulators take can.protocol canopen, the bridge the
+    node-IDs (0x40 / 0x50 + winch id, the simulators' defaults)."""
+    from cable_vernier.app.bringup import create_nodes, parse_bringup
+    spec = parse_bringup({
+        'common': {'config_file': 'paper29'},
+        'can': {'mode': 'simulated', 'bridge': {'canopen_encoder_ids': [0x40, 0x41],
+                                                'canopen_drive_ids': [0x50, 0x51]}},
+        'winches': [{'name': 'left', 'sim': {'can.protocol': 'canopen'}},
+                    {'name': 'right', 'sim': {'can.protocol': 'canopen'}}]})
+    with RosContext() as ros:
+        nodes = create_nodes(spec, context=ros.context)
+        for node in nodes:
+            ros.executor.add_node(node)
+        bridge = nodes[-1]
+        assert [w.spec.encoder_id for w in bridge.canopen.winches.values()] == [0x40, 0x41]
+        assert all(w.encoder.ready and w.drive.ready for w in bridge.canopen.winches.values())
+        probe = ros.node('probe')
+        joints = []
+        probe.create_subscription(JointState, '/right/joint_states', joints.append, 100)
+        assert spin_until(ros.executor, lambda: len(joints) > 10)
