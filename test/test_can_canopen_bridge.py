@@ -150,7 +150,7 @@ def test_drive_fault_fails_auto_init_with_its_reason_and_only_a_reset_clears_it(
         assert spin_until(ros.executor, done.done, 5.0) and done.result().success
         assert spin_until(ros.executor, lambda: faults[-1] == '', 5.0)
         assert not sim.drive.faulted
-        assert estimator.drive_fault == ''
+        assert spin_until(ros.executor, lambda: estimator.drive_fault == '', 5.0)
         answer = auto_init(ros, probe)
         assert answer.success, answer.message
 
@@ -207,7 +207,11 @@ def test_start_up_errors_name_the_values():
             # a device that does not answer: the node starts and keeps trying
             bridge = bridge_on(ros, channel, canopen_drive_ids=[0x55],
                                canopen_startup_timeout=0.3)
-            assert not bridge.canopen.winches[0].drive.ready
+            state = bridge.canopen.winches[0]
+            assert not state.drive.ready
+            # a command to it says why the drum cannot move (on drive_fault: auto-init fails)
+            assert 'drive not configured' in bridge.canopen.command(0, 1.0)
+            assert state.fault_text.startswith('drive not configured')
             bridge.destroy_node()
     finally:
         devices.close()

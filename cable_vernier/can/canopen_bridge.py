@@ -258,18 +258,22 @@ class CanopenSide:
         now = state.control.state
         if now in (FAULT, 'fault_reaction_active'):
             emcy = state.drive.last_emcy
-            text = f'drive in {now} (statusword 0x{statusword:04X}' + \
-                (f', {emcy})' if emcy else ')')
-            if text != state.fault_text:
-                state.fault_text = text
-                self.node.get_logger().error(f'{state.spec.name or "winch"}: {text}')
-                self.fault_pubs[state.spec.winch_id].publish(String(data=text))
+            self.set_fault(state, f'drive in {now} (statusword 0x{statusword:04X}'
+                           + (f', {emcy})' if emcy else ')'))
         elif state.fault_text:
-            state.fault_text = ''
             state.drive.last_emcy = ''
-            self.fault_pubs[state.spec.winch_id].publish(String(data=''))
+            self.set_fault(state, '')
         if now != was:
             self.apply(state)
+
+    def set_fault(self, state: CanopenWinchState, text: str) -> None:
+        """``<winch>/drive_fault``: why the drum cannot move ('' = it can)."""
+        if text == state.fault_text:
+            return
+        state.fault_text = text
+        if text:
+            self.node.get_logger().error(f'{state.spec.name or "winch"}: {text}')
+        self.fault_pubs[state.spec.winch_id].publish(String(data=text))
 
     def configured(self, state: CanopenWinchState, event: Configured) -> None:
         d = getattr(state, event.device)
@@ -294,6 +298,8 @@ class CanopenSide:
                 self.reset_estimator(state)
         else:
             state.units_per_rad = event.units_per_rad
+            if state.fault_text.startswith('drive not configured'):
+                self.set_fault(state, '')
             self.apply(state)
 
     # commands -----------------------------------------------------------------------------
@@ -312,7 +318,10 @@ class CanopenSide:
         state.commands += 1
         state.control.wanted = velocity
         if not state.drive.ready:
-            return problem or 'drive not configured: command not sent'
+            why = f'drive not configured: {state.drive.error or "no answer yet"}'
+            if velocity != 0.0:      # a drum that cannot move: say why (auto-init fails)
+                self.set_fault(state, why)
+            return problem or f'{why}: command not sent'
         self.apply(state)
         return problem
 
