@@ -97,17 +97,6 @@ NODE_SPECS = [
     ParamSpec('auto_init.match_timeout', 5.0, 's', 'auto-init first waits this long for a '
               'subscriber of drum_velocity_command (the winch driver), then fails', 0.0,
               600.0),
-    ParamSpec('auto_init.command_topic', '', '', 'where auto-init sends the drum velocity: "" '
-              '= drum_velocity_command (std_msgs/Float64); otherwise the commands topic of a '
-              'ros2_control forward_command_controller (std_msgs/Float64MultiArray, one entry '
-              'per joint)', read_only=True),
-    ParamSpec('auto_init.command_joint_index', 0, '', "this drum's entry in the controller's "
-              'commands (with auto_init.command_topic)', 0, 1023, True),
-    ParamSpec('auto_init.command_joint_count', 1, '', "entries of the controller's commands "
-              '(its joints)', 1, 1024, True),
-    ParamSpec('auto_init.command_other_joints', 0.0, 'rad/s', 'what auto-init sends for the '
-              "controller's other joints (0: they are held still while this drum moves)",
-              -1000.0, 1000.0, True),
     ParamSpec('state_file', '', '', 'file keeping the last length, radius and encoder angle '
               'for a warm start after a restart; empty = none', read_only=True),
     ParamSpec('state_save_period', 1.0, 's', 'how often the state file is rewritten while '

@@ -23,7 +23,6 @@ import sys
 from typing import Any
 
 import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
-from cable_vernier.core.errors import ConfigError
 from cable_vernier.pipeline.node_parameters import (ALL_NODE_SPECS, CONFIG_FILE,
                                                     estimator_params, geometry_specs,
                                                     ROS_BUILTIN)
@@ -105,7 +104,7 @@ class EstimatorNode(Node):
         self.length_pub = self.create_publisher(JointState, 'cable_length', 100)
         self.events_pub = self.create_publisher(Float64MultiArray, 'vernier_events', 100)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.command_pub = self.create_command_publisher()
+        self.command_pub = self.create_publisher(Float64, 'drum_velocity_command', 10)
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, qos)
         self.create_subscription(Image, 'color_readings', self.on_color_readings, qos)
         # a CANopen drive's fault, from can_bridge (latched): auto-init fails with its reason
@@ -308,23 +307,8 @@ class EstimatorNode(Node):
         self.get_logger().info(f'auto-init: driving the drum at {auto.velocity} rad/s')
         self.command(auto.velocity)
 
-    def create_command_publisher(self):
-        """drum_velocity_command, or a ros2_control controller's commands topic."""
-        if not self.p['auto_init.command_topic']:
-            return self.create_publisher(Float64, 'drum_velocity_command', 10)
-        if self.p['auto_init.command_joint_index'] >= self.p['auto_init.command_joint_count']:
-            raise ConfigError('auto_init.command_joint_index', 'must be below '
-                              'auto_init.command_joint_count')
-        return self.create_publisher(Float64MultiArray, self.p['auto_init.command_topic'], 10)
-
     def command(self, velocity: float) -> None:
-        if not self.p['auto_init.command_topic']:
-            self.command_pub.publish(Float64(data=float(velocity)))
-            return
-        values = [self.p['auto_init.command_other_joints']] * \
-            self.p['auto_init.command_joint_count']
-        values[self.p['auto_init.command_joint_index']] = float(velocity)
-        self.command_pub.publish(Float64MultiArray(data=values))
+        self.command_pub.publish(Float64(data=float(velocity)))
 
     def on_drive_fault(self, msg: String) -> None:
         self.drive_fault = msg.data
