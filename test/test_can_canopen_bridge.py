@@ -268,7 +268,8 @@ def test_a_restart_whose_boot_up_was_lost_is_seen_in_the_heartbeat():
         sim.encoder.node.sdo[0x1017].raw = 100            # its own default heartbeat
         assert spin_until(ros.executor, lambda: state.encoder.restarts == 1, 3.0)
         assert spin_until(ros.executor, lambda: state.encoder.ready and not state.hold, 5.0)
-        assert sim.encoder.node.nmt.state == 'OPERATIONAL'
+        assert spin_until(ros.executor, lambda: sim.encoder.node.nmt.state == 'OPERATIONAL',
+                          2.0)                            # started again (NMT is asynchronous)
 
 
 def test_a_bring_up_file_with_canopen_devices():
