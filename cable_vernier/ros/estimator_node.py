@@ -36,10 +36,10 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import ClockChange, JumpThreshold
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from sensor_msgs.msg import Image, JointState
-from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import Trigger
 
 
@@ -116,6 +116,10 @@ class EstimatorNode(Node):
             self.p['auto_init.command_topic'], 10)
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, qos)
         self.create_subscription(Image, 'color_readings', self.on_color_readings, qos)
+        # a CANopen drive's fault, from can_bridge (latched): auto-init fails with its reason
+        self.create_subscription(String, 'drive_fault', self.on_drive_fault, QoSProfile(
+            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.drive_fault = ''
         # Its own group: while the coroutine waits, the default (mutually exclusive) group
         # stays free for the subscriptions and timers that drive it to completion.
         self.create_service(Trigger, '~/auto_init', self.on_auto_init,
@@ -320,6 +324,11 @@ class EstimatorNode(Node):
         else:
             self.command_pub.publish(Float64(data=float(velocity)))
 
+    def on_drive_fault(self, msg: String) -> None:
+        self.drive_fault = msg.data
+        if msg.data and self.auto is not None:
+            self.finish_auto_init(False, f'drive fault: {msg.data}')
+
     def travel(self) -> float:
         auto = self.auto
         if auto is None or auto.start_angle is None or self.pipeline.last_angle is None:
@@ -330,6 +339,9 @@ class EstimatorNode(Node):
         """Timer: keep commanding while running, and check limits when no sample comes."""
         auto = self.auto
         if auto is None:
+            return
+        if self.drive_fault:
+            self.finish_auto_init(False, f'drive fault: {self.drive_fault}')
             return
         if auto.waiting:
             if self.command_pub.get_subscription_count() > 0:
