@@ -31,6 +31,7 @@ import numpy as np
 
 from cable_vernier.core.config import WinchConfig
 from cable_vernier.core.errors import ConfigError
+from cable_vernier.core.sim_tolerances import Tolerances
 
 TWO_PI = 2.0 * math.pi
 
@@ -166,6 +167,8 @@ class SimScenario:
     failures: tuple[FailureSpec, ...] = ()
     trajectory: tuple[Segment, ...] = ()
     init_travel: float = 0.0          # m coiled before this the benchmark starts counting
+    # mast and cable build errors, colour flicker (core.sim_tolerances)
+    tolerances: Tolerances = field(default_factory=Tolerances)
     description: str = ''
     # What the integrator tells the estimator (EstimatorParams keys), kept as given and
     # validated by EstimatorParams.from_mapping where it is used.
@@ -182,7 +185,7 @@ class SimScenario:
             raise ConfigError('<root>', 'a scenario must be a mapping')
         known = {'name', 'config', 'seed', 'rate', 'initial_length', 'max_acceleration',
                  'max_velocity', 'encoder_bits', 'drum', 'sensors', 'strain', 'failures',
-                 'trajectory', 'description', 'init_travel', 'estimator'}
+                 'trajectory', 'description', 'init_travel', 'estimator', 'tolerances'}
         for key in data:
             if key not in known:
                 raise ConfigError(str(key), f'unknown key (expected one of {sorted(known)})')
@@ -295,8 +298,11 @@ class SimScenario:
             if extra:
                 raise ConfigError(f'{key}.{sorted(extra)[0]}', 'unknown key')
 
-        return cls(name=name, config=config_name,
-                   seed=_integer(data, 'seed', '', 0),
+        seed = _integer(data, 'seed', '', 0)
+        tolerances = Tolerances.from_mapping(
+            data.get('tolerances'), config.mast.sensors if config is not None else None,
+            config.cable.marks if config is not None else None, seed)
+        return cls(name=name, config=config_name, seed=seed, tolerances=tolerances,
                    rate=_number(data, 'rate', '', 1000.0, low=1.0),
                    initial_length=_number(data, 'initial_length', '', 30.0, low=0.0,
                                           low_open=True),
@@ -377,6 +383,9 @@ class WinchSimulator:
         self._shown = [0] * self.sensors           # colour shown for the passage (0 = missed)
         self._ghost: list[tuple[float, int] | None] = [None] * self.sensors
         self._failures = sc.failures
+        self.tolerances = sc.tolerances
+        # Its own generator: a scenario without flicker draws the same samples as before.
+        self._flicker_rng = np.random.default_rng([seed, 104729])
         self.script_index = 0
         self._script_clock = 0.0
 
@@ -501,17 +510,23 @@ class WinchSimulator:
             if failure is not None and failure.mode == 'stuck':
                 out[i] = self.palette.get(failure.colour, (255, 255, 255))
                 continue
-            # Material distance from B of the cable facing sensor k.
-            s = (rho + self.h - k * self.dm) / scale
-            # Mark k1 sits at (K - k1) dc + b: the nearest mark and the distance to it.
+            # Material distance from B of the cable facing sensor k (mounted o_k high).
+            tol = self.tolerances
+            s = (rho + self.h - k * self.dm - tol.sensor_offset(k)) / scale
+            # Mark k1 sits at (K - k1) dc + b + m_k1: the nearest mark and the distance to it.
             rel = (s - self.b) / self.dc
             nearest = round(rel)
             region = self.marks - nearest
             if region != self._region[i]:
                 self._new_passage(i, region)
-            distance = (s - (self.b + nearest * self.dc) - self._shift[i]) * scale
+            distance = (s - (self.b + nearest * self.dc) - tol.mark_error(region)
+                        - self._shift[i]) * scale
             colour = self._shown[i]
             cover = self._coverage(distance) if colour else 0.0
+            if cover > 0.0 and tol.flicker > 0.0 and self._flicker_rng.random() < tol.flicker:
+                others = [c for c in self.palette_ids if c != colour]
+                if others:
+                    colour = others[int(self._flicker_rng.integers(len(others)))]
             pixel = self.background
             if cover > 0.0:
                 pixel = self.background + cover * (np.array(self.palette[colour], dtype=float)

@@ -29,6 +29,7 @@ from typing import Any
 from cable_vernier.core.colors import ColourClassifier
 from cable_vernier.core.config import WinchConfig
 from cable_vernier.core.events import EventTable
+from cable_vernier.core.tracking.calibration import Calibration
 from cable_vernier.core.tracking.evidence import Evidence
 from cable_vernier.core.tracking.feed import feed
 from cable_vernier.core.tracking.gating import (after_rejection, Gate, GeometryDoubt,
@@ -96,6 +97,10 @@ class LengthEstimator(Readout):
         self.identify = self.identification_type(config, p, self.index, self.layers)
         self.gate = Gate(p, self.index, self.layers)
         self.doubt = GeometryDoubt()
+        # learned once, kept across resets (a property of the mast and the cable)
+        self.calibration = Calibration(self.sensors, self.marks, p.sensor_offset_sigma,
+                                       p.mark_error_sigma, p.event_sigma, p.calibration_travel,
+                                       [self.index.lever(m) for m in range(1, self.marks + 1)])
         self.reset()
 
     # Public API --------------------------------------------------------------------------
@@ -106,7 +111,7 @@ class LengthEstimator(Readout):
             'encoder_samples', 'colour_readings', 'events_used', 'events_rejected',
             'events_during_init', 'pulses_discarded', 'bad_input', 'colour_too_old',
             'colour_dropped', 'encoder_jumps', 'lost', 'init_restarts', 'layer_changes',
-            'sensor_failures', 'model_switches')}
+            'sensor_failures', 'model_switches', 'colour_flicker')}
         self._times: deque[float] = deque(maxlen=p.encoder_buffer)
         self._angles: deque[float] = deque(maxlen=p.encoder_buffer)
         self._pending: deque[tuple[float, Any]] = deque()
@@ -133,6 +138,7 @@ class LengthEstimator(Readout):
         self._accepted: deque[tuple[float, float, int]] = deque(maxlen=24)
         self.doubt.clear()
         self.health.clear_position()
+        self.calibration.forget_last()
 
     def pop_events(self) -> list[VernierEvent]:
         out = self.new_events
@@ -367,11 +373,13 @@ class LengthEstimator(Readout):
             return
         radius = self._r if self._tracking else self.identify.radius
         max_angle = (self.params.stuck_travel + self.mark_width) / radius
-        for found in self.pulses.reading(t, theta, ids, max_angle, self._times, self._angles):
+        pulses = self.pulses
+        for found in pulses.reading(t, theta, ids, max_angle, self._times, self._angles):
             if isinstance(found, Stuck):
                 self.health.set(found.k, 'stuck', found.reason)
             else:
                 self._end_pulse(found)
+        self.counters['colour_flicker'] = pulses.flicker
 
     def _end_pulse(self, end: PulseEnd) -> None:
         k = end.k
@@ -427,9 +435,17 @@ class LengthEstimator(Readout):
         healthy = self.health.ok(k)
         if healthy and self._shift_evidence(sensor, colour, theta, t):
             return
+        calibration = self.calibration
+        kf = self._kf
+        nominal = rhos
+        if calibration.enabled:
+            # The events where the learned offsets put them, with what is left unknown.
+            rhos = calibration.corrected(sensor, rhos, marks)
+            near, _ = self.index.nearest(rhos, marks, self._active.e,
+                                         self._active.predict(theta))
+            kf = calibration.noise(kf, marks[near], sensor)
         gated = self.gate.gate_tracks(self._tracks, self._active, sensor, theta, t, rhos,
-                                      marks, self._travel, self._kf, healthy,
-                                      self._theta_now())
+                                      marks, self._travel, kf, healthy, self._theta_now())
         results = gated.results
         self.counters['layer_changes'] += gated.layer_changes
         wrong = self.doubt.observe(gated, sensor, self._travel)
@@ -454,6 +470,9 @@ class LengthEstimator(Readout):
         if evidence.left and evidence.fitted() and not self._strain_unsettled(theta, t):
             self._transition(EstimatorState.TRACKING, f'{evidence.reason}, confirmed by '
                              f'{self.params.confirm_events} events', t)
+            # Expected events count from here: those passed while confirming were not
+            # checked (counted all at once, a long confirmation made healthy sensors dead).
+            self.health.place(self._active.predict(theta), self._active.e)
         active = self._active
         here, _, _ = active.steps[active.pos]
         self._accepted.append((theta, active.rho_a, here))
@@ -462,6 +481,12 @@ class LengthEstimator(Readout):
             # under the strain-free model) fits its radius to the wrong events, and the
             # next identification's odometry would use it (20 % off was seen).
             self.layers.learned[here] = (active.r, active.radius_variance)
+        if calibration.enabled and healthy and not self.evidence.left:
+            c = self.counters
+            calibration.observe(mark, sensor, nominal[best] + active.e * L, L, theta, t,
+                                active.r, active.radius_variance, self._travel,
+                                (here, active.name, c['layer_changes'], c['model_switches'],
+                                 self.geometry_dropped), kf.length_noise)
         drop = self.layers.refit(active, self._accepted, self._tracks, self._theta_now())
         if drop is not None:
             self._drop_layer_geometry(drop, self._times[-1] if self._times else 0.0)

@@ -263,7 +263,8 @@ class LayerModel:
         if len(side_new) < 6:
             return None
         active.crossing = None
-        if len(side_old) < 3:
+        if len(side_old) < 3 or old not in self.learned:
+            # (the old layer's radius never learned: crossed while confirming)
             return None
         r_old = self.learned.get(old, (active.r, 0.0))[0]
         r_new = active.r

@@ -136,6 +136,15 @@ class EstimatorParams:
                              0.0, 1.0)
     strain_switch: float = _p(6.0, 'nat', 'log-likelihood by which the strain model must win '
                               'to give the length')
+    # Mast and cable tolerances learned from the events (tracking.calibration): the prior
+    # spread of each sensor's mounting offset and each mark's print error; 0: not learned.
+    sensor_offset_sigma: float = _p(0.0, 'm', 'prior standard deviation of each sensor\'s '
+                                    'mounting offset from k dm, learned from the events; 0: '
+                                    'not learned', 0.0, 0.1)
+    mark_error_sigma: float = _p(0.0, 'm', 'prior standard deviation of each mark\'s print '
+                                 'error, learned from the events; 0: not learned', 0.0, 0.1)
+    calibration_travel: float = _p(5.0, 'm', 'longest cable travel between two events that '
+                                   'calibrate the offsets against each other', 0.01, 1000.0)
 
     def __post_init__(self) -> None:
         for f in fields(self):

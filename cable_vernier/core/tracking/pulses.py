@@ -14,6 +14,11 @@ with the colour most often seen. A pulse gives no event (void) when
 - 'reversed': the drum went beyond its edges by more than mark_width / (4 r_nominal) (a
   reversal inside the mark: the centre is not between the edges).
 
+A pulse is one mark: while it is open, another colour is flicker (a vote, counted in
+``flicker``), and so is no colour while the drum has not turned over the 0.2 s before (the
+mark cannot leave the sensor at rest); only no colour on a turning drum closes it. Marks are
+dc apart with plain cable between them, so a colour change is never the next mark.
+
 ``PulseDetector.reading`` returns what a reading found, in order (the caller acts on each,
 so an event of sensor 1 is handled before sensor 2's): ``Stuck`` (flag a sensor) and
 ``PulseEnd`` (a closed pulse, with its event unless void).
@@ -142,6 +147,7 @@ class PulseDetector:
     def reset(self) -> None:
         self.pulses = [Pulse() for _ in range(self.sensors)]
         self.on = 0
+        self.flicker = 0          # samples of an open pulse read as flicker (counted)
 
     def reading(self, t: float, theta: float, ids: list[int], max_angle: float,
                 times: deque[float], angles: deque[float]) -> list[Finding]:
@@ -151,8 +157,17 @@ class PulseDetector:
             colour = ids[k]
             pulse = self.pulses[k]
             if pulse.on:
-                if colour == pulse.colour or (colour and colour in pulse.votes):
-                    pulse.votes[colour] = pulse.votes.get(colour, 0) + 1
+                held = colour != 0
+                if colour != pulse.colour:
+                    # Flicker (misreads drawn per sample): the mark under the sensor cannot
+                    # change colour, nor leave the sensor while the drum stands still.
+                    if not held:
+                        held = not moving(times, angles, t, theta, self.still)
+                    if held:
+                        self.flicker += 1
+                if held:
+                    if colour:
+                        pulse.votes[colour] = pulse.votes.get(colour, 0) + 1
                     pulse.theta_last = theta
                     pulse.t_last = t
                     if theta < pulse.theta_min:

@@ -5,7 +5,9 @@ The published sigma is that of the active track at the latest angle (``LengthTra
 with ``length_noise`` per metre travelled), plus the doubt of a wrong drum geometry
 (``gating.GeometryDoubt``) while one is suspected:
 
-    sigma = sqrt(P_track + (|y_0| + (d_cable / r) |s - s_0|)^2).
+    sigma = sqrt(P_track + (|y_0| + (d_cable / r) |s - s_0|)^2 + var_common)
+
+with var_common the common shift of the mast and cable offsets (``calibration``).
 """
 from __future__ import annotations
 
@@ -16,6 +18,7 @@ from typing import TYPE_CHECKING
 from cable_vernier.core.tracking.outputs import EstimatorState
 
 if TYPE_CHECKING:   # annotations only
+    from cable_vernier.core.tracking.calibration import Calibration
     from cable_vernier.core.tracking.evidence import Evidence
     from cable_vernier.core.tracking.gating import GeometryDoubt
     from cable_vernier.core.tracking.health import SensorHealth
@@ -38,6 +41,7 @@ class Readout:
     identify: 'Identification'
     health: 'SensorHealth'
     doubt: 'GeometryDoubt'
+    calibration: 'Calibration'
     _active: 'LengthTrack'
     _tracks: list['LengthTrack']
     _tracking: bool
@@ -145,6 +149,8 @@ class Readout:
 
     def _sigma_at(self, theta: float) -> float:
         var = self._active.variance(theta, self._travel, self.params.length_noise)
+        # the common shift of the mast and cable offsets, never learned (0 when not learned)
+        var += self.calibration.common_variance
         if self.doubt.since is not None:
             residual, since = self.doubt.since
             doubt = residual + self.cable_diameter / self._active.r * abs(self._travel - since)
