@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from cable_vernier.config_file import load_config, load_scenario
+from cable_vernier.config_file import load_config
 from cable_vernier.core.errors import ConfigError
 from cable_vernier.core.estimator import EstimatorParams, EstimatorState, LengthEstimator
 from cable_vernier.core.simulator import SimScenario, WinchSimulator
@@ -128,3 +128,82 @@ def test_tolerances_are_validated():
     drawn = scenario(tolerances={'sensor_offset_max': 0.004}).tolerances
     assert len(drawn.sensor_offsets) == 6 and max(map(abs, drawn.sensor_offsets)) <= 0.004
     assert scenario().tolerances.sensor_offsets == ()
+
+
+# Learned online -----------------------------------------------------------------------------
+# The issue's tolerances: sensors up to 4 mm from k dm, marks up to 3 mm from their places.
+OFFSETS = [0.004, -0.0035, 0.001, -0.004, 0.0025, -0.001]
+MARK_ERRORS = [float(v) for v in np.random.default_rng(5).uniform(-0.003, 0.003, 29)]
+LEARN = {'sensor_offset_sigma': 0.0025, 'mark_error_sigma': 0.002}
+
+
+def built_scenario() -> SimScenario:
+    """The drum as configured, the mast and the cable as built; 214 m of travel."""
+    return scenario(initial_length=30.0, rate=250.0, seed=4,
+                    sensors={'jitter': 0.002, 'misread': 0.02, 'miss': 0.02,
+                             'spurious': 0.01},
+                    tolerances={'sensor_offsets': OFFSETS, 'mark_errors': MARK_ERRORS,
+                                'flicker': 0.02},
+                    trajectory=[{'length': 28.0, 'speed': 0.3}, {'length': 58.0, 'speed': 0.8},
+                                {'length': 8.0, 'speed': 1.0}, {'length': 58.0, 'speed': 1.0},
+                                {'length': 8.0, 'speed': 1.0}, {'length': 40.0, 'speed': 1.0}])
+
+
+@pytest.fixture(scope='module')
+def built_runs():
+    sc = built_scenario()
+    base = {'coiled_at_zero': 62.0, 'path_length': 16.0}
+    return {name: run(sc, EstimatorParams.from_mapping({**base, **extra}), known=False)
+            for name, extra in (('fixed', {}), ('learned', LEARN))}
+
+
+def test_without_calibration_the_offsets_bias_the_length_beyond_its_sigma(built_runs):
+    # The symptom: with the nominal mast and cable the events disagree by up to 7 mm, the
+    # length follows whichever it saw last, and its sigma does not know.
+    data, est = built_runs['fixed']
+    error = np.abs(data[:, 2] - data[:, 1])
+    late = data[:, 4] >= 60.0
+    assert np.max(error[late]) > 6e-3
+    assert np.mean(error > 3.0 * data[:, 3]) > 0.02
+
+
+def test_offsets_learned_online_neither_bias_the_length_nor_drop_the_geometry(built_runs):
+    data, est = built_runs['learned']
+    error = data[:, 2] - data[:, 1]
+    late = data[:, 4] >= 60.0          # each mark has passed the sensors about twice
+    assert np.max(np.abs(error[late])) <= 5e-3
+    assert np.sqrt(np.mean(error ** 2)) <= 1.2e-3
+    assert not est.geometry_dropped and est.counters['lost'] == 0
+    assert est.counters['sensor_failures'] == 0 and est.state == EstimatorState.TRACKING
+    # Until they are known, the sigma says so: the error stays within 3 sigma.
+    assert np.mean(np.abs(error) > 3.0 * data[:, 3]) < 0.005
+    # What was learned, against the truth, once their common shift (not observable: an
+    # error of h or b) is taken out; within 3 sigma.
+    cal = est.calibration
+    learned = np.array([v for v, _ in cal.sensor_offsets()])
+    sigma = np.array([s for _, s in cal.sensor_offsets()])
+    truth = np.array(OFFSETS)
+    gap = (learned - learned.mean()) - (truth - truth.mean())
+    assert np.all(np.abs(gap) < 3.0 * sigma) and np.max(np.abs(gap)) < 1.5e-3
+    marks = np.array([v for v, _ in cal.mark_errors()])
+    gap = (marks - marks.mean()) - (np.array(MARK_ERRORS) - np.mean(MARK_ERRORS))
+    assert np.sqrt(np.mean(gap ** 2)) < 1.2e-3
+    assert cal.pairs > 300
+    assert math.sqrt(cal.common_variance) < cal.sensor_sigma
+
+
+def test_a_stored_calibration_gives_the_same_corrections():
+    cal = Calibration(6, 29, 0.002, 0.002, 0.002, 5.0, [float(v) for v in range(29)])
+    # two events of mark 10 on sensors 2 and 3, 2.4 m apart by the table, 2.404 m by the drum
+    cal.observe(10, 2, 20.0, 0.0, 0.1, 0.0, 0.0, ('layer',), 0.0)
+    cal.observe(10, 3, 22.4, 24.04, 0.1, 0.0, 2.4, ('layer',), 0.0)
+    assert cal.pairs == 1
+    # half of the 4 mm: prior var(o_3 - o_2) = 2 (2 mm)^2 against 2 (2 mm)^2 of event noise
+    assert cal.correction(10, 3) - cal.correction(10, 2) == pytest.approx(0.002, rel=1e-9)
+    other = Calibration(6, 29, 0.002, 0.002, 0.002, 5.0, [float(v) for v in range(29)])
+    other.load(cal.to_dict())
+    for mark, sensor in ((10, 2), (10, 3), (1, 6)):
+        assert other.correction(mark, sensor) == pytest.approx(cal.correction(mark, sensor))
+        assert other.variance(mark, sensor) == pytest.approx(cal.variance(mark, sensor))
+    with pytest.raises(ValueError, match='6 sensors and 29 marks'):
+        Calibration(5, 29, 0.002, 0.002, 0.002, 5.0, [0.0] * 29).load(cal.to_dict())

@@ -8,7 +8,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / 'cable_vernier'
 # Lower first. Top-level modules sit where their users need them.
 LAYERS = [
     ('core',),
-    ('netns', 'config_file', 'pipeline'),
+    ('netns', 'config_file', 'calibration_file', 'pipeline'),
     ('bag',),
     ('ros',),
     ('can',),

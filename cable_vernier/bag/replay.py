@@ -32,6 +32,7 @@ from cable_vernier.bag.errors import MissingTopicError
 from cable_vernier.bag.fast_cdr import JointStateEncoder
 from cable_vernier.bag.io import BagReader, BagWriter, message_class
 from cable_vernier.bag.replay_blocks import Converted, OK, TopicBlock, UNDECODABLE
+from cable_vernier.calibration_file import apply_calibration
 from cable_vernier.core.config import WinchConfig
 from cable_vernier.core.errors import ConfigError
 from cable_vernier.core.estimator import EstimatorParams
@@ -88,6 +89,7 @@ class WinchSetup:
     params: EstimatorParams | None = None
     max_skew: float = DEFAULT_MAX_SKEW
     stamp_tolerance: float = DEFAULT_STAMP_TOLERANCE   # s; 0 = no check (as the node)
+    calibration_file: str = ''           # sensor offsets and mark errors to start from
 
 
 @dataclass
@@ -123,6 +125,8 @@ class WinchRun:
         self.events_topic = topic_in(s.namespace, 'vernier_events')
         self.pipeline = WinchPipeline(s.config, s.drum_joint, s.params, s.max_skew,
                                       s.stamp_tolerance)
+        if s.calibration_file:
+            apply_calibration(self.pipeline.estimator, s.calibration_file)
         if s.initial_length > 0.0:
             self.pipeline.estimator.set_length(s.initial_length, s.initial_length_sigma)
 
@@ -152,7 +156,7 @@ class WinchRun:
 # The node parameters a replay uses besides the geometry and estimator.* (the others, e.g.
 # auto_init.*, are checked and have no effect offline).
 REPLAY_KEYS = ('drum_joint', 'cable_name', 'initial_length', 'initial_length_sigma',
-               'max_skew', 'stamp_tolerance')
+               'max_skew', 'stamp_tolerance', 'calibration_file')
 
 
 def flatten(mapping: dict, prefix: str = '') -> dict[str, Any]:

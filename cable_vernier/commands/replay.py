@@ -13,6 +13,18 @@ HELP = 'run the length estimator offline over a bag (joint_states + color_readin
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_input_arguments(parser)
+    parser.add_argument('--out', metavar='BAG', help='write cable_length, vernier_events and '
+                        '/diagnostics into this new bag')
+    parser.add_argument('--storage', choices=sorted(STORAGES), default='mcap',
+                        help='storage of --out (default mcap)')
+    parser.add_argument('--plot', metavar='FILE', help='PNG of the error against '
+                        'true_cable_length (or of the length when the bag has no truth)')
+    parser.add_argument('--json', action='store_true', help='machine-readable output')
+
+
+def add_input_arguments(parser: argparse.ArgumentParser) -> None:
+    """The bag and the winches' settings (shared with ``calibrate``)."""
     parser.add_argument('bag', metavar='BAG', help='bag directory (or .mcap / .db3 file)')
     parser.add_argument('--config', action='append', metavar='[NS=]FILE',
                         help='winch YAML (a path or a name in config/), for every winch or, '
@@ -35,13 +47,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "node's initial_length parameter (repeatable per NS)")
     parser.add_argument('--max-skew', type=float, metavar='S',
                         help="the node's max_skew parameter (default 0.1 s)")
-    parser.add_argument('--out', metavar='BAG', help='write cable_length, vernier_events and '
-                        '/diagnostics into this new bag')
-    parser.add_argument('--storage', choices=sorted(STORAGES), default='mcap',
-                        help='storage of --out (default mcap)')
-    parser.add_argument('--plot', metavar='FILE', help='PNG of the error against '
-                        'true_cable_length (or of the length when the bag has no truth)')
-    parser.add_argument('--json', action='store_true', help='machine-readable output')
 
 
 def per_namespace(values: list[str] | None, option: str, convert) -> tuple[object, dict]:
@@ -76,44 +81,9 @@ def length_value(text: str, option: str) -> float:
 
 
 def run(args: argparse.Namespace) -> int:
-    from cable_vernier.bag.replay import (find_winches, node_parameters, replay_open_bag,
-                                          setup_from_parameters)
-    if args.max_skew is not None and not args.max_skew > 0:
-        raise ConfigError('--max-skew', f'must be positive: {args.max_skew}')
-    document = {}
-    if args.params:
-        document = read_yaml(args.params)
-    default_config, configs = per_namespace(args.config, '--config', config_value)
-    default_length, lengths = per_namespace(args.initial_length, '--initial-length',
-                                            length_value)
+    from cable_vernier.bag.replay import replay_open_bag
     with BagReader(args.bag) as bag:
-        found = find_winches(bag)
-        namespaces = found
-        if args.winch:
-            namespaces = [ns.rstrip('/') or '/' for ns in args.winch]
-            for ns in namespaces:
-                if ns not in found:
-                    raise ConfigError('--winch', f'no {ns}/color_readings in {args.bag} '
-                                      f'(winches: {", ".join(found)})')
-        for ns in list(configs) + list(lengths):
-            if ns not in namespaces:
-                raise ConfigError('--config' if ns in configs else '--initial-length',
-                                  f'no winch {ns} in the bag (winches: {", ".join(found)})')
-        base = default_config or load_config('paper29')
-        setups = []
-        for ns in namespaces:
-            values = node_parameters(document, ns, '--params') if args.params else {}
-            if ns in configs or default_config is not None:
-                values.pop('config_file', None)  # --config wins over the file
-            setup = setup_from_parameters(ns, values, configs.get(ns, base),
-                                          lambda name: config_value(name, '--params'),
-                                          '--params')
-            for key in ('drum_joint', 'cable_name', 'max_skew'):
-                if getattr(args, key) is not None:
-                    setattr(setup, key, getattr(args, key))
-            if ns in lengths or default_length is not None:
-                setup.initial_length = lengths.get(ns, default_length)
-            setups.append(setup)
+        setups = winch_setups(args, bag)
         report, runs = replay_open_bag(bag, setups, args.out, args.storage)
     if args.plot:
         plot(runs, args.plot)
@@ -125,6 +95,48 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print_table(report)
     return 0
+
+
+def winch_setups(args: argparse.Namespace, bag: BagReader) -> list:
+    """The WinchSetup of every winch to replay, from the arguments of
+    ``add_input_arguments``."""
+    from cable_vernier.bag.replay import find_winches, node_parameters, setup_from_parameters
+    if args.max_skew is not None and not args.max_skew > 0:
+        raise ConfigError('--max-skew', f'must be positive: {args.max_skew}')
+    document = {}
+    if args.params:
+        document = read_yaml(args.params)
+    default_config, configs = per_namespace(args.config, '--config', config_value)
+    default_length, lengths = per_namespace(args.initial_length, '--initial-length',
+                                            length_value)
+    found = find_winches(bag)
+    namespaces = found
+    if args.winch:
+        namespaces = [ns.rstrip('/') or '/' for ns in args.winch]
+        for ns in namespaces:
+            if ns not in found:
+                raise ConfigError('--winch', f'no {ns}/color_readings in {args.bag} '
+                                  f'(winches: {", ".join(found)})')
+    for ns in list(configs) + list(lengths):
+        if ns not in namespaces:
+            raise ConfigError('--config' if ns in configs else '--initial-length',
+                              f'no winch {ns} in the bag (winches: {", ".join(found)})')
+    base = default_config or load_config('paper29')
+    setups = []
+    for ns in namespaces:
+        values = node_parameters(document, ns, '--params') if args.params else {}
+        if ns in configs or default_config is not None:
+            values.pop('config_file', None)  # --config wins over the file
+        setup = setup_from_parameters(ns, values, configs.get(ns, base),
+                                      lambda name: config_value(name, '--params'),
+                                      '--params')
+        for key in ('drum_joint', 'cable_name', 'max_skew'):
+            if getattr(args, key) is not None:
+                setattr(setup, key, getattr(args, key))
+        if ns in lengths or default_length is not None:
+            setup.initial_length = lengths.get(ns, default_length)
+        setups.append(setup)
+    return setups
 
 
 def mm(value: float | None) -> str:

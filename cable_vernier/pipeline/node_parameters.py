@@ -98,7 +98,11 @@ NODE_SPECS = [
               'subscriber of drum_velocity_command (the winch driver), then fails', 0.0,
               600.0),
     ParamSpec('state_file', '', '', 'file keeping the last length, radius and encoder angle '
-              'for a warm start after a restart; empty = none', read_only=True),
+              '(and the learned sensor offsets and mark errors) for a warm start after a '
+              'restart; empty = none', read_only=True),
+    ParamSpec('calibration_file', '', '', 'calibration YAML (cable-vernier calibrate) with '
+              'the sensor mounting offsets and mark print errors to start from; empty = '
+              'none (learned from zero)', read_only=True),
     ParamSpec('state_save_period', 1.0, 's', 'how often the state file is rewritten while '
               'the length is known', 0.01, 3600.0, True),
     ParamSpec('warm_start_sigma', 0.05, 'm', 'standard deviation of the warm-start prior '

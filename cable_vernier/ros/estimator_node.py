@@ -23,6 +23,7 @@ import sys
 from typing import Any
 
 import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
+from cable_vernier.calibration_file import apply_calibration
 from cable_vernier.pipeline.node_parameters import (ALL_NODE_SPECS, CONFIG_FILE,
                                                     estimator_params, geometry_specs,
                                                     ROS_BUILTIN)
@@ -78,6 +79,10 @@ class EstimatorNode(Node):
                                       estimator_params(self.p), self.p['max_skew'],
                                       self.p['stamp_tolerance'])
         self.estimator = self.pipeline.estimator
+        if self.p['calibration_file']:
+            # (a file that does not fit the winch stops the node: ConfigError)
+            apply_calibration(self.estimator, self.p['calibration_file'])
+            self.get_logger().info(f'calibration from {self.p["calibration_file"]}')
         self.counters = self.pipeline.counters
         self.counters.update({'lengths_published': 0, 'state_file_errors': 0,
                               'internal_errors': 0})
@@ -433,6 +438,9 @@ class EstimatorNode(Node):
             return
         try:
             state = json.loads(self.state_path.read_text(encoding='utf-8'))
+            if state.get('calibration') and self.estimator.calibration.enabled:
+                # newer than any calibration file: learned since
+                self.estimator.calibration.load(state['calibration'])
             length, radius, angle = state['length'], state['radius'], state['angle']
             if length is None:
                 return
@@ -457,10 +465,14 @@ class EstimatorNode(Node):
             return
         radius = self.estimator.radius if length is not None else None
         state = (length, radius, self.pipeline.last_angle if length is not None else None)
+        calibration = self.estimator.calibration
+        pairs = calibration.pairs if calibration.enabled else None
+        state = (*state, pairs)
         if state == self.last_saved:
             return
         text = json.dumps({'cable_name': self.p['cable_name'], 'length': state[0],
-                           'radius': state[1], 'angle': state[2], 'stamp': self.now()})
+                           'radius': state[1], 'angle': state[2], 'stamp': self.now(),
+                           'calibration': calibration.to_dict() if pairs else None})
         temporary = self.state_path.with_name(self.state_path.name + '.tmp')
         try:
             temporary.write_text(text + '\n', encoding='utf-8')

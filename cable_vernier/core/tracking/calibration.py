@@ -122,17 +122,17 @@ class Calibration:
         return EventNoise(kf.length_noise, kf.radius_noise, kf.strain_noise, sigma)
 
     # Learning ----------------------------------------------------------------------------
-    def observe(self, mark: int, sensor: int, rho: float, lever: float, theta: float,
-                stamp: float, r: float, var_r: float, travel: float,
-                segment: tuple[Any, ...], length_noise: float) -> None:
-        """An accepted event: nominal length ``rho`` (+ e L, without c) of a mark of lever
-        ``lever`` at drum angle ``theta``; ``r``, ``var_r`` the track's radius; ``segment``
-        the same between two events that may be paired (one layer, no model switch)."""
+    def observe(self, mark: int, sensor: int, rho: float, theta: float, r: float,
+                var_r: float, travel: float, segment: tuple[Any, ...],
+                length_noise: float) -> None:
+        """An accepted event: nominal length ``rho`` (+ e L, without c) at drum angle
+        ``theta``; ``r``, ``var_r`` the track's radius; ``segment`` the same between two
+        events that may be paired (one layer, no model switch)."""
         last = self._last
-        self._last = (mark, sensor, rho, theta, travel, segment, lever, stamp)
+        self._last = (mark, sensor, rho, theta, travel, segment)
         if last is None or last[5] != segment or abs(travel - last[4]) > self.max_travel:
             return
-        mark_i, sensor_i, rho_i, theta_i, travel_i, _, lever_i, stamp_i = last
+        mark_i, sensor_i, rho_i, theta_i, travel_i, _ = last
         d = theta - theta_i
         z = r * d - (rho - rho_i)
         h = np.zeros(self.sensors + self.marks)

@@ -483,8 +483,8 @@ class LengthEstimator(Readout):
             self.layers.learned[here] = (active.r, active.radius_variance)
         if calibration.enabled and healthy and not self.evidence.left:
             c = self.counters
-            calibration.observe(mark, sensor, nominal[best] + active.e * L, L, theta, t,
-                                active.r, active.radius_variance, self._travel,
+            calibration.observe(mark, sensor, nominal[best] + active.e * L, theta, active.r,
+                                active.radius_variance, self._travel,
                                 (here, active.name, c['layer_changes'], c['model_switches'],
                                  self.geometry_dropped), kf.length_noise)
         drop = self.layers.refit(active, self._accepted, self._tracks, self._theta_now())
