@@ -14,6 +14,8 @@ import os
 import sys
 import time
 
+from cable_vernier.calibration_file import read_calibration
+from cable_vernier.commands.calibrate import print_offsets
 from cable_vernier.commands.common import fmt, print_json
 from cable_vernier.config_file import load_config
 from cable_vernier.core.config import WinchConfig
@@ -37,6 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--max-sensors', type=int, default=15, metavar='S',
                         help='largest sensor count compared (default 15)')
     parser.add_argument('--no-plots', action='store_true', help='do not write the figures')
+    parser.add_argument('--calibration', metavar='FILE', help='also show the mast and cable '
+                        'as built: a calibration file of cable-vernier calibrate')
     parser.add_argument('--json', action='store_true', help='machine-readable output')
 
 
@@ -297,10 +301,30 @@ def run(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         raise ConfigError('--config', str(exc)) from None
     progress = Progress()
+    calibration = None
+    if args.calibration:
+        calibration = read_calibration(args.calibration)
+        built = (calibration['sensors'], calibration['marks'])
+        if built != (config.mast.sensors, config.cable.marks):
+            raise ConfigError('--calibration', f'{args.calibration} is for '
+                              f'{calibration["sensors"]} sensors and {calibration["marks"]} '
+                              f'marks, {config.name} has {config.mast.sensors} and '
+                              f'{config.cable.marks}')
     report = build_report(config, None if args.no_plots else args.out, args.max_sensors,
                           progress)
+    if calibration is not None:
+        report['calibration'] = {k: calibration[k] for k in (
+            'sensor_offsets', 'sensor_offset_sigmas', 'mark_errors', 'mark_error_sigmas')}
+        report['calibration']['file'] = args.calibration
     if args.json:
         print_json(report)
     else:
         print_report(report)
+        if calibration is not None:
+            print(f'\nThe mast and the cable as built ({args.calibration}, learned from '
+                  f'{calibration.get("pairs", "?")} event pairs):')
+            print_offsets(list(zip(calibration['sensor_offsets'],
+                                   calibration['sensor_offset_sigmas'])),
+                          list(zip(calibration['mark_errors'],
+                                   calibration['mark_error_sigmas'])))
     return 0 if report['farey']['ok'] else 1

@@ -78,9 +78,9 @@ class Calibration:
             u = np.zeros(self.sensors + self.marks)
             levers = np.array(self.levers, dtype=float)
             u[self.sensors:] = levers - levers.mean()
-            u /= np.linalg.norm(u)
-            pu = self.P @ u
-            self.P = self.P - np.outer(pu, pu) / float(u @ pu)
+            if np.linalg.norm(u) > 0.0:
+                pu = self.P @ u
+                self.P = self.P - np.outer(pu, pu) / float(u @ pu)
         self.pairs = 0                # observations used
         self.refused = 0              # observations beyond ``outlier`` sigmas
         self._changed()
