@@ -416,3 +416,36 @@ def test_auto_init_across_processes_and_stop_on_sigterm():
         if process.poll() is None:
             process.kill()
         process.wait(timeout=10)
+
+
+def test_calibration_file_loaded_and_kept_in_the_state_file(tmp_path):
+    from cable_vernier.calibration_file import write_calibration
+    from cable_vernier.core.tracking.calibration import Calibration
+    learned = Calibration(6, 29, 0.002, 0.002, 0.002, 5.0, [float(v) for v in range(29)])
+    learned.observe(10, 2, 20.0, 0.0, 0.1, 0.0, 0.0, ('layer',), 0.0)
+    learned.observe(10, 3, 22.4, 24.04, 0.1, 0.0, 2.4, ('layer',), 0.0)
+    path = tmp_path / 'calibration.yaml'
+    write_calibration(path, learned.to_dict(), winch='/')
+    state = tmp_path / 'winch.json'
+    values = {'calibration_file': str(path), 'state_file': str(state),
+              'estimator.sensor_offset_sigma': 0.002, 'estimator.mark_error_sigma': 0.002}
+    with RosContext() as ros:
+        est, _ = start(ros, est={**values, 'initial_length': 20.0}, with_sim=False)
+        assert est.estimator.calibration.correction(10, 3) == pytest.approx(
+            learned.correction(10, 3))
+        est.save_state(force=True)
+        saved = json.loads(state.read_text())
+        assert saved['calibration']['pairs'] == 1
+        ros.executor.remove_node(est)
+        est.destroy_node()
+        # A node started without the file takes the calibration from its state file.
+        est2 = EstimatorNode(context=ros.context, parameter_overrides=params({
+            **FAST, 'state_file': str(state), 'estimator.sensor_offset_sigma': 0.002,
+            'estimator.mark_error_sigma': 0.002}))
+        assert est2.estimator.calibration.correction(10, 3) == pytest.approx(
+            learned.correction(10, 3))
+        est2.destroy_node()
+        # A file for another winch stops the node with the reason.
+        path.write_text(path.read_text().replace('sensors: 6', 'sensors: 5'))
+        with pytest.raises(ConfigError, match='5 sensors'):
+            EstimatorNode(context=ros.context, parameter_overrides=params(values))
