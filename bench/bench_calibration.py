@@ -9,9 +9,9 @@ noise. Side by side on the same samples: the estimator learning the offsets (the
 fixed at nominal (both 0). Per run: RMS / max error against the simulator's truth; the
 max after each travel mark (m of cable moved since the first published length) and the
 travel after which every error stays <= 5 mm; the offsets' common shift (mean o_k + mean
-m_k1: not observable from the events, so a bias no calibration can remove) and the RMS with
-it taken out; the fraction of samples beyond 3 sigma; sensors flagged, losses, geometry
-dropped; what was learned against the truth (their differences).
+m_k1: not observable from the events, so a bias of -common that no calibration can remove)
+and the RMS with it taken out; the fraction of samples beyond 3 sigma; sensors flagged,
+losses, geometry dropped; what was learned against the truth (their differences).
 
     .venv/bin/python bench/bench_calibration.py [--seeds 29 1 2 3 4] [--jobs 2]
 
@@ -81,7 +81,8 @@ def one(job):
                                for x in TRAVEL_MARKS if np.any(moved >= x)},
         'travel_until_within_5mm_m': settled, 'travel_total_m': float(moved[-1]),
         'common_shift_m': common,
-        'rms_without_common_shift_m': float(np.sqrt(np.mean((error - common) ** 2))),
+        # the events sit c from nominal, the estimate assumes c - common: error ~ -common
+        'rms_without_common_shift_m': float(np.sqrt(np.mean((error + common) ** 2))),
         'beyond_3_sigma': float(np.mean(np.abs(error) > 3.0 * sigma)),
         'sensor_failures': est.counters['sensor_failures'],
         'colour_flicker': est.counters['colour_flicker'],
