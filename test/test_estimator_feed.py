@@ -29,7 +29,9 @@ def sim_inputs(seed: int, seconds: float, colour_offset: float = 0.0,
         'initial_length': 40.0,
         'drum': {'coiled_at_zero': 62.0, 'path_length': 16.0},
         'sensors': {'misread': 0.02, 'miss': 0.02, 'spurious': 0.01, 'jitter': 0.002},
-        'failures': [{'sensor': 3, 'mode': 'dead', 'start': 6.0, 'end': 10.0}]}, CONFIG)
+        # (dead long enough to miss 3 of its marks: until issue 13 the misses of every sensor
+        # while confirming were counted at publication, one of them towards this)
+        'failures': [{'sensor': 3, 'mode': 'dead', 'start': 6.0, 'end': 12.0}]}, CONFIG)
     sim = WinchSimulator(CONFIG, sc, seed=seed)
     rng = np.random.default_rng(seed)
     items: list[tuple[int, float, object]] = []
