@@ -7,8 +7,9 @@ event of (k1, k) by (eq. 3 with the errors, cf. ``core.sim_tolerances``)
 
 The method's redundancy observes them: one mark is seen by several sensors dm apart (their
 o_k differ by what the odometry between the events says), and one sensor sees several marks
-(their m_k1 differ likewise). Two events i, j accepted in a row on one layer, with the drum
-radius r of the track between them, give
+(their m_k1 differ likewise). Two events i, j accepted in a row on one layer (not inside an
+uncertain layer change, where the radius is a blend), with the drum radius r of the track
+between them, give
 
     z = r (theta_j - theta_i) - (rho_j + e L_j - rho_i - e L_i) = c_j - c_i + n,
     var(n) = 2 sigma_event^2 + (theta_j - theta_i)^2 var(r) + qL |s_j - s_i|,

@@ -481,7 +481,8 @@ class LengthEstimator(Readout):
             # under the strain-free model) fits its radius to the wrong events, and the
             # next identification's odometry would use it (20 % off was seen).
             self.layers.learned[here] = (active.r, active.radius_variance)
-        if calibration.enabled and healthy and not self.evidence.left:
+        if calibration.enabled and healthy and not self.evidence.left and here >= 0:
+            # (inside an uncertain layer change the radius is a blend, not the odometry's)
             c = self.counters
             calibration.observe(mark, sensor, nominal[best] + active.e * L, theta, active.r,
                                 active.radius_variance, self._travel,
