@@ -112,7 +112,11 @@ NODE_SPECS = [
               'auto-init runs: give each winch its own controller if they must keep moving)',
               1, 1024, read_only=True),
     ParamSpec('state_file', '', '', 'file keeping the last length, radius and encoder angle '
-              'for a warm start after a restart; empty = none', read_only=True),
+              '(and the learned sensor offsets and mark errors) for a warm start after a '
+              'restart; empty = none', read_only=True),
+    ParamSpec('calibration_file', '', '', 'calibration YAML (cable-vernier calibrate) with '
+              'the sensor mounting offsets and mark print errors to start from; empty = '
+              'none (learned from zero)', read_only=True),
     ParamSpec('state_save_period', 1.0, 's', 'how often the state file is rewritten while '
               'the length is known', 0.01, 3600.0, True),
     ParamSpec('warm_start_sigma', 0.05, 'm', 'standard deviation of the warm-start prior '
