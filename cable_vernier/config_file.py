@@ -13,6 +13,7 @@ from cable_vernier.core.errors import ConfigError
 
 if TYPE_CHECKING:
     from cable_vernier.core.simulator import SimScenario
+    from cable_vernier.core.robot.description import RobotDescription
 
 
 def package_config_dir() -> Path:
@@ -89,3 +90,18 @@ def load_scenario(path: str | os.PathLike) -> 'SimScenario':
     if not data.get('name'):
         scenario = replace(scenario, name=resolved.stem)
     return scenario
+
+
+def load_robot(path: str | os.PathLike) -> 'RobotDescription':
+    """A robot description file (doc/robot.md): a path, or a name in config/robots/."""
+    from cable_vernier.core.robot.description import RobotDescription
+    name = Path(path)
+    if not name.exists() and not name.suffix and len(name.parts) == 1:
+        path = Path('robots') / name
+    data = read_yaml(path)
+    if data is None:
+        raise ConfigError(str(path), 'empty file')
+    try:
+        return RobotDescription.from_mapping(data, name=Path(path).stem)
+    except ConfigError as exc:
+        raise ConfigError(f'{Path(path).name}: {exc.key}', exc.message) from None
