@@ -46,6 +46,7 @@ setup(
             'winch_estimator = cable_vernier.ros.estimator_node:main',
             'winch_sim = cable_vernier.ros.sim_node:main',
             'can_bridge = cable_vernier.can.bridge_node:main',
+            'cdpr_monitor = cable_vernier.ros.monitor_node:main',
         ],
     },
 )

@@ -31,7 +31,7 @@ def generated_tables():
     from cable_vernier.can.bridge_node import PARAMETERS
     from cable_vernier.config_file import load_config
     from cable_vernier.core.simulator import SimScenario
-    from cable_vernier.ros import sim_node
+    from cable_vernier.ros import monitor_node, sim_node
     from cable_vernier.pipeline.node_parameters import ALL_NODE_SPECS
     from cable_vernier.pipeline.parameters import markdown_table
     from cable_vernier.pipeline.node_parameters import CONFIG_FILE, geometry_specs
@@ -47,6 +47,7 @@ def generated_tables():
         'params-winch-sim': markdown_table([*sim_node.NODE_SPECS, sim_node.SCENARIO,
                                             *sim_node.scenario_specs(scenario, 0.0)]),
         'params-can-bridge': markdown_table(PARAMETERS),
+        'params-cdpr-monitor': markdown_table(monitor_node.NODE_SPECS),
         'can-layout': out.getvalue().strip(),
     }
 

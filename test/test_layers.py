@@ -18,7 +18,7 @@ LAYERS = [
 ]
 RANK = {room: rank for rank, rooms in enumerate(LAYERS) for room in rooms}
 ROS = {'rclpy', 'rosgraph_msgs', 'sensor_msgs', 'std_msgs', 'builtin_interfaces',
-       'diagnostic_msgs', 'rcl_interfaces', 'std_srvs'}
+       'diagnostic_msgs', 'rcl_interfaces', 'std_srvs', 'geometry_msgs'}
 # Libraries a room must not import (the adapters' libraries live in the rooms above).
 FORBIDDEN = {
     'core': {'can', 'cantools', 'rosbags', 'yaml', 'matplotlib'} | ROS,

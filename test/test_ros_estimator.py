@@ -42,6 +42,10 @@ class Probe:
         self.truth = {}
         n = self.node
         n.create_subscription(JointState, 'cable_length', self.lengths.append, 1000)
+        self.sigmas = {}
+        n.create_subscription(JointState, 'cable_length_sigma',
+                              lambda m: self.sigmas.__setitem__(stamp_ns(m), m.position[0]),
+                              1000)
         n.create_subscription(JointState, 'true_cable_length',
                               lambda m: self.truth.__setitem__(stamp_ns(m), m.position[0]), 1000)
         n.create_subscription(Float64, 'drum_velocity_command',
@@ -122,6 +126,10 @@ def test_auto_init_identifies_the_length_then_stops_the_drum():
         assert probe.spin(lambda: len(probe.lengths) > count + 50)
         errors = probe.errors()
         assert errors and max(errors) < 0.03
+        # one sigma per length, of the same stamp
+        assert probe.spin(lambda: stamp_ns(probe.lengths[-1]) in probe.sigmas)
+        sigmas = [probe.sigmas[stamp_ns(m)] for m in probe.lengths[-50:]]
+        assert all(0.0 < s < 0.02 for s in sigmas)
         assert probe.events, 'no vernier_events'
         layout = probe.events[-1].layout.dim
         assert layout[1].label == 'stamp,sensor,mark,colour,rho,residual,accepted'

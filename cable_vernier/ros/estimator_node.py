@@ -3,9 +3,10 @@
 Subscribes ``joint_states`` (the drum joint ``drum_joint``) and ``color_readings`` (one Image
 column, a row per mast sensor), feeds the core LengthEstimator and publishes ``cable_length``
 (JointState: name [cable_name], position [m], velocity [m/s], stamped with the joint_states
-sample it comes from), ``vernier_events`` (Float64MultiArray, see EVENT_FIELDS) and
-``/diagnostics``. Services ``~/auto_init`` and ``~/reset`` (std_srvs/Trigger); parameter
-``initial_length`` sets the length by hand. All timing uses the node clock (use_sim_time).
+sample it comes from), ``cable_length_sigma`` (JointState: name [cable_name], position [the
+length's standard deviation, m], the same stamp, one per cable_length), ``vernier_events``
+(Float64MultiArray, see EVENT_FIELDS) and ``/diagnostics``. Services ``~/auto_init`` and
+``~/reset`` (std_srvs/Trigger); parameter ``initial_length`` sets the length by hand. All timing uses the node clock (use_sim_time).
 
 ``~/auto_init`` is a coroutine: the single-threaded executor keeps running the subscriptions
 while it waits, and every exit path (identified, travel/time limit, stall, reset, node stop)
@@ -85,6 +86,7 @@ class EstimatorNode(Node):
         self.reported_reason = ''
         self.clock = self.get_clock()
         self.length_msg = JointState(name=[self.p['cable_name']])   # reused: publish copies
+        self.sigma_msg = JointState(name=[self.p['cable_name']])
         self.seen_stamp: float | None = None
         # The clock is read per message only while auto-init runs; otherwise the timers
         # notice silence by counting messages (cheaper at kHz rates).
@@ -102,6 +104,7 @@ class EstimatorNode(Node):
         if self.p['best_effort_inputs']:
             qos.reliability = ReliabilityPolicy.BEST_EFFORT
         self.length_pub = self.create_publisher(JointState, 'cable_length', 100)
+        self.sigma_pub = self.create_publisher(JointState, 'cable_length_sigma', 100)
         self.events_pub = self.create_publisher(Float64MultiArray, 'vernier_events', 100)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.command_pub = self.create_publisher(Float64, 'drum_velocity_command', 10)
@@ -223,12 +226,16 @@ class EstimatorNode(Node):
                 if not auto.waiting and pipeline.last_stamp >= auto.start_time:
                     auto.angles.append((pipeline.last_stamp, pipeline.last_angle))
         msg = self.length_msg
+        sigma_msg = self.sigma_msg
         for sample, header in out.lengths:
             msg.header.stamp = header.stamp
             msg.header.frame_id = header.frame_id
             msg.position = [float(sample.length)]
             msg.velocity = [float(sample.velocity)]
             self.length_pub.publish(msg)
+            sigma_msg.header = msg.header
+            sigma_msg.position = [float(sample.sigma)]
+            self.sigma_pub.publish(sigma_msg)
             counters['lengths_published'] += 1
         if out.events:
             self.publish_events(out.events)

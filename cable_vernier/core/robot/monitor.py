@@ -1,0 +1,141 @@
+"""The robot monitor without ROS: lengths of every winch in, matched by stamp; the pose, the
+consistency flag and the predicted strains out. The ``cdpr_monitor`` node, the demo and
+the benchmark all drive this class.
+
+Matching by stamp, not by arrival: each winch keeps its latest samples (stamp, length,
+sigma). A solve happens at the newest time every active winch has reached (the minimum of
+their newest stamps); each winch's length there is interpolated between the two samples
+around it (never extrapolated). A winch whose newest sample is older than ``max_age`` s
+behind the newest of all has no length (not identified, stopped, lost), nor one whose two
+samples around the time are further apart than ``max_gap``.
+"""
+from __future__ import annotations
+
+from bisect import bisect_left
+from collections import deque
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+
+from cable_vernier.core.robot import consistency, kinematics, statics
+from cable_vernier.core.robot.description import RobotDescription
+
+
+@dataclass
+class MonitorParams:
+    alpha: float = 1e-4           # false-alarm probability of one chi-square test
+    persistence: float = 0.05     # s of failing stamps before a flag
+    release: float = 1.0          # s of passing stamps before the flag is cleared
+    max_age: float = 0.5          # s behind the newest stamp: a winch has no length
+    max_gap: float = 0.1          # s between two samples interpolated across
+    period: float = 0.0           # s, least stamp interval between solves (0: every time)
+    strain_period: float = 0.1    # s between strain predictions
+
+
+@dataclass
+class Solution:
+    stamp: float
+    fk: kinematics.ForwardResult
+    test: consistency.Consistency
+    lengths: np.ndarray           # the matched lengths (NaN: none)
+    sigmas: np.ndarray            # the estimators' sigmas
+    raised: bool = False          # the flag was raised at this solve
+    strains: np.ndarray | None = None        # predicted, when computed at this solve
+    strain_sigmas: np.ndarray | None = None
+
+
+@dataclass
+class _Buffer:
+    stamps: deque = field(default_factory=lambda: deque(maxlen=256))
+    lengths: deque = field(default_factory=lambda: deque(maxlen=256))
+    sigmas: deque = field(default_factory=lambda: deque(maxlen=256))
+
+
+class RobotMonitor:
+    def __init__(self, robot: RobotDescription, params: MonitorParams | None = None) -> None:
+        self.robot = robot
+        self.params = params or MonitorParams()
+        self.buffers = [_Buffer() for _ in robot.cables]
+        self.watch = consistency.ConsistencyWatch(self.params.persistence,
+                                                  self.params.release)
+        self.last_solved = -math.inf
+        self.last_strain = -math.inf
+        self.pose: kinematics.Pose | None = None
+        self.last: Solution | None = None
+        self.strains: np.ndarray | None = None
+        self.strain_sigmas: np.ndarray | None = None
+        self.counters = {'samples': 0, 'refused': 0, 'solves': 0, 'undetermined': 0,
+                         'inconsistent': 0, 'flags': 0}
+
+    def add(self, winch: int, stamp: float, length: float, sigma: float) -> Solution | None:
+        """One length sample of winch ``winch`` (index in the description); the solution
+        it completes, if any."""
+        b = self.buffers[winch]
+        if not (math.isfinite(stamp) and math.isfinite(length) and math.isfinite(sigma)
+                and sigma > 0) or (b.stamps and stamp <= b.stamps[-1]):
+            self.counters['refused'] += 1
+            return None
+        b.stamps.append(stamp)
+        b.lengths.append(length)
+        b.sigmas.append(sigma)
+        self.counters['samples'] += 1
+        return self.solve()
+
+    def solve(self) -> Solution | None:
+        newest = [b.stamps[-1] if b.stamps else -math.inf for b in self.buffers]
+        latest = max(newest)
+        active = [i for i, t in enumerate(newest) if t >= latest - self.params.max_age]
+        t = min(newest[i] for i in active)
+        if t <= self.last_solved or t - self.last_solved < self.params.period:
+            return None
+        self.last_solved = t
+        n = len(self.buffers)
+        lengths = np.full(n, math.nan)
+        sigmas = np.full(n, math.nan)
+        for i in active:
+            lengths[i], sigmas[i] = self._at(self.buffers[i], t)
+        return self._solve(t, lengths, sigmas)
+
+    def _at(self, b: _Buffer, t: float) -> tuple[float, float]:
+        stamps = b.stamps
+        if t == stamps[-1]:
+            return b.lengths[-1], b.sigmas[-1]
+        k = bisect_left(stamps, t)      # stamps[k - 1] < t <= stamps[k]
+        if k == 0 or k >= len(stamps):
+            return math.nan, math.nan
+        if stamps[k] == t:
+            return b.lengths[k], b.sigmas[k]
+        t0, t1 = stamps[k - 1], stamps[k]
+        if t1 - t0 > self.params.max_gap:
+            return math.nan, math.nan
+        f = (t - t0) / (t1 - t0)
+        return (b.lengths[k - 1] + f * (b.lengths[k] - b.lengths[k - 1]),
+                max(b.sigmas[k - 1], b.sigmas[k]))
+
+    def _solve(self, t: float, lengths: np.ndarray, sigmas: np.ndarray) -> Solution:
+        robot = self.robot
+        fk = kinematics.forward(robot, lengths, robot.fit_sigmas(sigmas), start=self.pose)
+        if not fk.determined and self.pose is not None:    # a bad start: from home again
+            fk = kinematics.forward(robot, lengths, robot.fit_sigmas(sigmas))
+        self.counters['solves'] += 1
+        if fk.determined:
+            self.pose = fk.pose
+        else:
+            self.counters['undetermined'] += 1
+        test = consistency.test(fk, self.params.alpha, robot.names)
+        if not test.consistent:
+            self.counters['inconsistent'] += 1
+        raised = self.watch.update(t, test)
+        self.counters['flags'] += raised
+        solution = Solution(t, fk, test, lengths, sigmas, raised)
+        if fk.determined and t - self.last_strain >= self.params.strain_period:
+            self.last_strain = t
+            e = statics.strains(robot, fk.pose)
+            var = statics.strain_covariance(robot, fk.pose, fk.covariance) \
+                if e is not None else None
+            if e is not None and var is not None:
+                self.strains, self.strain_sigmas = e, np.sqrt(var)
+                solution.strains, solution.strain_sigmas = self.strains, self.strain_sigmas
+        self.last = solution
+        return solution

@@ -1,0 +1,234 @@
+"""``cdpr_monitor``: the platform pose from every winch's cable length, the consistency of
+the cables, and each cable's strain predicted from the platform's statics (doc/robot.md).
+
+Subscribes, for every winch of the robot description (``robot``), ``/<winch>/cable_length``
+and ``/<winch>/cable_length_sigma`` (what winch_estimator publishes) and ``/diagnostics``
+(each winch's level and message, reported back in the monitor's own status). A length is
+used once its sigma of the same stamp has come. Samples are matched by stamp, not by arrival
+(``core.robot.monitor``). Publishes:
+
+- ``platform_pose`` (geometry_msgs/PoseWithCovarianceStamped, frame ``frame_id``): the pose
+  and its covariance (x, y, z, rotation about X, Y, Z; the translational model's rotation
+  rows and columns are 0: the orientation is fixed by the model), at the matched stamp;
+- ``platform_residuals`` (sensor_msgs/JointState): name = the winches with a length,
+  position = residual L_i - l_i (m), velocity = normalized residual w_i, effort = the sigma
+  used (m);
+- ``/<winch>/strain_prior`` (sensor_msgs/JointState): name [winch], position [strain
+  predicted from statics], effort [its sigma], every ``strain_period`` s of stamps;
+- ``/diagnostics``: status ``cdpr_monitor: consistency``, ERROR while the cables are flagged
+  inconsistent (the message names the winch where the redundancy allows it), WARN when the
+  pose is not determined or cannot be tested, OK otherwise.
+"""
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
+from cable_vernier.config_file import load_robot
+from cable_vernier.core.robot.kinematics import quaternion
+from cable_vernier.core.robot.monitor import MonitorParams, RobotMonitor, Solution
+from cable_vernier.pipeline.diagnostics import diagnostic_status, ERROR, OK, WARN
+from cable_vernier.pipeline.parameters import ParamSpec
+from cable_vernier.ros.params import declare_all
+from cable_vernier.ros.runner import run_nodes
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+DEFAULTS = MonitorParams()
+NODE_SPECS = [
+    ParamSpec('robot', 'cdpr4', '', 'robot description (a path, or a name in '
+              'config/robots/)', read_only=True),
+    ParamSpec('frame_id', 'world', '', 'frame_id of platform_pose'),
+    ParamSpec('alpha', DEFAULTS.alpha, '', 'false-alarm probability of one chi-square test',
+              1e-15, 0.5, True),
+    ParamSpec('persistence', DEFAULTS.persistence, 's', 'failing stamps before the cables '
+              'are flagged inconsistent', 0.0, 60.0, True),
+    ParamSpec('release', DEFAULTS.release, 's', 'passing stamps before the flag is cleared',
+              0.0, 3600.0, True),
+    ParamSpec('max_age', DEFAULTS.max_age, 's', 'a winch whose newest length is this far '
+              'behind the newest of all has no length', 0.001, 60.0, True),
+    ParamSpec('max_gap', DEFAULTS.max_gap, 's', 'no interpolation across samples further '
+              'apart', 0.0001, 60.0, True),
+    ParamSpec('period', DEFAULTS.period, 's', 'least stamp interval between two solves '
+              '(0: at every matched stamp)', 0.0, 60.0, True),
+    ParamSpec('strain_period', DEFAULTS.strain_period, 's', 'stamp interval between two '
+              'strain predictions', 0.0, 60.0, True),
+    ParamSpec('diagnostics_period', 1.0, 's', 'period of /diagnostics', 0.01, 3600.0, True),
+    ParamSpec('queue_depth', 1000, '', 'depth of the length subscriptions', 1, 100000, True),
+]
+
+
+class MonitorNode(Node):
+    def __init__(self, node_name: str = 'cdpr_monitor', **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self.p = declare_all(self, NODE_SPECS)
+        self.robot = load_robot(self.p['robot'])
+        self.monitor = RobotMonitor(self.robot, MonitorParams(
+            alpha=self.p['alpha'], persistence=self.p['persistence'],
+            release=self.p['release'], max_age=self.p['max_age'], max_gap=self.p['max_gap'],
+            period=self.p['period'], strain_period=self.p['strain_period']))
+        self.counters = {'lengths': 0, 'sigmas': 0, 'unmatched_sigma': 0, 'poses': 0}
+        self.sigmas: list[dict[int, float]] = [{} for _ in self.robot.cables]
+        self.winch_status: dict[str, tuple[int, str]] = {}
+        self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, 'platform_pose', 100)
+        self.residual_pub = self.create_publisher(JointState, 'platform_residuals', 100)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.strain_pubs = []
+        depth = self.p['queue_depth']
+        for i, name in enumerate(self.robot.names):
+            self.create_subscription(JointState, f'/{name}/cable_length_sigma',
+                                     self.on_sigma(i), depth)
+            self.create_subscription(JointState, f'/{name}/cable_length',
+                                     self.on_length(i), depth)
+            self.strain_pubs.append(self.create_publisher(JointState, f'/{name}/strain_prior',
+                                                          10))
+        self.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, 100)
+        self.create_timer(self.p['diagnostics_period'], self.publish_diagnostics)
+        self.pending: list[dict[int, float]] = [{} for _ in self.robot.cables]
+
+    # The sigma and the length of one stamp come on two topics: whichever comes second
+    # gives the sample to the monitor.
+    def on_sigma(self, i: int):
+        def callback(msg: JointState) -> None:
+            if not msg.position:
+                return
+            self.counters['sigmas'] += 1
+            ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            length = self.pending[i].pop(ns, None)
+            if length is None:
+                self._remember(self.sigmas[i], ns, float(msg.position[0]))
+            else:
+                self.feed(i, ns, length, float(msg.position[0]))
+        return callback
+
+    def on_length(self, i: int):
+        def callback(msg: JointState) -> None:
+            if not msg.position:
+                return
+            self.counters['lengths'] += 1
+            ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            sigma = self.sigmas[i].pop(ns, None)
+            if sigma is None:
+                self._remember(self.pending[i], ns, float(msg.position[0]))
+            else:
+                self.feed(i, ns, float(msg.position[0]), sigma)
+        return callback
+
+    def _remember(self, store: dict[int, float], ns: int, value: float) -> None:
+        store[ns] = value
+        if len(store) > 64:      # the other half never came: forget the oldest
+            del store[min(store)]
+            self.counters['unmatched_sigma'] += 1
+
+    def feed(self, i: int, ns: int, length: float, sigma: float) -> None:
+        solution = self.monitor.add(i, ns * 1e-9, length, sigma)
+        if solution is not None:
+            self.publish(solution)
+
+    def publish(self, s: Solution) -> None:
+        sec = int(s.stamp // 1)
+        nanosec = int(round((s.stamp - sec) * 1e9))
+        if nanosec >= 1_000_000_000:
+            sec, nanosec = sec + 1, nanosec - 1_000_000_000
+        if s.raised:
+            self.get_logger().error(f'cables inconsistent: {s.test.message}')
+        if not s.fk.determined:
+            return
+        msg = PoseWithCovarianceStamped()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+        msg.header.frame_id = self.p['frame_id']
+        p = s.fk.pose.position
+        msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = (
+            float(p[0]), float(p[1]), float(p[2]))
+        q = quaternion(s.fk.pose.orientation)
+        o = msg.pose.pose.orientation
+        o.x, o.y, o.z, o.w = (float(v) for v in q)
+        cov = [0.0] * 36
+        c = s.fk.covariance
+        n = c.shape[0]
+        for r in range(n):
+            for k in range(n):
+                cov[6 * r + k] = float(c[r, k])
+        msg.pose.covariance = cov
+        self.pose_pub.publish(msg)
+        self.counters['poses'] += 1
+        res = JointState()
+        res.header = msg.header
+        names = self.robot.names
+        res.name = [names[i] for i in s.fk.used]
+        res.position = [float(v) for v in s.fk.residuals]
+        res.velocity = [float(s.test.normalized.get(i, 0.0)) for i in s.fk.used]
+        res.effort = [float(v) for v in s.fk.sigmas]
+        self.residual_pub.publish(res)
+        if s.strains is not None:
+            for i, pub in enumerate(self.strain_pubs):
+                strain = JointState()
+                strain.header = msg.header
+                strain.name = [names[i]]
+                strain.position = [float(s.strains[i])]
+                strain.velocity = [0.0]
+                strain.effort = [float(s.strain_sigmas[i])]
+                pub.publish(strain)
+
+    def on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            for name in self.robot.names:
+                if status.name.startswith(f'/{name}/'):
+                    level = status.level if isinstance(status.level, int) else \
+                        int.from_bytes(status.level, 'little')
+                    self.winch_status[name] = (level, status.message)
+
+    def diagnostic_status(self) -> DiagnosticStatus:
+        m = self.monitor
+        last = m.last
+        values: dict[str, Any] = dict(m.counters)
+        values.update(self.counters)
+        if last is None:
+            level, message = WARN, 'no lengths yet'
+        else:
+            test = last.test
+            values.update({'chi2': test.chi2, 'redundancy': test.dof,
+                           'worst_normalized_residual': test.worst_normalized,
+                           'worst_winch': self.robot.names[test.worst]
+                           if test.worst is not None else ''})
+            missing = [self.robot.names[i] for i in range(len(self.robot.cables))
+                       if i not in last.fk.used]
+            values['winches_without_length'] = ','.join(missing)
+            if m.watch.flagged:
+                level = ERROR
+                named = m.watch.named
+                message = (f'cables inconsistent: {self.robot.names[named]} disagrees'
+                           if named is not None else 'cables inconsistent: winch not named')
+                message += f' ({test.message})'
+                values['suspect'] = self.robot.names[named] if named is not None else ''
+                if test.offset is not None:
+                    values['suspect_offset'] = test.offset
+            elif not last.fk.determined:
+                level, message = WARN, f'pose not determined: {last.fk.reason}'
+            elif not test.tested:
+                level, message = WARN, f'pose determined, consistency {test.message}'
+            else:
+                level, message = OK, test.message
+        for name, (lv, text) in self.winch_status.items():
+            values[f'{name}.level'] = lv
+            values[f'{name}.message'] = text
+        return diagnostic_status(DiagnosticStatus, KeyValue, level,
+                                 f'{self.get_fully_qualified_name()}: consistency', message,
+                                 self.robot.name, values)
+
+    def publish_diagnostics(self) -> None:
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [self.diagnostic_status()]
+        self.diag_pub.publish(msg)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_nodes('cdpr_monitor', lambda: [MonitorNode()], args=args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

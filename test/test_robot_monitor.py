@@ -1,0 +1,163 @@
+"""The robot monitor: matching by stamp, the pose along a path, a fault flagged in time;
+and the cdpr_monitor node on a real rclpy graph."""
+import math
+
+from cable_vernier.config_file import load_robot
+from cable_vernier.core.kinematics import Frame, Trajectory
+from cable_vernier.core.robot import kinematics as K
+from cable_vernier.core.robot.monitor import MonitorParams, RobotMonitor
+import numpy as np
+
+CDPR4 = load_robot('cdpr4')
+PATH = Trajectory.around(Frame().centre())
+
+
+def feed(monitor, t_end, rate=100.0, phases=(0.0, 0.003, 0.006, 0.0085), fault=None,
+         sigma=1e-3, seed=0):
+    """Every winch at ``rate`` Hz, each with its own phase; ``fault(t, i)`` adds to a length."""
+    rng = np.random.default_rng(seed)
+    samples = []
+    for i, phase in enumerate(phases):
+        for t in np.arange(phase, t_end, 1.0 / rate):
+            samples.append((t, i))
+    samples.sort()
+    out = []
+    for t, i in samples:
+        length = K.lengths(CDPR4, K.Pose(PATH.position(t)))[i] + rng.normal(0, sigma)
+        if fault is not None:
+            length += fault(t, i)
+        s = monitor.add(i, t, length, sigma)
+        if s is not None:
+            out.append(s)
+    return out
+
+
+def test_matching_interpolates_at_the_common_stamp_and_the_pose_follows_the_path():
+    monitor = RobotMonitor(CDPR4)
+    solutions = feed(monitor, 5.0, sigma=1e-6)
+    assert len(solutions) > 400           # about one per sample of the slowest winch
+    assert all(s.fk.determined for s in solutions if s.stamp > 0.01)   # all 4 have a length
+    solutions = [s for s in solutions if s.fk.determined]
+    errors = [np.linalg.norm(s.fk.pose.position - PATH.position(s.stamp)) for s in solutions]
+    # linear interpolation over 10 ms of a path at < 1 m/s: below a tenth of a millimetre
+    assert max(errors) < 1e-4
+    assert all(s.test.consistent for s in solutions)
+    assert monitor.counters['flags'] == 0
+    strains = [s.strains for s in solutions if s.strains is not None]
+    assert 40 <= len(strains) <= 60 and all(np.all(e > 0) for e in strains)
+
+
+def test_a_winch_without_recent_lengths_is_left_out():
+    monitor = RobotMonitor(CDPR4, MonitorParams(max_age=0.2))
+    feed(monitor, 1.0)
+    t = 1.0
+    last = None
+    for k in range(60):                    # winch 4 went silent
+        t += 0.01
+        for i in range(3):
+            last = monitor.add(i, t + 0.001 * i,
+                               K.lengths(CDPR4, K.Pose(PATH.position(t)))[i], 1e-3) or last
+    assert last.fk.determined and last.fk.used == (0, 1, 2)
+    assert not last.test.tested
+
+
+def test_a_20mm_offset_is_flagged_within_a_second_and_not_named_with_four_winches():
+    monitor = RobotMonitor(CDPR4)
+    solutions = feed(monitor, 6.0, fault=lambda t, i: 0.02 if i == 2 and t >= 3.0 else 0.0)
+    flagged = [s.stamp for s in solutions if s.raised]
+    assert len(flagged) == 1 and 3.0 <= flagged[0] < 4.0
+    assert all(s.stamp >= 3.0 for s in solutions if not s.test.consistent)
+    assert monitor.watch.named is None
+    assert 'cannot be located' in solutions[-1].test.message
+
+
+def test_a_wrong_mark_is_flagged_at_once():
+    monitor = RobotMonitor(CDPR4)
+    solutions = feed(monitor, 3.0, fault=lambda t, i: 2.0 if i == 0 and t >= 2.0 else 0.0)
+    [flag] = [s.stamp for s in solutions if s.raised]
+    assert 2.0 <= flag < 2.0 + 0.1
+
+
+def test_refused_samples_are_counted():
+    monitor = RobotMonitor(CDPR4)
+    first = monitor.add(0, 1.0, 17.0, 1e-3)
+    assert not first.fk.determined and '1 cables have a length' in first.fk.reason
+    assert monitor.add(0, 0.5, 17.0, 1e-3) is None       # backwards
+    assert monitor.add(0, 2.0, math.nan, 1e-3) is None
+    assert monitor.add(0, 3.0, 17.0, 0.0) is None
+    assert monitor.counters['refused'] == 3
+
+
+def test_monitor_node_on_a_real_graph():
+    from cable_vernier.ros.monitor_node import MonitorNode
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+    from rclpy.parameter import Parameter
+    from ros_helpers import RosContext, spin_until
+    from sensor_msgs.msg import JointState
+
+    with RosContext() as ros:
+        monitor = MonitorNode(context=ros.context, parameter_overrides=[
+            Parameter('robot', value='cdpr4'), Parameter('diagnostics_period', value=0.1)])
+        ros.executor.add_node(monitor)
+        driver = ros.node('fake_winches')
+        poses, residuals, statuses, strains = [], [], [], []
+        driver.create_subscription(PoseWithCovarianceStamped, '/platform_pose',
+                                   poses.append, 1000)
+        driver.create_subscription(JointState, '/platform_residuals', residuals.append, 1000)
+        driver.create_subscription(JointState, '/winch2/strain_prior', strains.append, 100)
+        driver.create_subscription(
+            DiagnosticArray, '/diagnostics',
+            lambda m: statuses.extend(s for s in m.status if 'consistency' in s.name), 100)
+        lengths = [driver.create_publisher(JointState, f'/winch{i + 1}/cable_length', 1000)
+                   for i in range(4)]
+        sigmas = [driver.create_publisher(JointState, f'/winch{i + 1}/cable_length_sigma',
+                                          1000) for i in range(4)]
+        assert spin_until(ros.executor, lambda: all(
+            p.get_subscription_count() > 0 for p in lengths + sigmas))
+        t0 = 1000.0
+        rng = np.random.default_rng(2)
+        sent = 0
+        for k in range(300):                 # 3 s at 100 Hz, the winches 2.5 ms apart
+            for i in range(4):
+                t = k * 0.01 + 0.0025 * i
+                length = K.lengths(CDPR4, K.Pose(PATH.position(t)))[i] + rng.normal(0, 1e-3)
+                if i == 2 and t >= 1.5:
+                    length += 0.02
+                stamp = t0 + t
+                msgs = []
+                for value in (length, 1e-3):
+                    m = JointState(name=[f'cable{i + 1}'], position=[value])
+                    m.header.stamp.sec = int(stamp)
+                    m.header.stamp.nanosec = int(round((stamp - int(stamp)) * 1e9))
+                    msgs.append(m)
+                if i % 2:        # the sigma before the length on two winches
+                    sigmas[i].publish(msgs[1])
+                    lengths[i].publish(msgs[0])
+                else:
+                    lengths[i].publish(msgs[0])
+                    sigmas[i].publish(msgs[1])
+                sent += 1
+            ros.executor.spin_once(timeout_sec=0.0)
+        assert spin_until(ros.executor, lambda: monitor.monitor.counters['samples'] >= sent,
+                          timeout=20.0), monitor.monitor.counters
+        assert spin_until(ros.executor, lambda: any(
+            s.level == b'\x02' for s in statuses), timeout=5.0)
+        before = [p for p in poses if p.header.stamp.sec + p.header.stamp.nanosec * 1e-9
+                  < t0 + 1.5]
+        assert len(before) > 100
+        for p in before[::10]:
+            t = p.header.stamp.sec + p.header.stamp.nanosec * 1e-9 - t0
+            truth = PATH.position(t)
+            got = p.pose.pose.position
+            assert np.linalg.norm([got.x - truth[0], got.y - truth[1], got.z - truth[2]]) \
+                < 6 * math.sqrt(p.pose.covariance[0] + p.pose.covariance[7]
+                                + p.pose.covariance[14])
+            assert p.pose.pose.orientation.w == 1.0 and p.pose.covariance[21] == 0.0
+        assert residuals and residuals[-1].name == ['winch1', 'winch2', 'winch3', 'winch4']
+        assert strains and 0.0 < strains[-1].position[0] < 1e-3
+        error = [s for s in statuses if s.level == b'\x02'][-1]
+        assert 'cables inconsistent: winch not named' in error.message
+        assert 'cannot be located' in error.message
+        flagged = monitor.monitor.watch
+        assert flagged.flags == 1
