@@ -6,7 +6,8 @@ column, a row per mast sensor), feeds the core LengthEstimator and publishes ``c
 sample it comes from), ``cable_length_sigma`` (JointState: name [cable_name], position [the
 length's standard deviation, m], the same stamp, one per cable_length), ``vernier_events``
 (Float64MultiArray, see EVENT_FIELDS) and ``/diagnostics``. Services ``~/auto_init`` and
-``~/reset`` (std_srvs/Trigger); parameter ``initial_length`` sets the length by hand. All timing uses the node clock (use_sim_time).
+``~/reset`` (std_srvs/Trigger); parameter ``initial_length`` sets the length by hand. All
+timing uses the node clock (use_sim_time).
 
 ``~/auto_init`` is a coroutine: the single-threaded executor keeps running the subscriptions
 while it waits, and every exit path (identified, travel/time limit, stall, reset, node stop)
