@@ -13,6 +13,13 @@ code), all spun in one executor with a driver node that plays the robot controll
 At the end, per winch: the length found, the cable travel it needed, RMS and max error of the
 estimated length against the truth over the tracking phase, and the encoder-only error (the
 true length at the start of tracking plus nominal radius times drum angle) on the same samples.
+
+The robot (``robot``, a description of config/robots/, doc/robot.md) is physical: a
+``robot_sim`` node puts the platform where the true cables hold it and sends each simulated
+winch the strain of its cable under the platform's statics with the TRUE stiffness (the
+configured EA times 1 + ``stiffness_error``). A ``cdpr_monitor`` node gives the platform pose
+and flags inconsistent cables; a fault (``fault``) relays one estimator's published length
+with an offset or a slip from ``fault_at`` s of tracking on.
 """
 from __future__ import annotations
 
@@ -24,21 +31,61 @@ from typing import Any, Callable
 import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
 from cable_vernier.app.bringup import BringupSpec, create_nodes, WinchSpec
 from cable_vernier.app.can_path import create_nodes_via_can
-from cable_vernier.core.kinematics import Frame, Trajectory
+from cable_vernier.config_file import load_robot
+from cable_vernier.core.errors import ConfigError
+from cable_vernier.core.kinematics import Trajectory
+from cable_vernier.core.robot import kinematics
+from cable_vernier.core.robot.description import RobotDescription
+from cable_vernier.core.robot.simulation import PlatformSimulation
+from cable_vernier.ros.monitor_node import MonitorNode
+from cable_vernier.ros.robot_sim_node import RobotSimNode
 import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 
+# The simulated truth's stiffness against the configured one, per winch (cyclic).
+STIFFNESS_ERROR = (0.07, -0.05, 0.04, -0.08, 0.06, -0.03, 0.02, -0.06)
+
+
+@dataclass(frozen=True)
+class Fault:
+    winch: str
+    kind: str          # 'offset' (m) or 'slip' (m/s)
+    value: float
+    at: float          # s of tracking
+
+    def error(self, t: float) -> float:
+        """What the faulty length has added at tracking time t."""
+        if t < self.at:
+            return 0.0
+        return self.value if self.kind == 'offset' else self.value * (t - self.at)
+
+
+def parse_fault(text: str, at: float) -> Fault:
+    """``WINCH:offset=M`` or ``WINCH:slip=M_PER_S``."""
+    winch, _, rest = text.partition(':')
+    kind, _, value = rest.partition('=')
+    try:
+        number = float(value)
+    except ValueError:
+        number = float('nan')
+    if not winch or kind not in ('offset', 'slip') or not np.isfinite(number):
+        raise ConfigError('--fault', f'must be WINCH:offset=M or WINCH:slip=M_PER_S (got '
+                          f'{text!r})')
+    return Fault(winch, kind, number, at)
+
+
 @dataclass
 class DemoOptions:
-    winches: int = 4
+    winches: int | None = None      # the first N winches of the robot (None: all)
     duration: float = 45.0          # s of tracking after the auto-initialization
     rate: float = 100.0             # Hz, simulators
     control_rate: float = 50.0      # Hz, driver commands
@@ -50,6 +97,8 @@ class DemoOptions:
     blend: float = 6.0              # s to bring the cables from their init end to the path
     gain: float = 2.0               # 1/s, proportional term of the cable position loop
     via: str = 'ros'                # 'ros': winch_sim topics; 'can': through can_bridge
+    robot: str = 'cdpr4'            # robot description (config/robots/)
+    fault: Fault | None = None
 
 
 @dataclass
@@ -75,6 +124,7 @@ class DemoDriver(Node):
     def __init__(self, records: list[WinchRecord], options: DemoOptions, radius: float,
                  trajectory: Trajectory, **kwargs: Any) -> None:
         super().__init__('cdpr_demo_driver', **kwargs)
+        fault = options.fault
         self.records = records
         self.options = options
         self.radius = radius
@@ -88,7 +138,10 @@ class DemoDriver(Node):
                                      self.recorder(r, 'truth'), 1000)
             self.create_subscription(JointState, f'{ns}/joint_states',
                                      self.recorder(r, 'angle'), 1000)
-            self.create_subscription(JointState, f'{ns}/cable_length',
+            # the estimator's own length (a fault is added after it, for the monitor)
+            own = 'cable_length_raw' if fault is not None and fault.winch == r.name \
+                else 'cable_length'
+            self.create_subscription(JointState, f'{ns}/{own}',
                                      self.recorder(r, 'estimate'), 1000)
             self.commands[r.name] = self.create_publisher(
                 Float64, f'{ns}/drum_velocity_command', 10)
@@ -171,13 +224,39 @@ class Progress:
             self.stream.flush()
 
 
-def demo_spec(options: DemoOptions, lengths: np.ndarray) -> BringupSpec:
+class FaultRelay(Node):
+    """Passes one estimator's length on with the fault added (from ``fault.at`` s of
+    tracking, by the sample's stamp)."""
+
+    def __init__(self, fault: Fault, driver: DemoDriver, **kwargs: Any) -> None:
+        super().__init__('fault_relay', **kwargs)
+        self.fault = fault
+        self.driver = driver
+        self.injected_at: float | None = None     # node clock, s
+        ns = f'/{fault.winch}'
+        self.pub = self.create_publisher(JointState, f'{ns}/cable_length', 1000)
+        self.create_subscription(JointState, f'{ns}/cable_length_raw', self.relay, 1000)
+
+    def relay(self, msg: JointState) -> None:
+        since = self.driver.tracking_since
+        if since is not None and msg.position:
+            t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9 - since
+            added = self.fault.error(t)
+            if t >= self.fault.at and self.injected_at is None:
+                self.injected_at = since + self.fault.at
+            msg.position = [msg.position[0] + added]
+        self.pub.publish(msg)
+
+
+def demo_spec(options: DemoOptions, lengths: np.ndarray, names: list[str],
+              strains: np.ndarray) -> BringupSpec:
     winches = []
-    for i in range(options.winches):
-        name = f'winch{i + 1}'
+    for i, name in enumerate(names):
         winches.append(WinchSpec(
             name=name,
             estimator={'cable_name': f'cable{i + 1}', 'auto_init.velocity': options.init_velocity,
+                       # a short cable is identified paying out (coiling could empty it)
+                       'auto_init.direction': 'coil' if lengths[i] > 12.0 else 'uncoil',
                        'auto_init.timeout': options.init_timeout, 'auto_init.max_travel': 30.0,
                        'diagnostics_period': 1.0,
                        # What an integrator knows of the drum: the cable on it at length 0
@@ -189,7 +268,8 @@ def demo_spec(options: DemoOptions, lengths: np.ndarray) -> BringupSpec:
                  'sim.seed': options.seed + i + 1,
                  'sim.drum.radius_error': [0.004, -0.003, 0.002, -0.005][i % 4],
                  'sim.sensors.miss': 0.02, 'sim.sensors.jitter': 0.002,
-                 'sim.strain.amplitude': 0.0003, 'sim.strain.period': 30.0}))
+                 # the strain comes from the robot's statics (robot_sim), from the start
+                 'sim.strain.static': float(strains[i])}))
     return BringupSpec(winches=winches, common={'config_file': options.config})
 
 
@@ -222,18 +302,79 @@ def statistics(r: WinchRecord, radius: float) -> dict[str, Any]:
             'encoder_only_max': float(np.max(np.abs(encoder)))}
 
 
+def demo_robot(options: DemoOptions) -> RobotDescription:
+    robot = load_robot(options.robot)
+    n = len(robot.cables) if options.winches is None else options.winches
+    if not 1 <= n <= len(robot.cables):
+        raise ConfigError('--winches', f'the robot {robot.name} has {len(robot.cables)} '
+                          f'winches (got {n})')
+    if options.fault is not None and options.fault.winch not in robot.names[:n]:
+        raise ConfigError('--fault', f'no winch {options.fault.winch!r} in the robot '
+                          f'({", ".join(robot.names[:n])})')
+    if options.fault is not None and options.via == 'can':
+        raise ConfigError('--fault', 'not with --via can (the fault relays an estimator of '
+                          'the ROS path)')
+    from dataclasses import replace
+    return replace(robot, cables=robot.cables[:n]) if n < len(robot.cables) else robot
+
+
+def platform_statistics(robot: RobotDescription, records: list[WinchRecord],
+                        poses: list[tuple[int, np.ndarray, np.ndarray]], since_ns: int,
+                        until_ns: int | None = None) -> dict[str, Any]:
+    """The monitor's pose against where the true cables hold the platform (forward
+    kinematics of the true lengths, interpolated at the pose's stamp, every cable alike)."""
+    series = []
+    for r in records:
+        ns = np.array(sorted(r.truth), dtype=np.int64)
+        series.append((ns, np.array([r.truth[k] for k in ns])))
+    if any(len(ns) < 2 for ns, _ in series):
+        return {'position_rms': None, 'position_max': None, 'orientation_rms': None,
+                'samples': 0}
+    base = min(ns[0] for ns, _ in series)
+    position, rotation, stamps = [], [], []
+    truth_pose = None
+    for stamp, p, r in poses:
+        if stamp < since_ns or (until_ns is not None and stamp >= until_ns):
+            continue
+        if any(not ns[0] <= stamp <= ns[-1] for ns, _ in series):
+            continue
+        lengths = np.array([np.interp(stamp - base, ns - base, v) for ns, v in series])
+        fk = kinematics.forward(robot, lengths, np.full(len(lengths), 1e-3), start=truth_pose)
+        if not fk.determined:
+            continue
+        truth_pose = fk.pose
+        position.append(np.linalg.norm(p - fk.pose.position))
+        rotation.append(np.linalg.norm(kinematics.rotation_vector(r @ fk.pose.orientation.T)))
+        stamps.append(stamp)
+    if not position:
+        return {'position_rms': None, 'position_max': None, 'orientation_rms': None,
+                'samples': 0}
+    position, rotation = np.array(position), np.array(rotation)
+    return {'position_rms': float(np.sqrt(np.mean(position ** 2))),
+            'position_max': float(np.max(position)),
+            'orientation_rms': float(np.sqrt(np.mean(rotation ** 2))),
+            'samples': len(position),
+            'times': (np.array(stamps) - since_ns) * 1e-9, 'position_error': position}
+
+
 def run_demo(options: DemoOptions, progress: Progress | None = None) -> dict[str, Any]:
     """Run the whole demo; returns per-winch results (and the error series for plotting)."""
-    frame = Frame()
-    anchors = frame.anchors(options.winches)
-    attachments = frame.attachments(options.winches)
-    trajectory = Trajectory.around(frame.centre(), period=options.period)
+    robot = demo_robot(options)
+    n = len(robot.cables)
+    anchors = robot.exits
+    attachments = robot.attachments
+    trajectory = Trajectory.around(robot.home, period=options.period)
     start_lengths = trajectory.lengths(0.0, anchors, attachments)
-    spec = demo_spec(options, start_lengths)
+    stiffness_error = np.array([STIFFNESS_ERROR[i % len(STIFFNESS_ERROR)] for i in range(n)])
+    start_strains = PlatformSimulation(robot, stiffness_error).update(start_lengths)
+    if start_strains is None:
+        start_strains = np.zeros(n)
+    spec = demo_spec(options, start_lengths, robot.names, start_strains)
     records = [WinchRecord(w.name, anchors[i], attachments[i]) for i, w in
                enumerate(spec.winches)]
     total = options.init_timeout + options.duration
     progress = progress or Progress(total)
+    fault = options.fault
 
     context = rclpy.Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
@@ -242,13 +383,32 @@ def run_demo(options: DemoOptions, progress: Progress | None = None) -> dict[str
     try:
         if options.via == 'can':     # sim -> CAN (virtual bus) -> can_bridge -> estimator
             nodes = create_nodes_via_can(spec, context=context)
-        else:
+        elif fault is None:
             nodes = create_nodes(spec, context=context)
+        else:                        # the faulty winch's estimator publishes cable_length_raw
+            from dataclasses import replace
+            healthy = [w for w in spec.winches if w.name != fault.winch]
+            faulty = [w for w in spec.winches if w.name == fault.winch]
+            nodes = create_nodes(replace(spec, winches=healthy), context=context) \
+                if healthy else []
+            nodes += create_nodes(replace(spec, winches=faulty), context=context, cli_args=[
+                '--ros-args', '-r', 'cable_length:=cable_length_raw'])
         for node in nodes:     # the progress bar and the table tell the story
             node.get_logger().set_level(LoggingSeverity.WARN)
         radius = float(nodes[0].config.drum.radius)
         driver = DemoDriver(records, options, radius, trajectory, context=context)
-        nodes.append(driver)
+        monitor = MonitorNode(context=context, parameter_overrides=[
+            Parameter('robot', value=options.robot)], robot_description=robot, record=True)
+        robot_sim = RobotSimNode(robot, stiffness_error, context=context)
+        extra = [driver, monitor, robot_sim]
+        relay = None
+        if fault is not None:
+            relay = FaultRelay(fault, driver, context=context)
+            extra.append(relay)
+        for node in extra[1:]:
+            node.get_logger().set_level(LoggingSeverity.FATAL if node is monitor
+                                        else LoggingSeverity.WARN)
+        nodes += extra
         for node in nodes:
             executor.add_node(node)
         wall0 = time.monotonic()
@@ -296,6 +456,15 @@ def run_demo(options: DemoOptions, progress: Progress | None = None) -> dict[str
         results = []
         estimators = {n.get_namespace().strip('/'): n for n in nodes
                       if n.get_name() == 'winch_estimator'}
+        since_ns = int(round(driver.tracking_since * 1e9))
+        # While the cables blend from where auto-init left them to the path, they are not
+        # those of one platform: the monitor is judged from the end of the blend on.
+        judged_ns = since_ns + int(options.blend * 1e9)
+        worst = {name: 0.0 for name in robot.names}
+        for stamp, w in monitor.normalized:
+            if stamp >= judged_ns:
+                for i, value in w.items():
+                    worst[robot.names[i]] = max(worst[robot.names[i]], abs(value))
         for r in records:
             answer = r.init_answer
             stats = statistics(r, radius)
@@ -308,11 +477,28 @@ def run_demo(options: DemoOptions, progress: Progress | None = None) -> dict[str
                 'init_travel': (abs(r.init_end_length - r.init_start_length)
                                 if answer.success else None),
                 'init_time': r.init_time,
+                'worst_normalized_residual': worst[r.name],
                 'counters': dict(estimators[r.name].counters),
                 'estimator': dict(estimators[r.name].estimator.counters),
                 **stats})
+        fault_ns = since_ns + int(fault.at * 1e9) if fault is not None else None
+        platform = platform_statistics(robot, records, monitor.poses, judged_ns, fault_ns)
+        faults, false_flags = [], 0
+        flags = [(stamp, named) for stamp, named in monitor.flag_events if stamp >= judged_ns]
+        if fault is not None:
+            after = [(stamp, named) for stamp, named in flags if stamp >= fault_ns]
+            faults.append({'winch': fault.winch, 'kind': fault.kind, 'value': fault.value,
+                           'injected_at': fault.at,
+                           'flagged_at': (after[0][0] - since_ns) * 1e-9 if after else None,
+                           'named': any(name == fault.winch for stamp, name in
+                                        monitor.named_events if stamp >= fault_ns)})
+            false_flags = sum(1 for stamp, _ in flags if stamp < fault_ns)
+        else:
+            false_flags = len(flags)
         return {'winches': results, 'wall_time': time.monotonic() - wall0,
-                'options': options}
+                'options': options, 'robot': robot.name, 'platform': platform,
+                'faults': faults, 'false_flags': false_flags,
+                'judged_from': options.blend}
     finally:
         for node in nodes:
             stop = getattr(node, 'stop', None)

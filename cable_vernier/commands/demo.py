@@ -1,9 +1,11 @@
 """``cable-vernier demo``: the live demo of a simulated CDPR on a real ROS 2 graph.
 
-Four winches at the top corners of a 20 m x 20 m x 15 m frame (an estimator node and a
-simulated winch node each, all talking over DDS in this process), auto-initialization of
-every winch through its ``~/auto_init`` service, then a platform trajectory; prints a table
-per winch and writes a PNG plot of the errors.
+By default the four winches of config/robots/cdpr4.yaml at the top corners of a 20 m x 20 m
+x 15 m frame (an estimator node and a simulated winch node each, all talking over DDS in
+this process), the platform's statics stretching the cables, a cdpr_monitor; auto-
+initialization of every winch through its ``~/auto_init`` service, then a platform
+trajectory; prints a table per winch, the platform's pose error and the faults flagged,
+and writes a PNG plot of the errors.
 """
 from __future__ import annotations
 
@@ -12,15 +14,22 @@ import sys
 from typing import Any
 
 from cable_vernier.commands.common import positive_float_arg, positive_int_arg, print_json
-from cable_vernier.core.errors import ConfigError
 
 NAME = 'demo'
 HELP = 'live demo: simulated 4-winch CDPR, auto-init over ROS services, then tracking'
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument('--winches', type=positive_int_arg, default=4, metavar='N',
-                        help='number of winches, 1..4 (default 4)')
+    parser.add_argument('--robot', default='cdpr4', metavar='FILE',
+                        help='robot description (a path, or a name in config/robots/; '
+                        'default cdpr4)')
+    parser.add_argument('--winches', type=positive_int_arg, default=None, metavar='N',
+                        help="the robot's first N winches (default all)")
+    parser.add_argument('--fault', default=None, metavar='WINCH:offset=M|WINCH:slip=M_PER_S',
+                        help="add an offset (m) or a slip (m/s) to one winch's published "
+                        'length from --fault-at on')
+    parser.add_argument('--fault-at', type=positive_float_arg, default=20.0, metavar='S',
+                        help='seconds of tracking when the fault starts (default 20)')
     parser.add_argument('--duration', type=positive_float_arg, default=45.0, metavar='S',
                         help='seconds of tracking after the auto-initialization (default 45)')
     parser.add_argument('--json', action='store_true', help='machine-readable output')
@@ -45,17 +54,26 @@ def plot(result: dict[str, Any], path: str) -> str:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    fig, (top, bottom, pose) = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
     for w in result['winches']:
         if not w.get('samples'):
             continue
         top.plot(w['times'], w['error'] * 1000, lw=0.8, label=w['name'])
         bottom.plot(w['times'], w['encoder_error'] * 1000, lw=0.8, label=w['name'])
+    platform = result.get('platform') or {}
+    if platform.get('samples'):
+        pose.plot(platform['times'], platform['position_error'] * 1000, lw=0.8, color='k',
+                  label='platform position')
+    for f in result.get('faults', []):
+        pose.axvline(f['injected_at'], color='r', lw=0.8, label=f'{f["winch"]} fault')
+        if f['flagged_at'] is not None:
+            pose.axvline(f['flagged_at'], color='r', ls='--', lw=0.8, label='flagged')
     top.set_ylabel('Vernier estimator error (mm)')
     bottom.set_ylabel('encoder-only error (mm)')
-    bottom.set_xlabel('time since the end of auto-initialization (s)')
+    pose.set_ylabel('platform position error (mm)')
+    pose.set_xlabel('time since the end of auto-initialization (s)')
     top.set_title('Cable length error against the simulated truth')
-    for ax in (top, bottom):
+    for ax in (top, bottom, pose):
         ax.grid(True, alpha=0.3)
         ax.legend(loc='upper left', fontsize='small')
     fig.tight_layout()
@@ -65,34 +83,53 @@ def plot(result: dict[str, Any], path: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.winches > 4:
-        raise ConfigError('--winches', f'the frame has 4 top corners (got {args.winches})')
-    from cable_vernier.app.demo import DemoOptions, run_demo
+    from cable_vernier.app.demo import demo_robot, DemoOptions, parse_fault, run_demo
+    fault = parse_fault(args.fault, args.fault_at) if args.fault else None
     options = DemoOptions(winches=args.winches, duration=args.duration, rate=args.rate,
-                          init_velocity=args.init_velocity, seed=args.seed, via=args.via)
+                          init_velocity=args.init_velocity, seed=args.seed, via=args.via,
+                          robot=args.robot, fault=fault)
+    robot = demo_robot(options)           # the errors of --robot, --winches, --fault first
     result = run_demo(options)
     if args.plot:
         plot(result, args.plot)
     keys = ('name', 'initialized', 'init_travel', 'rms', 'max', 'encoder_only_max',
-            'encoder_only_rms', 'length_found', 'init_time', 'samples', 'init_message')
+            'encoder_only_rms', 'length_found', 'init_time', 'samples',
+            'worst_normalized_residual', 'init_message')
     winches = [{k: w.get(k) for k in keys} for w in result['winches']]
+    platform = {k: result['platform'].get(k) for k in
+                ('position_rms', 'position_max', 'orientation_rms', 'samples')}
     if args.json:
-        print_json({'winches': winches, 'duration': args.duration,
-                    'wall_time': round(result['wall_time'], 1),
-                    'plot': args.plot or None})
+        print_json({'winches': winches, 'platform': platform, 'faults': result['faults'],
+                    'false_flags': result['false_flags'], 'robot': result['robot'],
+                    'duration': args.duration, 'judged_from': result['judged_from'],
+                    'wall_time': round(result['wall_time'], 1), 'plot': args.plot or None})
     else:
-        plural = 'es' if args.winches > 1 else ''
-        print(f'Simulated CDPR, {args.winches} winch{plural}, frame 20 m x 20 m x 15 m; '
+        n = len(winches)
+        plural = 'es' if n > 1 else ''
+        print(f'Simulated CDPR {result["robot"]} ({robot.model}), {n} winch{plural}; '
               f'auto-init then {args.duration:g} s of tracking '
               f'({result["wall_time"]:.0f} s wall time)')
         print(f'{"winch":<8} {"init":<5} {"found (m)":>9} {"travel (m)":>10} {"RMS (mm)":>9} '
-              f'{"max (mm)":>9} {"encoder-only max (mm)":>22}')
+              f'{"max (mm)":>9} {"encoder-only max (mm)":>22} {"worst |w|":>9}')
         for w in winches:
             found = '-' if w['length_found'] is None else f'{w["length_found"]:.3f}'
             travel = '-' if w['init_travel'] is None else f'{w["init_travel"]:.2f}'
+            worst = w['worst_normalized_residual']
             print(f'{w["name"]:<8} {"yes" if w["initialized"] else "NO":<5} {found:>9} '
                   f'{travel:>10} {mm(w["rms"]):>9} {mm(w["max"]):>9} '
-                  f'{mm(w["encoder_only_max"]):>22}')
+                  f'{mm(w["encoder_only_max"]):>22} {worst:>9.1f}')
+        print(f'platform position error from {result["judged_from"]:g} s of tracking: RMS '
+              f'{mm(platform["position_rms"])} mm, max {mm(platform["position_max"])} mm'
+              + (f', orientation RMS {platform["orientation_rms"] * 1000:.2f} mrad'
+                 if robot.model == 'pose' and platform['orientation_rms'] is not None
+                 else ''))
+        for f in result['faults']:
+            when = ('never flagged' if f['flagged_at'] is None else
+                    f'flagged at {f["flagged_at"]:.2f} s'
+                    + (', winch named' if f['named'] else ', winch not named'))
+            print(f'fault {f["winch"]} {f["kind"]} {f["value"]:g} from {f["injected_at"]:g} '
+                  f's: {when}')
+        print(f'false flags: {result["false_flags"]}')
         for w in winches:
             if not w['initialized']:
                 print(f'{w["name"]}: auto-init failed: {w["init_message"]}')

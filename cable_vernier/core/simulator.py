@@ -368,6 +368,9 @@ class WinchSimulator:
         self.phi0 = self.wound_angle(coiled)
         self.rho = sc.initial_length
         self.strain = strain
+        # A strain imposed from outside (a robot simulation's statics) replaces the scenario's
+        # profile from the next step on; the drum keeps its cable, so the length follows.
+        self.strain_input: float | None = None
         # The colour sensors see the cable as it was latency seconds ago.
         self._history: deque[tuple[float, float, float]] = deque(maxlen=4096)
         self._history.append((0.0, self.rho, strain))
@@ -540,7 +543,7 @@ class WinchSimulator:
         self.theta += 0.5 * (self.omega + omega_new) * dt
         self.omega = omega_new
         self.t += dt
-        self.strain = sc.strain.at(self.t)
+        self.strain = sc.strain.at(self.t) if self.strain_input is None else self.strain_input
         self.rho = self.length_at(self.theta, self.strain)
         self._history.append((self.t, self.rho, self.strain))
         count = math.floor(self.theta * self.cpr / TWO_PI + 0.5)

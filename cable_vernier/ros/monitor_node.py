@@ -21,11 +21,13 @@ used once its sigma of the same stamp has come. Samples are matched by stamp, no
 """
 from __future__ import annotations
 
+from collections import deque
 import sys
 from typing import Any
 
 import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
 from cable_vernier.config_file import load_robot
+from cable_vernier.core.robot.description import RobotDescription
 from cable_vernier.core.robot.kinematics import quaternion
 from cable_vernier.core.robot.monitor import MonitorParams, RobotMonitor, Solution
 from cable_vernier.pipeline.diagnostics import diagnostic_status, ERROR, OK, WARN
@@ -62,10 +64,23 @@ NODE_SPECS = [
 
 
 class MonitorNode(Node):
-    def __init__(self, node_name: str = 'cdpr_monitor', **kwargs: Any) -> None:
+    """``robot_description`` (in-process users): the robot itself instead of the file the
+    ``robot`` parameter names; ``record``: keep every pose and normalized residual (the
+    demo's figures; unbounded, so not for a long-running node)."""
+
+    def __init__(self, node_name: str = 'cdpr_monitor',
+                 robot_description: RobotDescription | None = None, record: bool = False,
+                 **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
         self.p = declare_all(self, NODE_SPECS)
-        self.robot = load_robot(self.p['robot'])
+        self.robot = robot_description or load_robot(self.p['robot'])
+        self.record = record
+        self.poses: list = []            # (stamp ns, position, R), when recording
+        self.normalized: list = []       # (stamp ns, {cable: w_i}), when recording
+        # (stamp ns, winch named or None) of each flag raised, and each winch named
+        self.flag_events: deque = deque(maxlen=1000)
+        self.named_events: deque = deque(maxlen=1000)
+        self.last_named: int | None = None
         self.monitor = RobotMonitor(self.robot, MonitorParams(
             alpha=self.p['alpha'], persistence=self.p['persistence'],
             release=self.p['release'], max_age=self.p['max_age'], max_gap=self.p['max_gap'],
@@ -133,8 +148,19 @@ class MonitorNode(Node):
         nanosec = int(round((s.stamp - sec) * 1e9))
         if nanosec >= 1_000_000_000:
             sec, nanosec = sec + 1, nanosec - 1_000_000_000
+        stamp_ns = sec * 1_000_000_000 + nanosec
+        watch = self.monitor.watch
         if s.raised:
             self.get_logger().error(f'cables inconsistent: {s.test.message}')
+            self.flag_events.append((stamp_ns, self.robot.names[watch.named]
+                                     if watch.named is not None else None))
+        if watch.named != self.last_named:
+            self.last_named = watch.named
+            if watch.named is not None:
+                self.named_events.append((stamp_ns, self.robot.names[watch.named]))
+        if self.record and s.fk.determined:
+            self.poses.append((stamp_ns, s.fk.pose.position, s.fk.pose.orientation))
+            self.normalized.append((stamp_ns, s.test.normalized))
         if not s.fk.determined:
             return
         msg = PoseWithCovarianceStamped()

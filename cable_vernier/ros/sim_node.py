@@ -8,6 +8,8 @@ each sample with its own stamp, as a real drum keeps turning while a computer is
 Published: ``joint_states`` (the drum joint: position rad, velocity rad/s, effort 0),
 ``color_readings`` (Image, rgb8, height = sensors, width 1, row 0 = sensor 1) and the ground
 truth ``true_cable_length`` (JointState: name [cable_name], position m, velocity m/s).
+Subscribes ``true_strain`` (std_msgs/Float64): a strain imposed by a robot simulation (the
+statics of its platform); from the first one on it replaces the scenario's strain profile.
 
 The winch geometry comes from the same parameters as the estimator (``config_file``,
 ``mast.*``, ``cable.*``, ``drum.*``); the simulated world from ``scenario`` (a file of
@@ -129,6 +131,7 @@ class SimNode(Node):
         self.colour_pub = self.create_publisher(Image, 'color_readings', 100)
         self.truth_pub = self.create_publisher(JointState, 'true_cable_length', 100)
         self.create_subscription(Float64, 'drum_velocity_command', self.on_command, 10)
+        self.create_subscription(Float64, 'true_strain', self.on_strain, 10)
         self.create_timer(self.dt, self.tick)
 
     def now(self) -> float:
@@ -143,6 +146,13 @@ class SimNode(Node):
         self.commands_received += 1
         self.command = value
         self.command_time = self.now()
+
+    def on_strain(self, msg: Float64) -> None:
+        value = float(msg.data)
+        if -0.1 <= value <= 0.1:      # (NaN fails both): a physical strain only
+            self.sim.strain_input = value
+        else:
+            self.bad_commands += 1
 
     def current_command(self, at: float | None = None) -> float:
         """The drum command in force at ``at`` (default now): zero once none came for

@@ -14,18 +14,18 @@ platform:
 tension: {min: 100.0, max: 3000.0}   # N
 winches:
   - {name: winch1, exit: [0.0, 0.0, 6.0], attachment: [0.5, -0.3, 0.2],
-     stiffness: 1.0e+6, stiffness_sigma: 0.1, path_length: 8.0}
+     stiffness: 1.0e+6, stiffness_sigma: 0.1, path_length: 16.0}
   - {name: winch2, exit: [15.0, 0.0, 6.0], attachment: [-0.5, -0.3, 0.2],
-     stiffness: 1.0e+6, stiffness_sigma: 0.1, path_length: 8.0}
+     stiffness: 1.0e+6, stiffness_sigma: 0.1, path_length: 16.0}
   - {name: winch3, exit: [15.0, 10.0, 6.0], attachment: [-0.5, 0.3, 0.2],
-     stiffness: 1.0e+6, stiffness_sigma: 0.1, path_length: 8.0}
+     stiffness: 1.0e+6, stiffness_sigma: 0.1, path_length: 16.0}
   - {name: winch4, exit: [0.0, 10.0, 6.0], attachment: [0.5, 0.3, 0.2],
-     stiffness: 1.0e+6, stiffness_sigma: 0.1, path_length: 8.0}
+     stiffness: 1.0e+6, stiffness_sigma: 0.1, path_length: 16.0}
   - {name: winch5, exit: [0.0, 0.0, 0.5], attachment: [-0.5, 0.3, -0.2],
-     stiffness: 1.0e+6, stiffness_sigma: 0.1, path_length: 8.0}
+     stiffness: 1.0e+6, stiffness_sigma: 0.1, path_length: 16.0}
   - {name: winch6, exit: [15.0, 0.0, 0.5], attachment: [0.5, 0.3, -0.2],
-     stiffness: 1.0e+6, stiffness_sigma: 0.1, path_length: 8.0}
+     stiffness: 1.0e+6, stiffness_sigma: 0.1, path_length: 16.0}
   - {name: winch7, exit: [15.0, 10.0, 0.5], attachment: [0.5, -0.3, -0.2],
-     stiffness: 1.0e+6, stiffness_sigma: 0.1, path_length: 8.0}
+     stiffness: 1.0e+6, stiffness_sigma: 0.1, path_length: 16.0}
   - {name: winch8, exit: [0.0, 10.0, 0.5], attachment: [-0.5, -0.3, -0.2],
-     stiffness: 1.0e+6, stiffness_sigma: 0.1, path_length: 8.0}
+     stiffness: 1.0e+6, stiffness_sigma: 0.1, path_length: 16.0}

@@ -62,6 +62,13 @@ class RobotDescription:
     def stiffness(self) -> np.ndarray:
         return np.array([c.stiffness for c in self.cables])
 
+    @cached_property
+    def fixed_orientation(self) -> 'RobotDescription':
+        """This robot with the platform's orientation held at identity (3 DOF): where a
+        6-DOF forward kinematics without a start begins."""
+        from dataclasses import replace
+        return replace(self, model=TRANSLATIONAL)
+
     def index(self, name: str) -> int:
         for i, c in enumerate(self.cables):
             if c.name == name:

@@ -113,13 +113,23 @@ class ForwardResult:
         return len(self.used) - (self.covariance.shape[0] if self.covariance is not None else 0)
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a x b of two (m, 3) arrays (np.cross costs more at these sizes)."""
+    return np.column_stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
+                            a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                            a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]])
+
+
 def forward(robot: RobotDescription, measured: np.ndarray, sigmas: np.ndarray,
-            start: Pose | None = None, max_iterations: int = 30,
-            tolerance: float = 1e-10) -> ForwardResult:
+            start: Pose | None = None, max_iterations: int = 50,
+            tolerance: float = 1e-7) -> ForwardResult:
     """The pose from the lengths ``measured`` (NaN: no length) with their ``sigmas`` (m).
 
-    Not determined when fewer cables than degrees of freedom have a length, when they do
-    not fix the pose (J'WJ singular) or when Gauss-Newton does not converge."""
+    Gauss-Newton steps; a step that does not lower the cost is retried with a Levenberg
+    damping (also used from the first step when there is no ``start``). Converged when a
+    step is below ``tolerance`` (m, rad). Not determined when fewer cables than degrees of
+    freedom have a length, when they do not fix the pose (J'WJ singular) or when it does
+    not converge."""
     measured = np.asarray(measured, dtype=float)
     sigmas = np.asarray(sigmas, dtype=float)
     ok = np.isfinite(measured) & np.isfinite(sigmas) & (sigmas > 0)
@@ -128,51 +138,76 @@ def forward(robot: RobotDescription, measured: np.ndarray, sigmas: np.ndarray,
     if len(used) < dof:
         return ForwardResult(False, f'{len(used)} cables have a length, the '
                              f'{robot.model} model needs {dof}', used=used)
-    sub = _subset(robot, used)
-    L = measured[list(used)]
-    s = sigmas[list(used)]
-    w = 1.0 / s ** 2
+    index = list(used)
+    exits = robot.exits[index]
+    attach = robot.attachments[index]
+    L = measured[index]
+    s = sigmas[index]
+    w = 1.0 / (s * s)
+    translational = robot.model == TRANSLATIONAL
+
+    def evaluate(pose: Pose) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        rb = attach if translational else attach @ pose.orientation.T
+        d = exits - pose.position - rb
+        lengths_now = np.sqrt(np.einsum('ij,ij->i', d, d))
+        r = L - lengths_now
+        return rb, d / lengths_now[:, None], r, float(np.dot(w, r * r))
+
+    def jac(rb: np.ndarray, u: np.ndarray) -> np.ndarray:
+        return -u if translational else -np.hstack([u, _cross(rb, u)])
+
+    if start is None and not translational:
+        # A cable robot has other poses with the same lengths (a platform turned over):
+        # from the home position, first the position at the home orientation, then all.
+        first = forward(robot.fixed_orientation, measured, sigmas, None, max_iterations,
+                        tolerance)
+        if first.determined:
+            start = first.pose
     pose = start if start is not None else Pose(np.array(robot.home, dtype=float))
-    damping = 1e-3
-    cost = float(np.sum(w * (L - lengths(sub, pose)) ** 2))
-    iterations = 0
+    rb, u, r, cost = evaluate(pose)
+    damping = 0.0 if start is not None else 1e-3
     converged = False
+    iterations = 0
     for iterations in range(1, max_iterations + 1):
-        r = L - lengths(sub, pose)
-        j = jacobian(sub, pose)
-        h = j.T @ (w[:, None] * j)
-        g = j.T @ (w * r)
-        scale = np.diag(h).copy()
-        scale[scale <= 0] = 1.0
+        j = jac(rb, u)
+        jw = j.T * w
+        h = jw @ j
+        g = jw @ r
         try:
-            step = np.linalg.solve(h + damping * np.diag(scale), g)
+            step = np.linalg.solve(h + damping * np.diag(np.diag(h)) if damping else h, g)
         except np.linalg.LinAlgError:
+            if damping == 0.0:
+                damping = 1e-3
+                continue
             return ForwardResult(False, 'singular pose: the cables do not fix the platform',
                                  used=used, iterations=iterations)
         candidate = pose.moved(step)
-        new_cost = float(np.sum(w * (L - lengths(sub, candidate)) ** 2))
-        if new_cost <= cost or not math.isfinite(cost):
-            pose, cost = candidate, new_cost
-            damping = max(damping / 10.0, 1e-12)
-            if float(np.max(np.abs(step))) < tolerance + 1e-9 * float(np.max(np.abs(L))):
+        c_rb, c_u, c_r, c_cost = evaluate(candidate)
+        small = float(np.max(np.abs(step))) < tolerance
+        if c_cost <= cost or not math.isfinite(cost):
+            pose, rb, u, r, cost = candidate, c_rb, c_u, c_r, c_cost
+            damping = damping / 10.0 if damping > 1e-9 else 0.0
+            if small:
                 converged = True
                 break
+        elif small:        # at the minimum to rounding
+            converged = True
+            break
         else:
-            damping *= 10.0
+            damping = damping * 10.0 if damping else 1e-3
             if damping > 1e8:
-                converged = float(np.max(np.abs(step))) < 1e-6
                 break
     if not converged:
         return ForwardResult(False, f'forward kinematics did not converge in {iterations} '
                              'iterations', used=used, iterations=iterations)
-    j = jacobian(sub, pose)
-    h = j.T @ (w[:, None] * j)
+    j = jac(rb, u)
+    h = (j.T * w) @ j
     if not np.all(np.isfinite(h)) or np.linalg.cond(h) > MAX_CONDITION:
         return ForwardResult(False, 'singular pose: the cables do not fix the platform',
                              used=used, iterations=iterations)
     covariance = np.linalg.inv(h)
     return ForwardResult(True, 'determined', pose, 0.5 * (covariance + covariance.T), used,
-                         L - lengths(sub, pose), s, j, iterations)
+                         r, s, j, iterations)
 
 
 def _subset(robot: RobotDescription, used: tuple[int, ...]) -> RobotDescription:

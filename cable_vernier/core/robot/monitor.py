@@ -29,7 +29,7 @@ class MonitorParams:
     release: float = 1.0          # s of passing stamps before the flag is cleared
     max_age: float = 0.5          # s behind the newest stamp: a winch has no length
     max_gap: float = 0.1          # s between two samples interpolated across
-    period: float = 0.0           # s, least stamp interval between solves (0: every time)
+    period: float = 0.01          # s, least stamp interval between solves (0: every time)
     strain_period: float = 0.1    # s between strain predictions
 
 
@@ -115,15 +115,23 @@ class RobotMonitor:
 
     def _solve(self, t: float, lengths: np.ndarray, sigmas: np.ndarray) -> Solution:
         robot = self.robot
-        fk = kinematics.forward(robot, lengths, robot.fit_sigmas(sigmas), start=self.pose)
-        if not fk.determined and self.pose is not None:    # a bad start: from home again
-            fk = kinematics.forward(robot, lengths, robot.fit_sigmas(sigmas))
+        fit = robot.fit_sigmas(sigmas)
+        fk = kinematics.forward(robot, lengths, fit, start=self.pose)
+        test = consistency.test(fk, self.params.alpha, robot.names)
+        if (not fk.determined or not test.consistent) and self.pose is not None:
+            # From the last pose it may have ended in another solution (after a wrong
+            # length, say): from home again, and keep the better fit.
+            again = kinematics.forward(robot, lengths, fit)
+            if again.determined and (not fk.determined
+                                     or np.sum((again.residuals / again.sigmas) ** 2)
+                                     < np.sum((fk.residuals / fk.sigmas) ** 2) - 1e-9):
+                fk = again
+                test = consistency.test(fk, self.params.alpha, robot.names)
         self.counters['solves'] += 1
         if fk.determined:
             self.pose = fk.pose
         else:
             self.counters['undetermined'] += 1
-        test = consistency.test(fk, self.params.alpha, robot.names)
         if not test.consistent:
             self.counters['inconsistent'] += 1
         raised = self.watch.update(t, test)

@@ -42,6 +42,7 @@ from cable_vernier.core.tracking.params import EstimatorParams
 from cable_vernier.core.tracking.outputs import (EstimatorState, FeedResult, LengthSample,
                                                  VernierEvent)
 from cable_vernier.core.tracking.readout import Readout
+from cable_vernier.core.tracking.strain_prior import StrainPrior
 from cable_vernier.core.tracking.pulses import (angle_at, classify, PulseDetector, PulseEnd,
                                                 Stuck)
 
@@ -96,6 +97,7 @@ class LengthEstimator(Readout):
         self.identify = self.identification_type(config, p, self.index, self.layers)
         self.gate = Gate(p, self.index, self.layers)
         self.doubt = GeometryDoubt()
+        self.strain_prior = StrainPrior(self.path_length)
         self.reset()
 
     # Public API --------------------------------------------------------------------------
@@ -124,6 +126,7 @@ class LengthEstimator(Readout):
         self.identify.reset()
 
     def _clear_tracking(self) -> None:
+        self.strain_prior.restart()
         self._tracking = False        # the tracking filters run (confirming or tracking)
         self.evidence.clear()
         self._events_tracked = 0
@@ -150,6 +153,11 @@ class LengthEstimator(Readout):
         self._start_tracking(float(length), float(sigma), theta, t, 'set_length')
         # Before any encoder sample the length is the one at the first sample.
         self._anchor_at_first_sample = not self._angles
+
+    def set_strain_prior(self, stamp: float, strain: float, sigma: float) -> bool:
+        """A predicted strain of the cable at ``stamp`` (``strain_prior``): the published
+        length follows it between events."""
+        return self.strain_prior.add(float(stamp), float(strain), float(sigma))
 
     def set_prior(self, length: float, sigma: float, angle: float) -> None:
         """Warm start: the length was ``length`` +- ``sigma`` at drum angle ``angle``."""
@@ -284,6 +292,8 @@ class LengthEstimator(Readout):
         if tracking and not self.evidence.left:
             track = self._active
             rho = track.predict(angle)
+            if self.strain_prior.active:
+                rho += self.strain_prior.stretch(stamp, rho)
             health = self.health
             if not health.lo <= rho <= health.hi:
                 health.check(rho, track.e, self._travel)
@@ -418,6 +428,8 @@ class LengthEstimator(Readout):
         """An event while tracking: gated by both tracks (``gating``), then used or
         rejected by the active one."""
         k = sensor - 1
+        if self.strain_prior.active:
+            self.strain_prior.fold(self._tracks, t)
         self.health.saw_mark(k, self._travel)
         candidates = self.index.by_key.get((sensor, colour))
         if not candidates:
