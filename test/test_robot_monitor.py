@@ -139,8 +139,10 @@ def test_monitor_node_on_a_real_graph():
                     sigmas[i].publish(msgs[1])
                 sent += 1
             ros.executor.spin_once(timeout_sec=0.0)
-        assert spin_until(ros.executor, lambda: monitor.monitor.counters['samples'] >= sent,
+        # (a length before its winch's first sigma is not used: two winches send it second)
+        assert spin_until(ros.executor, lambda: monitor.monitor.counters['samples'] >= sent - 2,
                           timeout=20.0), monitor.monitor.counters
+        assert monitor.counters['without_sigma'] <= 2
         assert spin_until(ros.executor, lambda: any(
             s.level == b'\x02' for s in statuses), timeout=5.0)
         before = [p for p in poses if p.header.stamp.sec + p.header.stamp.nanosec * 1e-9

@@ -15,9 +15,9 @@ estimated length against the truth over the tracking phase, and the encoder-only
 true length at the start of tracking plus nominal radius times drum angle) on the same samples.
 
 The robot (``robot``, a description of config/robots/, doc/robot.md) is physical: a
-``robot_sim`` node puts the platform where the true cables hold it and sends each simulated
-winch the strain of its cable under the platform's statics with the TRUE stiffness (the
-configured EA times 1 + ``stiffness_error``). A ``cdpr_monitor`` node gives the platform pose
+``robot_sim`` node sends each simulated winch the strain of its cable under the statics of
+the platform where the controller holds it, with the TRUE stiffness (the configured EA
+times 1 + STIFFNESS_ERROR). A ``cdpr_monitor`` node gives the platform pose
 and flags inconsistent cables; a fault (``fault``) relays one estimator's published length
 with an offset or a slip from ``fault_at`` s of tracking on.
 """
@@ -98,6 +98,7 @@ class DemoOptions:
     gain: float = 2.0               # 1/s, proportional term of the cable position loop
     via: str = 'ros'                # 'ros': winch_sim topics; 'can': through can_bridge
     robot: str = 'cdpr4'            # robot description (config/robots/)
+    strain_prior: bool = True       # the estimators follow the monitor's predicted strain
     fault: Fault | None = None
 
 
@@ -163,6 +164,11 @@ class DemoDriver(Node):
 
     def now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
+
+    def platform(self) -> kinematics.Pose:
+        """Where the controller holds the platform: the path's start until tracking."""
+        t = 0.0 if self.tracking_since is None else self.now() - self.tracking_since
+        return kinematics.Pose(self.trajectory.position(t))
 
     def start_tracking(self) -> None:
         self.tracking_since = self.now()
@@ -366,7 +372,8 @@ def run_demo(options: DemoOptions, progress: Progress | None = None) -> dict[str
     trajectory = Trajectory.around(robot.home, period=options.period)
     start_lengths = trajectory.lengths(0.0, anchors, attachments)
     stiffness_error = np.array([STIFFNESS_ERROR[i % len(STIFFNESS_ERROR)] for i in range(n)])
-    start_strains = PlatformSimulation(robot, stiffness_error).update(start_lengths)
+    start_strains = PlatformSimulation(robot, stiffness_error).update(
+        kinematics.Pose(trajectory.position(0.0)))
     if start_strains is None:
         start_strains = np.zeros(n)
     spec = demo_spec(options, start_lengths, robot.names, start_strains)
@@ -398,8 +405,11 @@ def run_demo(options: DemoOptions, progress: Progress | None = None) -> dict[str
         radius = float(nodes[0].config.drum.radius)
         driver = DemoDriver(records, options, radius, trajectory, context=context)
         monitor = MonitorNode(context=context, parameter_overrides=[
-            Parameter('robot', value=options.robot)], robot_description=robot, record=True)
-        robot_sim = RobotSimNode(robot, stiffness_error, context=context)
+            Parameter('robot', value=options.robot),
+            Parameter('publish_strain_prior', value=options.strain_prior)],
+            robot_description=robot, record=True, start_parameter_services=False)
+        robot_sim = RobotSimNode(robot, stiffness_error, driver.platform, context=context,
+                                 start_parameter_services=False)
         extra = [driver, monitor, robot_sim]
         relay = None
         if fault is not None:
@@ -451,12 +461,12 @@ def run_demo(options: DemoOptions, progress: Progress | None = None) -> dict[str
                           f'tracking {time.monotonic() - track0:4.0f}/{options.duration:.0f} s')
         progress.show(progress.total, 'done', force=True)
         progress.end()
+        since_ns = int(round(driver.tracking_since * 1e9))
         driver.stop_all()
         executor.spin_once(timeout_sec=0.05)
         results = []
         estimators = {n.get_namespace().strip('/'): n for n in nodes
                       if n.get_name() == 'winch_estimator'}
-        since_ns = int(round(driver.tracking_since * 1e9))
         # While the cables blend from where auto-init left them to the path, they are not
         # those of one platform: the monitor is judged from the end of the blend on.
         judged_ns = since_ns + int(options.blend * 1e9)

@@ -28,6 +28,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--fault', default=None, metavar='WINCH:offset=M|WINCH:slip=M_PER_S',
                         help="add an offset (m) or a slip (m/s) to one winch's published "
                         'length from --fault-at on')
+    parser.add_argument('--no-strain-prior', action='store_true',
+                        help="the estimators do not follow the monitor's predicted strain")
     parser.add_argument('--fault-at', type=positive_float_arg, default=20.0, metavar='S',
                         help='seconds of tracking when the fault starts (default 20)')
     parser.add_argument('--duration', type=positive_float_arg, default=45.0, metavar='S',
@@ -87,7 +89,8 @@ def run(args: argparse.Namespace) -> int:
     fault = parse_fault(args.fault, args.fault_at) if args.fault else None
     options = DemoOptions(winches=args.winches, duration=args.duration, rate=args.rate,
                           init_velocity=args.init_velocity, seed=args.seed, via=args.via,
-                          robot=args.robot, fault=fault)
+                          robot=args.robot, fault=fault,
+                          strain_prior=not args.no_strain_prior)
     robot = demo_robot(options)           # the errors of --robot, --winches, --fault first
     result = run_demo(options)
     if args.plot:

@@ -4,8 +4,12 @@ Subscribes ``joint_states`` (the drum joint ``drum_joint``) and ``color_readings
 column, a row per mast sensor), feeds the core LengthEstimator and publishes ``cable_length``
 (JointState: name [cable_name], position [m], velocity [m/s], stamped with the joint_states
 sample it comes from), ``cable_length_sigma`` (JointState: name [cable_name], position [the
-length's standard deviation, m], the same stamp, one per cable_length), ``vernier_events``
-(Float64MultiArray, see EVENT_FIELDS) and ``/diagnostics``. Services ``~/auto_init`` and
+length's standard deviation, m], the stamp of the cable_length it goes with; published with
+a length when it changed by SIGMA_CHANGE since the last one published or SIGMA_PERIOD s of
+stamps passed, so that a robot of many winches does not double its messages), ``vernier_events``
+(Float64MultiArray, see EVENT_FIELDS) and ``/diagnostics``. Subscribes ``strain_prior``
+(JointState: position [strain], effort [its sigma], stamped; cdpr_monitor's prediction from
+the platform statics): the length follows it between events. Services ``~/auto_init`` and
 ``~/reset`` (std_srvs/Trigger); parameter ``initial_length`` sets the length by hand. All
 timing uses the node clock (use_sim_time).
 
@@ -22,6 +26,7 @@ import math
 import os
 from pathlib import Path
 import sys
+import time
 from typing import Any
 
 import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
@@ -42,6 +47,11 @@ from rclpy.task import Future
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
+
+
+# cable_length_sigma: published when the sigma changed by this fraction, or after this long
+SIGMA_CHANGE = 0.05
+SIGMA_PERIOD = 0.1       # s of stamps
 
 
 @dataclass
@@ -81,13 +91,16 @@ class EstimatorNode(Node):
                                       self.p['stamp_tolerance'])
         self.estimator = self.pipeline.estimator
         self.counters = self.pipeline.counters
-        self.counters.update({'lengths_published': 0, 'state_file_errors': 0,
+        self.counters.update({'lengths_published': 0, 'strain_priors': 0,
+                              'bad_strain_priors': 0, 'state_file_errors': 0,
                               'internal_errors': 0})
         self.last_internal_error = ''
         self.reported_reason = ''
+        self.warned_at = -math.inf
         self.clock = self.get_clock()
         self.length_msg = JointState(name=[self.p['cable_name']])   # reused: publish copies
         self.sigma_msg = JointState(name=[self.p['cable_name']])
+        self.sigma_sent = (-math.inf, 0.0)     # (stamp, sigma) last published
         self.seen_stamp: float | None = None
         # The clock is read per message only while auto-init runs; otherwise the timers
         # notice silence by counting messages (cheaper at kHz rates).
@@ -111,6 +124,7 @@ class EstimatorNode(Node):
         self.command_pub = self.create_publisher(Float64, 'drum_velocity_command', 10)
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, qos)
         self.create_subscription(Image, 'color_readings', self.on_color_readings, qos)
+        self.create_subscription(JointState, 'strain_prior', self.on_strain_prior, 10)
         # Its own group: while the coroutine waits, the default (mutually exclusive) group
         # stays free for the subscriptions and timers that drive it to completion.
         self.create_service(Trigger, '~/auto_init', self.on_auto_init,
@@ -149,6 +163,16 @@ class EstimatorNode(Node):
             self.process_output(self.pipeline.on_color_readings(msg, self.now()))
         except Exception as exc:  # noqa: BLE001 - see internal_error
             self.internal_error(exc)
+
+    def on_strain_prior(self, msg: JointState) -> None:
+        if not msg.position or not msg.effort:
+            self.counters['bad_strain_priors'] += 1
+            return
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        if self.estimator.set_strain_prior(stamp, msg.position[0], msg.effort[0]):
+            self.counters['strain_priors'] += 1
+        else:
+            self.counters['bad_strain_priors'] += 1
 
     def internal_error(self, exc: Exception) -> None:
         """A bug below must not take the node (and the robot's length) down: count, log,
@@ -214,8 +238,12 @@ class EstimatorNode(Node):
         counters = pipeline.counters
         if pipeline.last_reason != self.reported_reason:
             self.reported_reason = pipeline.last_reason
-            self.get_logger().warn(f'bad input: {pipeline.last_reason}',
-                                   throttle_duration_sec=5.0)
+            # Throttled here: rclpy's throttle walks the stack on every call, and the reason
+            # (with its stamp) changes per input, so a node behind its inputs got slower.
+            wall = time.monotonic()
+            if wall - self.warned_at >= 5.0:
+                self.warned_at = wall
+                self.get_logger().warn(f'bad input: {pipeline.last_reason}')
         if pipeline.last_stamp is not None and pipeline.last_stamp != self.seen_stamp:
             self.seen_stamp = pipeline.last_stamp
             auto = self.auto
@@ -234,10 +262,14 @@ class EstimatorNode(Node):
             msg.position = [float(sample.length)]
             msg.velocity = [float(sample.velocity)]
             self.length_pub.publish(msg)
-            sigma_msg.header = msg.header
-            sigma_msg.position = [float(sample.sigma)]
-            self.sigma_pub.publish(sigma_msg)
             counters['lengths_published'] += 1
+            stamp, sent = self.sigma_sent
+            sigma = float(sample.sigma)
+            if abs(sigma - sent) > SIGMA_CHANGE * sent or sample.stamp - stamp >= SIGMA_PERIOD:
+                self.sigma_sent = (sample.stamp, sigma)
+                sigma_msg.header = msg.header
+                sigma_msg.position = [sigma]
+                self.sigma_pub.publish(sigma_msg)
         if out.events:
             self.publish_events(out.events)
         if self.auto is not None:

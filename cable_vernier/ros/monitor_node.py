@@ -3,9 +3,10 @@ the cables, and each cable's strain predicted from the platform's statics (doc/r
 
 Subscribes, for every winch of the robot description (``robot``), ``/<winch>/cable_length``
 and ``/<winch>/cable_length_sigma`` (what winch_estimator publishes) and ``/diagnostics``
-(each winch's level and message, reported back in the monitor's own status). A length is
-used once its sigma of the same stamp has come. Samples are matched by stamp, not by arrival
-(``core.robot.monitor``). Publishes:
+(each winch's level and message, reported back in the monitor's own status). A length goes
+with the latest sigma received (the estimator publishes it when it changed by 5 % or every
+0.1 s); lengths before any sigma are counted (``without_sigma``), not used. Samples of
+different winches are matched by stamp, not by arrival (``core.robot.monitor``). Publishes:
 
 - ``platform_pose`` (geometry_msgs/PoseWithCovarianceStamped, frame ``frame_id``): the pose
   and its covariance (x, y, z, rotation about X, Y, Z; the translational model's rotation
@@ -58,6 +59,8 @@ NODE_SPECS = [
               '(0: at every matched stamp)', 0.0, 60.0, True),
     ParamSpec('strain_period', DEFAULTS.strain_period, 's', 'stamp interval between two '
               'strain predictions', 0.0, 60.0, True),
+    ParamSpec('publish_strain_prior', True, '', 'publish /<winch>/strain_prior (the '
+              'estimators follow it between events)', read_only=True),
     ParamSpec('diagnostics_period', 1.0, 's', 'period of /diagnostics', 0.01, 3600.0, True),
     ParamSpec('queue_depth', 1000, '', 'depth of the length subscriptions', 1, 100000, True),
 ]
@@ -85,8 +88,8 @@ class MonitorNode(Node):
             alpha=self.p['alpha'], persistence=self.p['persistence'],
             release=self.p['release'], max_age=self.p['max_age'], max_gap=self.p['max_gap'],
             period=self.p['period'], strain_period=self.p['strain_period']))
-        self.counters = {'lengths': 0, 'sigmas': 0, 'unmatched_sigma': 0, 'poses': 0}
-        self.sigmas: list[dict[int, float]] = [{} for _ in self.robot.cables]
+        self.counters = {'lengths': 0, 'sigmas': 0, 'without_sigma': 0, 'poses': 0}
+        self.sigmas: list[float | None] = [None for _ in self.robot.cables]
         self.winch_status: dict[str, tuple[int, str]] = {}
         self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, 'platform_pose', 100)
         self.residual_pub = self.create_publisher(JointState, 'platform_residuals', 100)
@@ -102,21 +105,14 @@ class MonitorNode(Node):
                                                           10))
         self.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, 100)
         self.create_timer(self.p['diagnostics_period'], self.publish_diagnostics)
-        self.pending: list[dict[int, float]] = [{} for _ in self.robot.cables]
 
-    # The sigma and the length of one stamp come on two topics: whichever comes second
-    # gives the sample to the monitor.
+    # The estimator publishes its sigma only when it changed by 5 % or every 0.1 s: a
+    # length goes with the latest sigma received.
     def on_sigma(self, i: int):
         def callback(msg: JointState) -> None:
-            if not msg.position:
-                return
-            self.counters['sigmas'] += 1
-            ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            length = self.pending[i].pop(ns, None)
-            if length is None:
-                self._remember(self.sigmas[i], ns, float(msg.position[0]))
-            else:
-                self.feed(i, ns, length, float(msg.position[0]))
+            if msg.position:
+                self.counters['sigmas'] += 1
+                self.sigmas[i] = float(msg.position[0])
         return callback
 
     def on_length(self, i: int):
@@ -124,19 +120,13 @@ class MonitorNode(Node):
             if not msg.position:
                 return
             self.counters['lengths'] += 1
-            ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            sigma = self.sigmas[i].pop(ns, None)
+            sigma = self.sigmas[i]
             if sigma is None:
-                self._remember(self.pending[i], ns, float(msg.position[0]))
-            else:
-                self.feed(i, ns, float(msg.position[0]), sigma)
+                self.counters['without_sigma'] += 1
+                return
+            ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            self.feed(i, ns, float(msg.position[0]), sigma)
         return callback
-
-    def _remember(self, store: dict[int, float], ns: int, value: float) -> None:
-        store[ns] = value
-        if len(store) > 64:      # the other half never came: forget the oldest
-            del store[min(store)]
-            self.counters['unmatched_sigma'] += 1
 
     def feed(self, i: int, ns: int, length: float, sigma: float) -> None:
         solution = self.monitor.add(i, ns * 1e-9, length, sigma)
@@ -189,7 +179,7 @@ class MonitorNode(Node):
         res.velocity = [float(s.test.normalized.get(i, 0.0)) for i in s.fk.used]
         res.effort = [float(v) for v in s.fk.sigmas]
         self.residual_pub.publish(res)
-        if s.strains is not None:
+        if s.strains is not None and self.p['publish_strain_prior']:
             for i, pub in enumerate(self.strain_pubs):
                 strain = JointState()
                 strain.header = msg.header

@@ -137,7 +137,10 @@ class RobotMonitor:
         raised = self.watch.update(t, test)
         self.counters['flags'] += raised
         solution = Solution(t, fk, test, lengths, sigmas, raised)
-        if fk.determined and t - self.last_strain >= self.params.strain_period:
+        # Strains only from a pose the cables agree on: lengths that disagree (a fault, or
+        # cables moved one by one) put the platform anywhere, and its statics with it.
+        if fk.determined and test.tested and test.consistent and not self.watch.flagged \
+                and t - self.last_strain >= self.params.strain_period:
             self.last_strain = t
             e = statics.strains(robot, fk.pose)
             var = statics.strain_covariance(robot, fk.pose, fk.covariance) \

@@ -1,18 +1,19 @@
-"""The robot as a simulation sees it: where the true cables hold the platform, and the
-strain each cable takes there with its TRUE stiffness (not the configured one).
+"""The robot as the demo simulates it: the strain each cable takes under the platform's
+statics with its TRUE stiffness (not the configured one).
 
-The simulated winches pay their cables out; the platform is where the true lengths put it
-(forward kinematics, every cable weighted alike); the tensions holding it there follow the
-tension distribution of ``statics``, and each cable's strain T_i / EA_true_i goes back to
-its simulated winch. Where no distribution holds the platform (the cables moved one by one
-during auto-initialization, say), the strain keeps its last value.
+The platform is where the controller holds it (the demo's trajectory; its start during
+auto-initialization): the strain depends on the pose only through the cable directions, so
+the few millimetres by which the true cables miss it do not matter, while the cables moved
+one at a time during auto-initialization, taken as a platform, would load it absurdly.
+Where no tension distribution holds the platform the strain keeps its last value.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from cable_vernier.core.robot import kinematics, statics
+from cable_vernier.core.robot import statics
 from cable_vernier.core.robot.description import RobotDescription
+from cable_vernier.core.robot.kinematics import Pose
 
 
 class PlatformSimulation:
@@ -20,17 +21,11 @@ class PlatformSimulation:
         """``stiffness_error``: the true EA_i = configured EA_i (1 + error_i)."""
         self.robot = robot
         self.true_stiffness = robot.stiffness * (1.0 + np.asarray(stiffness_error, float))
-        self.pose: kinematics.Pose | None = None
         self.strains: np.ndarray | None = None
 
-    def update(self, true_lengths: np.ndarray) -> np.ndarray | None:
-        """The strains for the true lengths now (None until there is one)."""
-        fk = kinematics.forward(self.robot, true_lengths, np.full(len(true_lengths), 1e-3),
-                                start=self.pose)
-        if not fk.determined:
-            return self.strains
-        self.pose = fk.pose
-        e = statics.strains(self.robot, fk.pose, self.true_stiffness)
+    def update(self, pose: Pose) -> np.ndarray | None:
+        """The strains with the platform at ``pose`` (None until there is one)."""
+        e = statics.strains(self.robot, pose, self.true_stiffness)
         if e is not None:
             self.strains = e
         return self.strains

@@ -212,6 +212,8 @@ class LengthEstimator(Readout):
             here, _, _ = track.steps[track.pos]
             if here < 0:
                 track.set_radius(*self.layers.step_radius(track.pos, track))
+        if self.strain_prior.active:
+            self.strain_prior.seed(self._tracks, stamp, lever)
         self.identify.stop()
         self.health.place(length, self._active.e)
         if confirm and p.confirm_events > 0:

@@ -9,9 +9,12 @@ the published length adds that stretch since the reference time t_ref,
 
 and at each event it is folded into the tracks' rho_a (with the variance of the change:
 its relative uncertainty sigma_p / e_p times the change, squared), t_ref moving there,
-so that the events' innovations hold only what the prediction missed. e_p between its
-samples is interpolated, beyond the newest held (the prediction comes a little late).
-The strain the events measure (the strain track) keeps doing what it did.
+so that the events' innovations hold only what the prediction missed. The strain track
+(``kalman``: events see rho - e L) starts at e = e_p with var(e) = sigma_p^2 instead of
+0 and strain_sigma^2 (or takes e_p at the first event after the predictions began, its
+length as it is), and its e follows e_p's changes; the events then refine it. e_p
+between its samples is interpolated, beyond the newest held (the prediction comes a
+little late).
 """
 from __future__ import annotations
 
@@ -22,7 +25,8 @@ from typing import Iterable
 
 
 class StrainPrior:
-    __slots__ = ('stamps', 'strains', 'sigmas', 't_ref', 'e_ref', 'path_length', 'active')
+    __slots__ = ('stamps', 'strains', 'sigmas', 't_ref', 'e_ref', 'path_length', 'active',
+                 'seeded')
 
     def __init__(self, path_length: float, memory: int = 256) -> None:
         self.path_length = path_length
@@ -32,6 +36,7 @@ class StrainPrior:
         self.t_ref: float | None = None
         self.e_ref = 0.0
         self.active = False
+        self.seeded = False         # the strain track started from the prediction
 
     def add(self, stamp: float, strain: float, sigma: float) -> bool:
         """One prediction; False (ignored) when not finite, or not after the last one."""
@@ -57,6 +62,7 @@ class StrainPrior:
     def restart(self) -> None:
         """Tracking (re)starts: no reference yet."""
         self.t_ref = None
+        self.seeded = False
 
     def stretch(self, t: float, length: float) -> float:
         """m the length has stretched since the reference (it starts at the first call)."""
@@ -65,10 +71,35 @@ class StrainPrior:
             return 0.0
         return (self.at(t) - self.e_ref) * (length + self.path_length)
 
+    def seed(self, tracks: Iterable, t: float, lever: float) -> None:
+        """Tracking starts at ``t`` from an event of lever ``lever`` (0: a length set by
+        hand): the strain track at the predicted strain (``LengthTrack.start``'s P with
+        var(e) = sigma_p^2), the length read from the event stretched by e_p L."""
+        e = self.at(t)
+        var_p = self.sigmas[-1] ** 2
+        for track in tracks:
+            if track.strain:
+                var_e = track.P[5]
+                track.e = e
+                track.rho_a += e * lever
+                track.P[0] += lever * lever * (var_p - var_e)
+                track.P[2] = lever * var_p
+                track.P[5] = var_p
+        self.t_ref, self.e_ref = t, e
+        self.seeded = True
+
     def fold(self, tracks: Iterable, t: float) -> None:
         """At an event: the stretch since the reference into each track's rho_a."""
-        if self.t_ref is None:
-            self.t_ref, self.e_ref = t, self.at(t)
+        if not self.seeded:        # the predictions began after tracking did
+            e = self.at(t)
+            var_p = self.sigmas[-1] ** 2
+            for track in tracks:
+                if track.strain:
+                    track.e = e
+                    track.P[2] = 0.0
+                    track.P[5] = var_p
+            self.t_ref, self.e_ref = t, e
+            self.seeded = True
             return
         e = self.at(t)
         de = e - self.e_ref
@@ -77,4 +108,7 @@ class StrainPrior:
             dx = de * (track.rho_a + self.path_length)
             track.rho_a += dx
             track.P[0] += (rel * dx) ** 2
+            if track.strain:
+                track.e += de
+                track.P[5] += (rel * de) ** 2
         self.t_ref, self.e_ref = t, e
