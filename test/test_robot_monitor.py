@@ -163,3 +163,60 @@ def test_monitor_node_on_a_real_graph():
         assert 'cannot be located' in error.message
         flagged = monitor.monitor.watch
         assert flagged.flags == 1
+
+
+def test_watch_shows_the_winches_and_the_platform():
+    from cable_vernier.ros.monitor_node import MonitorNode
+    from cable_vernier.ros.watch_node import render, WatchNode
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from ros_helpers import RosContext, spin_until
+    from sensor_msgs.msg import JointState
+
+    with RosContext() as ros:
+        monitor = MonitorNode(context=ros.context)
+        watch = WatchNode(CDPR4.names, context=ros.context)
+        ros.executor.add_node(monitor)
+        ros.executor.add_node(watch)
+        driver = ros.node('fake_winches')
+        lengths = [driver.create_publisher(JointState, f'/winch{i + 1}/cable_length', 100)
+                   for i in range(4)]
+        sigmas = [driver.create_publisher(JointState, f'/winch{i + 1}/cable_length_sigma', 100)
+                  for i in range(4)]
+        diag = driver.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        assert spin_until(ros.executor, lambda: all(
+            p.get_subscription_count() >= 2 for p in lengths + sigmas))
+        truth = K.lengths(CDPR4, K.Pose(np.array([9.0, 11.0, 4.0])))
+        for k in range(40):
+            for i in range(4):
+                stamp = 500.0 + 0.01 * k
+                header = JointState().header
+                header.stamp.sec, header.stamp.nanosec = 500, int(round(0.01 * k * 1e9))
+                sigmas[i].publish(JointState(header=header, position=[1e-3]))
+                lengths[i].publish(JointState(header=header, position=[float(truth[i])],
+                                              velocity=[0.0]))
+            ros.executor.spin_once(timeout_sec=0.0)
+        status = DiagnosticStatus(name='/winch2/winch_estimator: cable length',
+                                  level=DiagnosticStatus.WARN, message='sensor 3 dead',
+                                  values=[KeyValue(key='state', value='tracking')])
+        diag.publish(DiagnosticArray(status=[status]))
+        assert spin_until(ros.executor, lambda: watch.view.position is not None
+                          and watch.view.winches[1].level == 'WARN')
+        assert stamp > 500
+        text = render(watch.view)
+        assert f'{truth[0]:.4f}' in text and '1.00' in text       # length, sigma in mm
+        assert 'platform: x 9.0000 y 11.0000 z 4.0000' in text
+        assert 'winch2: sensor 3 dead' in text
+        assert 'tracking' in text
+
+
+def test_watch_command_once_without_a_robot_running(tmp_path):
+    import os
+    import subprocess
+    import sys
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    result = subprocess.run([sys.executable, '-m', 'cable_vernier.cli', 'watch', '--once',
+                             '--duration', '0.5', '--robot', 'cdpr8_6dof'],
+                            capture_output=True, text=True, env=env, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert 'platform: no pose yet' in result.stdout
+    assert result.stdout.count('winch') >= 8
