@@ -26,8 +26,10 @@ def test_kinematics_lengths_are_distances_to_the_corners():
 def test_demo_json_reports_every_winch(tmp_path):
     plot = tmp_path / 'errors.png'
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', MPLBACKEND='Agg')
+    # (a fault on the one winch: relayed, never flagged, one cable gives no pose)
     result = subprocess.run([sys.executable, '-m', 'cable_vernier.cli', 'demo', '--winches',
                              '1', '--duration', '3', '--init-velocity', '8', '--json',
+                             '--fault', 'winch1:offset=0.02', '--fault-at', '1',
                              '--plot', str(plot)], capture_output=True, text=True, env=env,
                             timeout=120)
     assert result.returncode == 0, result.stderr[-2000:]
@@ -39,14 +41,26 @@ def test_demo_json_reports_every_winch(tmp_path):
     assert winch['samples'] > 100
     assert 0 < winch['rms'] <= winch['max'] < 0.1
     assert winch['encoder_only_max'] > 0
+    # the schema of the robot figures; the winch's own errors are its estimator's
+    assert set(data['platform']) >= {'position_rms', 'position_max', 'orientation_rms'}
+    assert data['platform']['position_rms'] is None          # one cable: no pose
+    [fault] = data['faults']
+    assert fault == {'winch': 'winch1', 'kind': 'offset', 'value': 0.02, 'injected_at': 1.0,
+                     'flagged_at': None, 'named': False}
+    assert data['false_flags'] == 0
     assert Path(plot).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert '%' in result.stderr          # the progress bar
 
 
-def test_demo_refuses_more_winches_than_corners():
+def test_demo_refuses_more_winches_than_the_robot_has_and_a_bad_fault():
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     result = subprocess.run([sys.executable, '-m', 'cable_vernier.cli', 'demo', '--winches',
                              '5'], capture_output=True, text=True, env=env, timeout=60)
     assert result.returncode == 2
-    assert result.stderr.strip() == ('cable-vernier: error: --winches: the frame has 4 top '
-                                     'corners (got 5)')
+    assert result.stderr.strip() == ('cable-vernier: error: --winches: the robot cdpr4 has 4 '
+                                     'winches (got 5)')
+    for fault, words in (('winch9:offset=0.02', "no winch 'winch9'"),
+                         ('winch1:drift=1', 'must be WINCH:offset=M')):
+        result = subprocess.run([sys.executable, '-m', 'cable_vernier.cli', 'demo', '--fault',
+                                 fault], capture_output=True, text=True, env=env, timeout=60)
+        assert result.returncode == 2 and words in result.stderr, result.stderr
