@@ -99,6 +99,7 @@ class DemoOptions:
     via: str = 'ros'                # 'ros': winch_sim topics; 'can': through can_bridge
     robot: str = 'cdpr4'            # robot description (config/robots/)
     strain_prior: bool = True       # the estimators follow the monitor's predicted strain
+    length_prior: bool = True       # the monitor offers predicted lengths to identification
     fault: Fault | None = None
 
 
@@ -268,7 +269,10 @@ def demo_spec(options: DemoOptions, lengths: np.ndarray, names: list[str],
                        # What an integrator knows of the drum: the cable on it at length 0
                        # and the path to the mast (the simulator's defaults), so the layer
                        # changes are predicted.
-                       'estimator.coiled_at_zero': 62.0, 'estimator.path_length': 16.0},
+                       'estimator.coiled_at_zero': 62.0, 'estimator.path_length': 16.0,
+                       # the monitor's length priors (sigma of millimetres) start tracking,
+                       # published once the events confirm them (doc/robot.md)
+                       'estimator.prior_track_sigma': 0.01 if options.length_prior else 0.0},
             sim={'cable_name': f'cable{i + 1}', 'rate': options.rate,
                  'sim.initial_length': float(round(lengths[i], 4)),
                  'sim.seed': options.seed + i + 1,
@@ -339,6 +343,10 @@ def platform_statistics(robot: RobotDescription, records: list[WinchRecord],
     base = min(ns[0] for ns, _ in series)
     position, rotation, stamps = [], [], []
     truth_pose = None
+    # How far the true cables are from holding one rigid platform: millimetres when the
+    # drives follow the path; more when the process fell behind its inputs (the drives
+    # stop on a late command), and then the platform figures say little.
+    true_residual = 0.0
     for stamp, p, r in poses:
         if stamp < since_ns or (until_ns is not None and stamp >= until_ns):
             continue
@@ -349,6 +357,7 @@ def platform_statistics(robot: RobotDescription, records: list[WinchRecord],
         if not fk.determined:
             continue
         truth_pose = fk.pose
+        true_residual = max(true_residual, float(np.max(np.abs(fk.residuals))))
         position.append(np.linalg.norm(p - fk.pose.position))
         rotation.append(np.linalg.norm(kinematics.rotation_vector(r @ fk.pose.orientation.T)))
         stamps.append(stamp)
@@ -359,7 +368,7 @@ def platform_statistics(robot: RobotDescription, records: list[WinchRecord],
     return {'position_rms': float(np.sqrt(np.mean(position ** 2))),
             'position_max': float(np.max(position)),
             'orientation_rms': float(np.sqrt(np.mean(rotation ** 2))),
-            'samples': len(position),
+            'samples': len(position), 'true_residual_max': true_residual,
             'times': (np.array(stamps) - since_ns) * 1e-9, 'position_error': position}
 
 
@@ -406,7 +415,8 @@ def run_demo(options: DemoOptions, progress: Progress | None = None) -> dict[str
         driver = DemoDriver(records, options, radius, trajectory, context=context)
         monitor = MonitorNode(context=context, parameter_overrides=[
             Parameter('robot', value=options.robot),
-            Parameter('publish_strain_prior', value=options.strain_prior)],
+            Parameter('publish_strain_prior', value=options.strain_prior),
+            Parameter('publish_length_prior', value=options.length_prior)],
             robot_description=robot, record=True, start_parameter_services=False)
         robot_sim = RobotSimNode(robot, stiffness_error, driver.platform, context=context,
                                  start_parameter_services=False)

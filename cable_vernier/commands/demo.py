@@ -30,6 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         'length from --fault-at on')
     parser.add_argument('--no-strain-prior', action='store_true',
                         help="the estimators do not follow the monitor's predicted strain")
+    parser.add_argument('--no-length-prior', action='store_true',
+                        help='the monitor offers no predicted length to the winches still '
+                        'identifying')
     parser.add_argument('--fault-at', type=positive_float_arg, default=20.0, metavar='S',
                         help='seconds of tracking when the fault starts (default 20)')
     parser.add_argument('--duration', type=positive_float_arg, default=45.0, metavar='S',
@@ -90,7 +93,8 @@ def run(args: argparse.Namespace) -> int:
     options = DemoOptions(winches=args.winches, duration=args.duration, rate=args.rate,
                           init_velocity=args.init_velocity, seed=args.seed, via=args.via,
                           robot=args.robot, fault=fault,
-                          strain_prior=not args.no_strain_prior)
+                          strain_prior=not args.no_strain_prior,
+                          length_prior=not args.no_length_prior)
     robot = demo_robot(options)           # the errors of --robot, --winches, --fault first
     result = run_demo(options)
     if args.plot:
@@ -100,7 +104,8 @@ def run(args: argparse.Namespace) -> int:
             'worst_normalized_residual', 'init_message')
     winches = [{k: w.get(k) for k in keys} for w in result['winches']]
     platform = {k: result['platform'].get(k) for k in
-                ('position_rms', 'position_max', 'orientation_rms', 'samples')}
+                ('position_rms', 'position_max', 'orientation_rms', 'samples',
+                 'true_residual_max')}
     if args.json:
         print_json({'winches': winches, 'platform': platform, 'faults': result['faults'],
                     'false_flags': result['false_flags'], 'robot': result['robot'],

@@ -9,7 +9,11 @@ a length when it changed by SIGMA_CHANGE since the last one published or SIGMA_P
 stamps passed, so that a robot of many winches does not double its messages), ``vernier_events``
 (Float64MultiArray, see EVENT_FIELDS) and ``/diagnostics``. Subscribes ``strain_prior``
 (JointState: position [strain], effort [its sigma], stamped; cdpr_monitor's prediction from
-the platform statics): the length follows it between events. Services ``~/auto_init`` and
+the platform statics): the length follows it between events; and ``length_prior``
+(JointState: position [length], effort [sigma], stamped; cdpr_monitor's prediction from
+the other cables): while the length is not known, the first one since the last ~/reset or
+~/auto_init becomes the identification's prior (the warm-start path: published only once
+the events confirm it). Services ``~/auto_init`` and
 ``~/reset`` (std_srvs/Trigger); parameter ``initial_length`` sets the length by hand. All
 timing uses the node clock (use_sim_time).
 
@@ -92,7 +96,8 @@ class EstimatorNode(Node):
         self.estimator = self.pipeline.estimator
         self.counters = self.pipeline.counters
         self.counters.update({'lengths_published': 0, 'strain_priors': 0,
-                              'bad_strain_priors': 0, 'state_file_errors': 0,
+                              'bad_strain_priors': 0, 'length_priors_used': 0,
+                              'bad_length_priors': 0, 'state_file_errors': 0,
                               'internal_errors': 0})
         self.last_internal_error = ''
         self.reported_reason = ''
@@ -125,6 +130,9 @@ class EstimatorNode(Node):
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, qos)
         self.create_subscription(Image, 'color_readings', self.on_color_readings, qos)
         self.create_subscription(JointState, 'strain_prior', self.on_strain_prior, 10)
+        self.create_subscription(JointState, 'length_prior', self.on_length_prior, 10)
+        self.length_prior_taken = False
+        self.recent_angles: deque = deque(maxlen=512)    # (stamp, angle) of the inputs used
         # Its own group: while the coroutine waits, the default (mutually exclusive) group
         # stays free for the subscriptions and timers that drive it to completion.
         self.create_service(Trigger, '~/auto_init', self.on_auto_init,
@@ -173,6 +181,28 @@ class EstimatorNode(Node):
             self.counters['strain_priors'] += 1
         else:
             self.counters['bad_strain_priors'] += 1
+
+    def on_length_prior(self, msg: JointState) -> None:
+        """One prior per identification: a wrong one costs one confirmation, not a loop."""
+        if self.length_prior_taken or self.known_length() is not None:
+            return
+        if not msg.position or not msg.effort or not self.recent_angles:
+            self.counters['bad_length_priors'] += 1
+            return
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        angle = None
+        for t, a in reversed(self.recent_angles):     # the drum angle at the prior's stamp
+            if t <= stamp:
+                angle = a
+                break
+        if angle is None:
+            self.counters['bad_length_priors'] += 1
+            return
+        self.length_prior_taken = True
+        self.counters['length_priors_used'] += 1
+        self.estimator.set_prior(float(msg.position[0]), float(msg.effort[0]), angle)
+        self.get_logger().info(f'length prior from the robot: {msg.position[0]:.4f} m '
+                               f'(sigma {msg.effort[0] * 1000:.1f} mm)')
 
     def internal_error(self, exc: Exception) -> None:
         """A bug below must not take the node (and the robot's length) down: count, log,
@@ -246,6 +276,7 @@ class EstimatorNode(Node):
                 self.get_logger().warn(f'bad input: {pipeline.last_reason}')
         if pipeline.last_stamp is not None and pipeline.last_stamp != self.seen_stamp:
             self.seen_stamp = pipeline.last_stamp
+            self.recent_angles.append((pipeline.last_stamp, pipeline.last_angle))
             auto = self.auto
             if auto is not None:
                 self.last_encoder_time = auto.last_used = self.now()
@@ -313,6 +344,7 @@ class EstimatorNode(Node):
             response.message = (f'already initialized: length {known:.4f} m (call ~/reset '
                                 'first to identify it again)')
             return response
+        self.length_prior_taken = False
         sign = -1.0 if self.p['auto_init.direction'] == 'coil' else 1.0
         try:
             self.auto = auto = AutoInit(
@@ -460,6 +492,7 @@ class EstimatorNode(Node):
         if self.auto is not None:
             self.finish_auto_init(False, 'aborted by ~/reset')
         self.pipeline.reset()
+        self.length_prior_taken = False
         self.last_internal_error = ''
         self.save_state(force=True)
         response.success = True

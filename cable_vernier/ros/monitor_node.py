@@ -16,6 +16,9 @@ different winches are matched by stamp, not by arrival (``core.robot.monitor``).
   used (m);
 - ``/<winch>/strain_prior`` (sensor_msgs/JointState): name [winch], position [strain
   predicted from statics], effort [its sigma], every ``strain_period`` s of stamps;
+- ``/<winch>/length_prior`` (sensor_msgs/JointState): for a winch without a length while
+  the others fix the pose (consistently): name [winch], position [its predicted length],
+  effort [its sigma], every ``length_prior_period`` s of stamps;
 - ``/diagnostics``: status ``cdpr_monitor: consistency``, ERROR while the cables are flagged
   inconsistent (the message names the winch where the redundancy allows it), WARN when the
   pose is not determined or cannot be tested, OK otherwise.
@@ -61,6 +64,11 @@ NODE_SPECS = [
               'strain predictions', 0.0, 60.0, True),
     ParamSpec('publish_strain_prior', True, '', 'publish /<winch>/strain_prior (the '
               'estimators follow it between events)', read_only=True),
+    ParamSpec('publish_length_prior', True, '', 'publish /<winch>/length_prior for the '
+              'winches without a length once the others fix the pose (a prior for their '
+              'identification)', read_only=True),
+    ParamSpec('length_prior_period', 1.0, 's', 'stamp interval between two length priors '
+              'of one winch', 0.0, 3600.0, True),
     ParamSpec('diagnostics_period', 1.0, 's', 'period of /diagnostics', 0.01, 3600.0, True),
     ParamSpec('queue_depth', 1000, '', 'depth of the length subscriptions', 1, 100000, True),
 ]
@@ -88,13 +96,16 @@ class MonitorNode(Node):
             alpha=self.p['alpha'], persistence=self.p['persistence'],
             release=self.p['release'], max_age=self.p['max_age'], max_gap=self.p['max_gap'],
             period=self.p['period'], strain_period=self.p['strain_period']))
-        self.counters = {'lengths': 0, 'sigmas': 0, 'without_sigma': 0, 'poses': 0}
+        self.counters = {'lengths': 0, 'sigmas': 0, 'without_sigma': 0, 'poses': 0,
+                         'length_priors': 0}
         self.sigmas: list[float | None] = [None for _ in self.robot.cables]
         self.winch_status: dict[str, tuple[int, str]] = {}
         self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, 'platform_pose', 100)
         self.residual_pub = self.create_publisher(JointState, 'platform_residuals', 100)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.strain_pubs = []
+        self.prior_pubs = []
+        self.prior_sent: dict[int, float] = {}     # winch -> stamp of its last length prior
         depth = self.p['queue_depth']
         for i, name in enumerate(self.robot.names):
             self.create_subscription(JointState, f'/{name}/cable_length_sigma',
@@ -103,6 +114,8 @@ class MonitorNode(Node):
                                      self.on_length(i), depth)
             self.strain_pubs.append(self.create_publisher(JointState, f'/{name}/strain_prior',
                                                           10))
+            self.prior_pubs.append(self.create_publisher(JointState, f'/{name}/length_prior',
+                                                         10))
         self.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, 100)
         self.create_timer(self.p['diagnostics_period'], self.publish_diagnostics)
 
@@ -179,6 +192,18 @@ class MonitorNode(Node):
         res.velocity = [float(s.test.normalized.get(i, 0.0)) for i in s.fk.used]
         res.effort = [float(v) for v in s.fk.sigmas]
         self.residual_pub.publish(res)
+        if self.p['publish_length_prior']:
+            for i, (length, sigma) in s.predicted.items():
+                if s.stamp - self.prior_sent.get(i, -1e18) < self.p['length_prior_period']:
+                    continue
+                self.prior_sent[i] = s.stamp
+                prior = JointState()
+                prior.header = msg.header
+                prior.name = [names[i]]
+                prior.position = [length]
+                prior.effort = [sigma]
+                self.prior_pubs[i].publish(prior)
+                self.counters['length_priors'] += 1
         if s.strains is not None and self.p['publish_strain_prior']:
             for i, pub in enumerate(self.strain_pubs):
                 strain = JointState()

@@ -43,6 +43,8 @@ class Solution:
     raised: bool = False          # the flag was raised at this solve
     strains: np.ndarray | None = None        # predicted, when computed at this solve
     strain_sigmas: np.ndarray | None = None
+    # cable -> (length, sigma) predicted at the pose, for the cables without a length
+    predicted: dict[int, tuple[float, float]] = field(default_factory=dict)
 
 
 @dataclass
@@ -148,5 +150,21 @@ class RobotMonitor:
             if e is not None and var is not None:
                 self.strains, self.strain_sigmas = e, np.sqrt(var)
                 solution.strains, solution.strain_sigmas = self.strains, self.strain_sigmas
+        missing = [i for i in range(len(robot.cables)) if i not in fk.used]
+        if missing and fk.determined and test.consistent and not self.watch.flagged:
+            solution.predicted = self.predict(fk, missing)
         self.last = solution
         return solution
+
+    def predict(self, fk: kinematics.ForwardResult, cables: list[int]
+                ) -> dict[int, tuple[float, float]]:
+        """The lengths of ``cables`` at the pose, each with its sigma: the pose's covariance
+        through the cable's Jacobian row, and the geometry's."""
+        robot = self.robot
+        lengths = kinematics.lengths(robot, fk.pose)
+        j = kinematics.jacobian(robot, fk.pose)
+        out = {}
+        for i in cables:
+            var = float(j[i] @ fk.covariance @ j[i]) + robot.geometry_sigma ** 2
+            out[i] = (float(lengths[i]), math.sqrt(var))
+        return out
