@@ -3,7 +3,6 @@ and a wrong one never becomes a published length (the warm-start path)."""
 from cable_vernier.config_file import load_config
 from cable_vernier.core.estimator import EstimatorParams, LengthEstimator
 from cable_vernier.core.simulator import SimScenario, WinchSimulator
-import numpy as np
 import pytest
 
 CONFIG = load_config('paper29')
