@@ -120,6 +120,29 @@ class WinchRecord:
     blend_from: float | None = None
 
 
+def cable_target(trajectory: Trajectory, anchor: np.ndarray, attachment: np.ndarray,
+                 t: float, blend: float, blend_from: float | None) -> float:
+    """The cable length the controller wants at tracking time t: the path's, blended in
+    over ``blend`` s from ``blend_from`` (where auto-init left the cable)."""
+    path = float(trajectory.lengths(t, anchor[None], attachment[None])[0])
+    start = float(trajectory.lengths(0.0, anchor[None], attachment[None])[0])
+    w = max(0.0, 1.0 - t / blend)
+    w = w * w * (3 - 2 * w)      # smooth
+    return path + w * ((blend_from if blend_from is not None else start) - start)
+
+
+def cable_speed(trajectory: Trajectory, anchor: np.ndarray, attachment: np.ndarray, t: float,
+                blend: float, blend_from: float | None, true_length: float, gain: float,
+                dt: float = 0.02) -> float:
+    """The cable speed commanded at t: feed-forward on the target's rate plus ``gain``
+    times the error of the true length (a perfect position loop)."""
+    target = cable_target(trajectory, anchor, attachment, t, blend, blend_from)
+    rate = (cable_target(trajectory, anchor, attachment, t + dt, blend, blend_from)
+            - cable_target(trajectory, anchor, attachment, t - dt, blend, blend_from)) \
+        / (2 * dt) if t > dt else 0.0
+    return rate + gain * (target - true_length)
+
+
 class DemoDriver(Node):
     """Calls the services, commands the drums along the trajectory, records the data."""
 
@@ -176,26 +199,15 @@ class DemoDriver(Node):
         for r in self.records:
             r.blend_from = r.true_now
 
-    def target(self, r: WinchRecord, t: float) -> float:
-        """The cable length the controller wants at tracking time t (blended in)."""
-        path = float(self.trajectory.lengths(t, r.anchor[None], r.attachment[None])[0])
-        start = float(self.trajectory.lengths(0.0, r.anchor[None], r.attachment[None])[0])
-        w = max(0.0, 1.0 - t / self.options.blend)
-        w = w * w * (3 - 2 * w)      # smooth
-        return path + w * ((r.blend_from if r.blend_from is not None else start) - start)
-
     def control(self) -> None:
         if self.tracking_since is None:
             return
         t = self.now() - self.tracking_since
-        dt = 0.02
         for r in self.records:
             if r.true_now is None:
                 continue
-            target = self.target(r, t)
-            rate = (self.target(r, t + dt) - self.target(r, t - dt)) / (2 * dt) if t > dt \
-                else 0.0
-            speed = rate + self.options.gain * (target - r.true_now)
+            speed = cable_speed(self.trajectory, r.anchor, r.attachment, t, self.options.blend,
+                                r.blend_from, r.true_now, self.options.gain)
             self.commands[r.name].publish(Float64(data=speed / self.radius))
 
     def stop_all(self) -> None:

@@ -450,7 +450,13 @@ class LengthEstimator(Readout):
         if wrong is not None:
             # Then go on as without geometry (the node's default).
             self._drop_layer_geometry(wrong, t)
-        self._select_track(t)
+        if self.strain_prior.seeded and not self.evidence.left:
+            # The robot predicts the strain: its e L on the events is known, not to be
+            # inferred from them (a static strain looks to the plain model like a length).
+            if self._active is not self._tracks[1]:
+                self._switch(self._tracks[1], t, 'strain predicted by the robot')
+        else:
+            self._select_track(t)
         best, L, res, gate, ok = results[self._active.name]
         mark = marks[best]
         rho_event = rhos[best] + self._active.e * L

@@ -12,7 +12,10 @@ its relative uncertainty sigma_p / e_p times the change, squared), t_ref moving 
 so that the events' innovations hold only what the prediction missed. The strain track
 (``kalman``: events see rho - e L) starts at e = e_p with var(e) = sigma_p^2 instead of
 0 and strain_sigma^2 (or takes e_p at the first event after the predictions began, its
-length as it is), and its e follows e_p's changes; the events then refine it. e_p
+length as it is), and its e follows e_p's changes; the events then refine it. Once seeded,
+the strain track gives the length (``LengthEstimator._track_event``): a static strain
+shifts every event by e L alike, which the plain model takes for the length (a bias of
+millimetres the events cannot show), while the prediction tells it. e_p
 between its samples is interpolated, beyond the newest held (the prediction comes a
 little late).
 """

@@ -1,0 +1,226 @@
+"""Benchmark: the demo's robot in lockstep, without ROS, over several seeds: cable errors
+with the stretch from statics, the platform pose error, a fault flagged, false flags, and
+the identification travel with and without kinematic priors.
+
+The same core classes as the live demo's nodes (WinchSimulator, LengthEstimator,
+RobotMonitor, PlatformSimulation) and the same control law (``app.demo.cable_speed``),
+stepped together at 100 Hz of simulated time, so the figures do not depend on how busy the
+machine is (the live demo, one Python process, falls behind its inputs on a loaded
+machine). What differs from the live demo: every winch is stamped at the same instants,
+the estimators' sigma goes with every length, the priors reach the estimators one step
+later, auto-init is the node's drive-until-identified loop (no stall checks).
+
+    python bench/bench_robot.py [--robot cdpr4] [--seeds 1,2,3] [--duration 45]
+                                [--fault winch3:offset=0.02] [--fault-at 20]
+                                [--no-strain-prior] [--no-length-prior]
+
+Prints one JSON object: per seed the demo's JSON (winches, platform, faults, false_flags),
+and a summary.
+"""
+import argparse
+import json
+import math
+import os
+import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
+
+import numpy as np  # noqa: E402
+
+from cable_vernier.app.demo import cable_speed, parse_fault, STIFFNESS_ERROR  # noqa: E402
+from cable_vernier.config_file import load_config, load_robot  # noqa: E402
+from cable_vernier.core.estimator import EstimatorParams, LengthEstimator  # noqa: E402
+from cable_vernier.core.kinematics import Trajectory  # noqa: E402
+from cable_vernier.core.robot import kinematics as K  # noqa: E402
+from cable_vernier.core.robot.monitor import RobotMonitor  # noqa: E402
+from cable_vernier.core.robot.simulation import PlatformSimulation  # noqa: E402
+from cable_vernier.core.simulator import SimScenario, WinchSimulator  # noqa: E402
+
+RATE = 100.0
+BLEND = 6.0
+GAIN = 2.0
+RADIUS_ERROR = [0.004, -0.003, 0.002, -0.005]
+
+
+def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=True,
+        init_velocity=4.0, init_timeout=40.0, max_travel=30.0):
+    robot = load_robot(robot_name)
+    config = load_config('paper29')
+    n = len(robot.cables)
+    exits, attach = robot.exits, robot.attachments
+    path = Trajectory.around(robot.home, period=40.0)
+    start = path.lengths(0.0, exits, attach)
+    plat = PlatformSimulation(robot, [STIFFNESS_ERROR[i % 8] for i in range(n)])
+    e0 = plat.update(K.Pose(path.position(0.0)))
+    sims = [WinchSimulator(config, SimScenario.from_mapping({
+        'initial_length': float(round(start[i], 4)), 'rate': RATE,
+        'drum': {'radius_error': RADIUS_ERROR[i % 4]},
+        'sensors': {'miss': 0.02, 'jitter': 0.002}, 'strain': {'static': float(e0[i])}},
+        config), seed=seed + i + 1) for i in range(n)]
+    params = EstimatorParams(coiled_at_zero=62.0, path_length=16.0,
+                             prior_track_sigma=0.01 if length_prior else 0.0)
+    ests = [LengthEstimator(config, params) for _ in range(n)]
+    monitor = RobotMonitor(robot)
+    radius = float(config.drum.radius)
+    dt = 1.0 / RATE
+    t = 0.0
+    known = [False] * n
+    init_start = [s.rho for s in sims]
+    init_travel = [None] * n
+    init_done = [False] * n
+    prior_taken = [False] * n
+    order = []
+    truth_log, est_log = [], {i: [] for i in range(n)}
+    log = {'raised': [], 'named': [], 'poses': []}
+    last_angle = [0.0] * n
+    sign = [-1.0 if start[i] > 12.0 else 1.0 for i in range(n)]
+    phase, track0 = 'init', None
+    blend_from = None
+    last_strain = -math.inf
+    while True:
+        if phase == 'init':
+            if all(init_done) or t > init_timeout:
+                phase, track0 = 'track', t
+                blend_from = [s.rho for s in sims]
+        elif t - track0 >= duration:
+            break
+        tt = None if track0 is None else t - track0
+        t += dt
+        if tt is not None and tt >= 0 and t - last_strain >= 0.1:     # robot_sim at 10 Hz
+            last_strain = t
+            strains = plat.update(K.Pose(path.position(tt)))
+            for i, s in enumerate(sims):
+                s.strain_input = float(strains[i])
+        lengths = np.full(n, math.nan)
+        for i, (sim, est) in enumerate(zip(sims, ests)):
+            if phase == 'init':
+                command = 0.0 if init_done[i] else sign[i] * init_velocity
+            else:
+                command = cable_speed(path, exits[i], attach[i], tt, BLEND, blend_from[i],
+                                      sim.rho, GAIN) / radius
+            sample = sim.step(dt, command)
+            last_angle[i] = sample.angle
+            out = est.on_encoder(sample.stamp, sample.angle)
+            est.on_colours(sample.stamp, sample.rgb)
+            if out is not None:
+                if phase == 'init' and not init_done[i]:
+                    init_done[i] = True
+                    init_travel[i] = abs(sim.rho - init_start[i])
+                    order.append(i)
+                known[i] = True
+                if phase == 'track':
+                    est_log[i].append((tt, out.length - sample.true_length))
+                value = out.length + (fault.error(tt) if fault is not None and tt is not None
+                                      and robot.names[i] == fault.winch else 0.0)
+                solution = monitor.add(i, sample.stamp, value, out.sigma)
+                if solution is not None:
+                    handle(solution, monitor, ests, last_angle, robot, strain_prior,
+                           length_prior, prior_taken, known, log, tt)
+            elif phase == 'init' and not init_done[i] and \
+                    abs(sim.rho - init_start[i]) > max_travel:
+                init_done[i] = True
+            lengths[i] = sample.true_length
+        if phase == 'track':
+            truth_log.append((tt, lengths.copy()))
+    return summarize(robot, est_log, truth_log, log, fault, init_travel, order)
+
+
+def handle(solution, monitor, ests, last_angle, robot, strain_prior, length_prior,
+           prior_taken, known, log, tt):
+    """What the monitor node and the estimator nodes do with one solution."""
+    watch = monitor.watch
+    if tt is not None:
+        if solution.raised:
+            log['raised'].append(tt)
+        if watch.flagged and watch.named is not None:
+            log['named'].append((tt, robot.names[watch.named]))
+        if solution.fk.determined:
+            log['poses'].append((tt, solution.fk.pose.position, solution.fk.pose.orientation,
+                                 solution.test.normalized))
+    if strain_prior and solution.strains is not None:
+        for i, est in enumerate(ests):
+            est.set_strain_prior(solution.stamp, solution.strains[i], solution.strain_sigmas[i])
+    if length_prior:
+        for i, (length, sigma) in solution.predicted.items():
+            if not prior_taken[i] and not known[i]:
+                prior_taken[i] = True
+                ests[i].set_prior(length, sigma, last_angle[i])
+
+
+def summarize(robot, est_log, truth_log, log, fault, init_travel, order):
+    winches = []
+    for i, name in enumerate(robot.names):
+        errors = np.array([e for _, e in est_log[i]])
+        winches.append({'name': name, 'initialized': init_travel[i] is not None,
+                        'init_travel': init_travel[i],
+                        'rms': float(np.sqrt(np.mean(errors ** 2))) if errors.size else None,
+                        'max': float(np.max(np.abs(errors))) if errors.size else None,
+                        'samples': int(errors.size)})
+    truth_t = np.array([tt for tt, _ in truth_log])
+    truth_l = np.array([lengths for _, lengths in truth_log])
+    position, rotation, worst = [], [], 0.0
+    pose = None
+    for tt, p, r, normalized in log['poses']:
+        if tt < BLEND or (fault is not None and tt >= fault.at):
+            continue
+        k = int(np.searchsorted(truth_t, tt - 1e-9))
+        if k >= len(truth_t):
+            continue
+        fk = K.forward(robot, truth_l[k], np.full(len(robot.cables), 1e-3), start=pose)
+        pose = fk.pose
+        position.append(np.linalg.norm(p - fk.pose.position))
+        rotation.append(np.linalg.norm(K.rotation_vector(r @ fk.pose.orientation.T)))
+        worst = max([worst] + [abs(v) for v in normalized.values()])
+    position, rotation = np.array(position), np.array(rotation)
+    platform = {'position_rms': float(np.sqrt(np.mean(position ** 2))) if position.size
+                else None,
+                'position_max': float(position.max()) if position.size else None,
+                'orientation_rms': float(np.sqrt(np.mean(rotation ** 2))) if rotation.size
+                else None, 'worst_normalized_residual': worst}
+    raised = [tt for tt in log['raised'] if tt >= BLEND]
+    faults = []
+    if fault is not None:
+        after = [tt for tt in raised if tt >= fault.at]
+        faults.append({'winch': fault.winch, 'kind': fault.kind, 'value': fault.value,
+                       'injected_at': fault.at, 'flagged_at': after[0] if after else None,
+                       'named': any(name == fault.winch for tt, name in log['named']
+                                    if tt >= fault.at)})
+        raised = [tt for tt in raised if tt < fault.at]
+    last = [init_travel[i] for i in order[-max(1, len(order) // 2):]]
+    return {'winches': winches, 'platform': platform, 'faults': faults,
+            'false_flags': len(raised),
+            'identified_last_mean_travel': float(np.mean(last)) if last else None}
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument('--robot', default='cdpr4')
+    parser.add_argument('--seeds', default='1,2,3')
+    parser.add_argument('--duration', type=float, default=45.0)
+    parser.add_argument('--fault', default=None)
+    parser.add_argument('--fault-at', type=float, default=20.0)
+    parser.add_argument('--no-strain-prior', action='store_true')
+    parser.add_argument('--no-length-prior', action='store_true')
+    args = parser.parse_args()
+    fault = parse_fault(args.fault, args.fault_at) if args.fault else None
+    runs = {}
+    for seed in [int(s) for s in args.seeds.split(',')]:
+        runs[seed] = run(args.robot, seed, args.duration, fault, not args.no_strain_prior,
+                         not args.no_length_prior)
+        print(f'seed {seed} done', file=sys.stderr)
+    cable_max = [w['max'] for r in runs.values() for w in r['winches'] if w['max'] is not None]
+    cable_rms = [w['rms'] for r in runs.values() for w in r['winches'] if w['rms'] is not None]
+    summary = {'max_cable_error_max': max(cable_max), 'cable_rms_max': max(cable_rms),
+               'position_rms': [r['platform']['position_rms'] for r in runs.values()],
+               'orientation_rms': [r['platform']['orientation_rms'] for r in runs.values()],
+               'false_flags': sum(r['false_flags'] for r in runs.values()),
+               'flagged_at': [f['flagged_at'] for r in runs.values() for f in r['faults']],
+               'named': [f['named'] for r in runs.values() for f in r['faults']],
+               'identified_last_mean_travel': [r['identified_last_mean_travel']
+                                               for r in runs.values()]}
+    print(json.dumps({'options': vars(args), 'summary': summary, 'runs': runs}, indent=1,
+                     default=float))
+
+
+if __name__ == '__main__':
+    main()
