@@ -13,6 +13,11 @@ later, auto-init is the node's drive-until-identified loop (no stall checks).
     python bench/bench_robot.py [--robot cdpr4] [--seeds 1,2,3] [--duration 45]
                                 [--fault winch3:offset=0.02] [--fault-at 20]
                                 [--no-strain-prior] [--no-length-prior]
+                                [--reset winch2:20] [--prior-error M]
+
+``--reset``: a winch forgets its length while the platform moves and identifies it again
+(with the other cables fixing the pose, the monitor offers its predicted length); the
+travel it needed and the error of its first length are reported.
 
 Prints one JSON object: per seed the demo's JSON (winches, platform, faults, false_flags),
 and a summary.
@@ -43,7 +48,10 @@ RADIUS_ERROR = [0.004, -0.003, 0.002, -0.005]
 
 
 def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=True,
-        init_velocity=4.0, init_timeout=40.0, max_travel=30.0):
+        init_velocity=4.0, init_timeout=40.0, max_travel=30.0, reset=None, prior_error=0.0):
+    """``reset`` (winch, s of tracking): that winch's estimator forgets its length then
+    and identifies it again while the platform moves; ``prior_error`` m is added to every
+    length prior (a wrong prior on purpose)."""
     robot = load_robot(robot_name)
     config = load_config('paper29')
     n = len(robot.cables)
@@ -73,6 +81,8 @@ def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=
     truth_log, est_log = [], {i: [] for i in range(n)}
     log = {'raised': [], 'named': [], 'poses': []}
     last_angle = [0.0] * n
+    reset_index = robot.names.index(reset[0]) if reset is not None else None
+    reidentified = {'travel': None, 'error': None, 'travel_so_far': 0.0, 'active': False}
     sign = [-1.0 if start[i] > 12.0 else 1.0 for i in range(n)]
     phase, track0 = 'init', None
     blend_from = None
@@ -85,6 +95,11 @@ def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=
         elif t - track0 >= duration:
             break
         tt = None if track0 is None else t - track0
+        if reset is not None and tt is not None and not reidentified['active'] \
+                and reidentified['travel'] is None and tt >= reset[1]:
+            ests[reset_index].reset()
+            known[reset_index] = prior_taken[reset_index] = False
+            reidentified['active'] = True
         t += dt
         if tt is not None and tt >= 0 and t - last_strain >= 0.1:     # robot_sim at 10 Hz
             last_strain = t
@@ -98,8 +113,11 @@ def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=
             else:
                 command = cable_speed(path, exits[i], attach[i], tt, BLEND, blend_from[i],
                                       sim.rho, GAIN) / radius
+            before = sim.rho
             sample = sim.step(dt, command)
             last_angle[i] = sample.angle
+            if i == reset_index and reidentified['active']:
+                reidentified['travel_so_far'] += abs(sim.rho - before)
             out = est.on_encoder(sample.stamp, sample.angle)
             est.on_colours(sample.stamp, sample.rgb)
             if out is not None:
@@ -108,6 +126,9 @@ def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=
                     init_travel[i] = abs(sim.rho - init_start[i])
                     order.append(i)
                 known[i] = True
+                if i == reset_index and reidentified['active']:
+                    reidentified.update(active=False, travel=reidentified['travel_so_far'],
+                                        error=out.length - sample.true_length)
                 if phase == 'track':
                     est_log[i].append((tt, out.length - sample.true_length))
                 value = out.length + (fault.error(tt) if fault is not None and tt is not None
@@ -115,18 +136,24 @@ def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=
                 solution = monitor.add(i, sample.stamp, value, out.sigma)
                 if solution is not None:
                     handle(solution, monitor, ests, last_angle, robot, strain_prior,
-                           length_prior, prior_taken, known, log, tt)
+                           length_prior, prior_taken, known, log, tt, prior_error)
             elif phase == 'init' and not init_done[i] and \
                     abs(sim.rho - init_start[i]) > max_travel:
                 init_done[i] = True
             lengths[i] = sample.true_length
         if phase == 'track':
             truth_log.append((tt, lengths.copy()))
-    return summarize(robot, est_log, truth_log, log, fault, init_travel, order)
+    result = summarize(robot, est_log, truth_log, log, fault, init_travel, order)
+    if reset is not None:
+        result['reidentified'] = {'winch': reset[0], 'at': reset[1],
+                                  'travel': reidentified['travel'],
+                                  'error': reidentified['error'],
+                                  'prior_error': prior_error}
+    return result
 
 
 def handle(solution, monitor, ests, last_angle, robot, strain_prior, length_prior,
-           prior_taken, known, log, tt):
+           prior_taken, known, log, tt, prior_error=0.0):
     """What the monitor node and the estimator nodes do with one solution."""
     watch = monitor.watch
     if tt is not None:
@@ -144,7 +171,7 @@ def handle(solution, monitor, ests, last_angle, robot, strain_prior, length_prio
         for i, (length, sigma) in solution.predicted.items():
             if not prior_taken[i] and not known[i]:
                 prior_taken[i] = True
-                ests[i].set_prior(length, sigma, last_angle[i])
+                ests[i].set_prior(length + prior_error, sigma, last_angle[i])
 
 
 def summarize(robot, est_log, truth_log, log, fault, init_travel, order):
@@ -201,12 +228,19 @@ def main():
     parser.add_argument('--fault-at', type=float, default=20.0)
     parser.add_argument('--no-strain-prior', action='store_true')
     parser.add_argument('--no-length-prior', action='store_true')
+    parser.add_argument('--reset', default=None, metavar='WINCH:S',
+                        help='that winch forgets its length at S s of tracking')
+    parser.add_argument('--prior-error', type=float, default=0.0, metavar='M')
     args = parser.parse_args()
+    reset = None
+    if args.reset:
+        name, _, at = args.reset.partition(':')
+        reset = (name, float(at))
     fault = parse_fault(args.fault, args.fault_at) if args.fault else None
     runs = {}
     for seed in [int(s) for s in args.seeds.split(',')]:
         runs[seed] = run(args.robot, seed, args.duration, fault, not args.no_strain_prior,
-                         not args.no_length_prior)
+                         not args.no_length_prior, reset=reset, prior_error=args.prior_error)
         print(f'seed {seed} done', file=sys.stderr)
     cable_max = [w['max'] for r in runs.values() for w in r['winches'] if w['max'] is not None]
     cable_rms = [w['rms'] for r in runs.values() for w in r['winches'] if w['rms'] is not None]
@@ -217,7 +251,8 @@ def main():
                'flagged_at': [f['flagged_at'] for r in runs.values() for f in r['faults']],
                'named': [f['named'] for r in runs.values() for f in r['faults']],
                'identified_last_mean_travel': [r['identified_last_mean_travel']
-                                               for r in runs.values()]}
+                                               for r in runs.values()],
+               'reidentified': [r.get('reidentified') for r in runs.values()]}
     print(json.dumps({'options': vars(args), 'summary': summary, 'runs': runs}, indent=1,
                      default=float))
 
