@@ -62,6 +62,8 @@ NODE_SPECS = [
               '(0: at every matched stamp)', 0.0, 60.0, True),
     ParamSpec('strain_period', DEFAULTS.strain_period, 's', 'stamp interval between two '
               'strain predictions', 0.0, 60.0, True),
+    ParamSpec('strain_residual', DEFAULTS.strain_residual, 'm', 'strains are predicted only '
+              'from a pose no cable misses by more', 0.0, 100.0, True),
     ParamSpec('publish_strain_prior', True, '', 'publish /<winch>/strain_prior (the '
               'estimators follow it between events)', read_only=True),
     ParamSpec('publish_length_prior', True, '', 'publish /<winch>/length_prior for the '
@@ -92,10 +94,12 @@ class MonitorNode(Node):
         self.flag_events: deque = deque(maxlen=1000)
         self.named_events: deque = deque(maxlen=1000)
         self.last_named: int | None = None
+        self.flag_log: list = []         # (stamp ns, flagged), when recording
         self.monitor = RobotMonitor(self.robot, MonitorParams(
             alpha=self.p['alpha'], persistence=self.p['persistence'],
             release=self.p['release'], max_age=self.p['max_age'], max_gap=self.p['max_gap'],
-            period=self.p['period'], strain_period=self.p['strain_period']))
+            period=self.p['period'], strain_period=self.p['strain_period'],
+            strain_residual=self.p['strain_residual']))
         self.counters = {'lengths': 0, 'sigmas': 0, 'without_sigma': 0, 'poses': 0,
                          'length_priors': 0}
         self.sigmas: list[float | None] = [None for _ in self.robot.cables]
@@ -161,6 +165,8 @@ class MonitorNode(Node):
             self.last_named = watch.named
             if watch.named is not None:
                 self.named_events.append((stamp_ns, self.robot.names[watch.named]))
+        if self.record:
+            self.flag_log.append((stamp_ns, watch.flagged))
         if self.record and s.fk.determined:
             self.poses.append((stamp_ns, s.fk.pose.position, s.fk.pose.orientation))
             self.normalized.append((stamp_ns, s.test.normalized))
@@ -213,6 +219,19 @@ class MonitorNode(Node):
                 strain.velocity = [0.0]
                 strain.effort = [float(s.strain_sigmas[i])]
                 pub.publish(strain)
+
+    def flag_state_at(self, stamp_ns: int) -> str | None:
+        """When recording: '' or the winch named if the cables were flagged at that stamp,
+        None if not."""
+        up = False
+        for stamp, flagged in self.flag_log:
+            if stamp > stamp_ns:
+                break
+            up = flagged
+        if not up:
+            return None
+        named = [name for stamp, name in self.named_events if stamp <= stamp_ns]
+        return named[-1] if named else ''
 
     def on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:

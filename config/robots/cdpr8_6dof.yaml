@@ -11,7 +11,7 @@ platform:
   mass: 30.0                  # kg
   centre_of_mass: [0.0, 0.0, -0.05]   # m, platform frame
   home: [7.5, 5.0, 3.0]
-tension: {min: 100.0, max: 3000.0}   # N
+tension: {min: 50.0, max: 1000.0}    # N
 winches:
   - {name: winch1, exit: [0.0, 0.0, 6.0], attachment: [0.5, -0.3, 0.2],
      stiffness: 1.0e+6, stiffness_sigma: 0.1, path_length: 16.0}

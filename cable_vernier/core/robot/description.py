@@ -41,6 +41,7 @@ class RobotDescription:
     tension_max: float          # N
     gravity: float = 9.81       # m/s^2, along -z
     geometry_sigma: float = 0.0     # m, of each exit and attachment point (per length)
+    max_tilt: float = 0.5           # rad: a 6-DOF pose turned more from home is refused
 
     @property
     def dof(self) -> int:
@@ -86,7 +87,7 @@ class RobotDescription:
         model = data.get('model', TRANSLATIONAL)
         if model not in MODELS:
             raise ConfigError('model', f'must be one of {sorted(MODELS)} (got {model!r})')
-        platform = _mapping(data, 'platform', {'mass', 'centre_of_mass', 'home'})
+        platform = _mapping(data, 'platform', {'mass', 'centre_of_mass', 'home', 'max_tilt'})
         tension = _mapping(data, 'tension', {'min', 'max'})
         winches = data.get('winches')
         if not isinstance(winches, Sequence) or isinstance(winches, (str, bytes)) \
@@ -132,7 +133,9 @@ class RobotDescription:
                    tension_min=t_min, tension_max=t_max,
                    gravity=_number(data.get('gravity', 9.81), 'gravity', low=0.0, closed=True),
                    geometry_sigma=_number(data.get('geometry_sigma', 0.0), 'geometry_sigma',
-                                          low=0.0, closed=True))
+                                          low=0.0, closed=True),
+                   max_tilt=_number(platform.get('max_tilt', 0.5), 'platform.max_tilt',
+                                    low=0.0))
 
     def fit_sigmas(self, sigmas: np.ndarray) -> np.ndarray:
         """The sigma each length carries into the fit: its own and the geometry's."""

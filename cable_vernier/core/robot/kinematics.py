@@ -200,6 +200,11 @@ def forward(robot: RobotDescription, measured: np.ndarray, sigmas: np.ndarray,
     if not converged:
         return ForwardResult(False, f'forward kinematics did not converge in {iterations} '
                              'iterations', used=used, iterations=iterations)
+    if not translational and np.linalg.norm(rotation_vector(pose.orientation)) > robot.max_tilt:
+        # another pose with the same lengths (the platform turned over, say)
+        return ForwardResult(False, 'the pose found is turned more than platform.max_tilt '
+                             f'({robot.max_tilt:g} rad) from home', used=used,
+                             iterations=iterations)
     j = jac(rb, u)
     h = (j.T * w) @ j
     if not np.all(np.isfinite(h)) or np.linalg.cond(h) > MAX_CONDITION:

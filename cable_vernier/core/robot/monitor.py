@@ -31,6 +31,9 @@ class MonitorParams:
     max_gap: float = 0.1          # s between two samples interpolated across
     period: float = 0.01          # s, least stamp interval between solves (0: every time)
     strain_period: float = 0.1    # s between strain predictions
+    # m: strains only from a pose no cable misses by more (the strain depends on the pose
+    # through the cable directions only: centimetres do not matter, a wrong mark would)
+    strain_residual: float = 0.1
 
 
 @dataclass
@@ -122,13 +125,13 @@ class RobotMonitor:
         test = consistency.test(fk, self.params.alpha, robot.names)
         if (not fk.determined or not test.consistent) and self.pose is not None:
             # From the last pose it may have ended in another solution (after a wrong
-            # length, say): from home again, and keep the better fit.
+            # length, say): from home again, kept only if that one is consistent (a platform
+            # turned over fits the same lengths as well: never preferred on the fit alone).
             again = kinematics.forward(robot, lengths, fit)
-            if again.determined and (not fk.determined
-                                     or np.sum((again.residuals / again.sigmas) ** 2)
-                                     < np.sum((fk.residuals / fk.sigmas) ** 2) - 1e-9):
-                fk = again
-                test = consistency.test(fk, self.params.alpha, robot.names)
+            again_test = consistency.test(again, self.params.alpha, robot.names)
+            if again.determined and (not fk.determined or (again_test.tested
+                                                           and again_test.consistent)):
+                fk, test = again, again_test
         self.counters['solves'] += 1
         if fk.determined:
             self.pose = fk.pose
@@ -139,9 +142,10 @@ class RobotMonitor:
         raised = self.watch.update(t, test)
         self.counters['flags'] += raised
         solution = Solution(t, fk, test, lengths, sigmas, raised)
-        # Strains only from a pose the cables agree on: lengths that disagree (a fault, or
+        # Strains only from a pose every cable is near: lengths far apart (a wrong mark, or
         # cables moved one by one) put the platform anywhere, and its statics with it.
-        if fk.determined and test.tested and test.consistent and not self.watch.flagged \
+        if fk.determined and fk.redundancy > 0 \
+                and float(np.max(np.abs(fk.residuals))) <= self.params.strain_residual \
                 and t - self.last_strain >= self.params.strain_period:
             self.last_strain = t
             e = statics.strains(robot, fk.pose)
