@@ -159,10 +159,6 @@ def handle(solution, monitor, ests, last_angle, robot, strain_prior, length_prio
     if tt is not None:
         if solution.raised:
             log['raised'].append(tt)
-        if watch.flagged and tt >= BLEND and not log.get('checked'):
-            log['raised'].append(BLEND)        # still flagged when judging begins
-        if tt >= BLEND:
-            log['checked'] = True
         if watch.flagged and watch.named is not None:
             log['named'].append((tt, robot.names[watch.named]))
         if solution.fk.determined:

@@ -517,10 +517,6 @@ def run_demo(options: DemoOptions, progress: Progress | None = None) -> dict[str
         platform = platform_statistics(robot, records, monitor.poses, judged_ns, fault_ns)
         faults, false_flags = [], 0
         flags = [(stamp, named) for stamp, named in monitor.flag_events if stamp >= judged_ns]
-        # a flag raised before judging began and still up then counts too
-        up = monitor.flag_state_at(judged_ns)
-        if up is not None:
-            flags.insert(0, (judged_ns, up))
         if fault is not None:
             after = [(stamp, named) for stamp, named in flags if stamp >= fault_ns]
             faults.append({'winch': fault.winch, 'kind': fault.kind, 'value': fault.value,

@@ -94,7 +94,6 @@ class MonitorNode(Node):
         self.flag_events: deque = deque(maxlen=1000)
         self.named_events: deque = deque(maxlen=1000)
         self.last_named: int | None = None
-        self.flag_log: list = []         # (stamp ns, flagged), when recording
         self.monitor = RobotMonitor(self.robot, MonitorParams(
             alpha=self.p['alpha'], persistence=self.p['persistence'],
             release=self.p['release'], max_age=self.p['max_age'], max_gap=self.p['max_gap'],
@@ -165,8 +164,6 @@ class MonitorNode(Node):
             self.last_named = watch.named
             if watch.named is not None:
                 self.named_events.append((stamp_ns, self.robot.names[watch.named]))
-        if self.record:
-            self.flag_log.append((stamp_ns, watch.flagged))
         if self.record and s.fk.determined:
             self.poses.append((stamp_ns, s.fk.pose.position, s.fk.pose.orientation))
             self.normalized.append((stamp_ns, s.test.normalized))
@@ -219,19 +216,6 @@ class MonitorNode(Node):
                 strain.velocity = [0.0]
                 strain.effort = [float(s.strain_sigmas[i])]
                 pub.publish(strain)
-
-    def flag_state_at(self, stamp_ns: int) -> str | None:
-        """When recording: '' or the winch named if the cables were flagged at that stamp,
-        None if not."""
-        up = False
-        for stamp, flagged in self.flag_log:
-            if stamp > stamp_ns:
-                break
-            up = flagged
-        if not up:
-            return None
-        named = [name for stamp, name in self.named_events if stamp <= stamp_ns]
-        return named[-1] if named else ''
 
     def on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:

@@ -31,9 +31,9 @@ class MonitorParams:
     max_gap: float = 0.1          # s between two samples interpolated across
     period: float = 0.01          # s, least stamp interval between solves (0: every time)
     strain_period: float = 0.1    # s between strain predictions
-    # m: strains only from a pose no cable misses by more (the strain depends on the pose
-    # through the cable directions only: centimetres do not matter, a wrong mark would)
-    strain_residual: float = 0.1
+    # m: strains only from a pose no cable misses by more: a suspended platform's tensions
+    # change fast with its height, and lengths centimetres apart put it anywhere
+    strain_residual: float = 0.02
 
 
 @dataclass

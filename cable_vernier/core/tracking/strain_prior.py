@@ -12,8 +12,9 @@ its relative uncertainty sigma_p / e_p times the change, squared), t_ref moving 
 so that the events' innovations hold only what the prediction missed. The strain track
 (``kalman``: events see rho - e L) starts at e = e_p with var(e) = sigma_p^2 instead of
 0 and strain_sigma^2 (or takes e_p at the first event after the predictions began, its
-length as it is), and its e follows e_p's changes; the events then refine it. Once seeded,
-the strain track gives the length (``LengthEstimator._track_event``): a static strain
+length as it is), and its e follows e_p's changes, with e_p as a measurement of e at
+each event (the events alone hardly tell e from the length). Once seeded, the strain
+track gives the length (``LengthEstimator._track_event``): a static strain
 shifts every event by e L alike, which the plain model takes for the length (a bias of
 millimetres the events cannot show), while the prediction tells it. e_p
 between its samples is interpolated, beyond the newest held (the prediction comes a
@@ -97,9 +98,9 @@ class StrainPrior:
             e = self.at(t)
             var_p = self.sigmas[-1] ** 2
             for track in tracks:
-                if track.strain:
+                if track.strain:        # e set anew: uncorrelated with the rest
                     track.e = e
-                    track.P[2] = 0.0
+                    track.P[2] = track.P[4] = 0.0
                     track.P[5] = var_p
             self.t_ref, self.e_ref = t, e
             self.seeded = True
@@ -107,6 +108,7 @@ class StrainPrior:
         e = self.at(t)
         de = e - self.e_ref
         rel = self.sigmas[-1] / abs(self.strains[-1]) if self.strains[-1] else 0.0
+        var_p = self.sigmas[-1] ** 2
         for track in tracks:
             dx = de * (track.rho_a + self.path_length)
             track.rho_a += dx
@@ -114,4 +116,24 @@ class StrainPrior:
             if track.strain:
                 track.e += de
                 track.P[5] += (rel * de) ** 2
+                self._measure(track, e, var_p)
         self.t_ref, self.e_ref = t, e
+
+    @staticmethod
+    def _measure(track, e: float, var_p: float) -> None:
+        """The prediction as a measurement of the strain track's e (H = [0, 0, 1]):
+        rho_a and e are nearly one unknown to the events (e L with L about the same for
+        every event), so without it e wanders and the length with it. Its errors are those
+        of EA, the same at every event: trusted more than it should be, but an EA 10 % off
+        moves e L by a tenth of a millimetre on these cables."""
+        p00, p01, p02, p11, p12, p22 = track.P
+        s = p22 + var_p
+        if s <= 0.0:
+            return
+        k0, k1, k2 = p02 / s, p12 / s, p22 / s
+        y = e - track.e
+        track.rho_a += k0 * y
+        track.r += k1 * y
+        track.e += k2 * y
+        track.P = [p00 - k0 * p02, p01 - k0 * p12, p02 - k0 * p22, p11 - k1 * p12,
+                   p12 - k1 * p22, max(0.0, p22 - k2 * p22)]
