@@ -178,10 +178,14 @@ def summarize(robot, est_log, truth_log, log, fault, init_travel, order):
     winches = []
     for i, name in enumerate(robot.names):
         errors = np.array([e for _, e in est_log[i]])
+        after = np.array([e for tt, e in est_log[i] if tt >= BLEND])
         winches.append({'name': name, 'initialized': init_travel[i] is not None,
                         'init_travel': init_travel[i],
                         'rms': float(np.sqrt(np.mean(errors ** 2))) if errors.size else None,
                         'max': float(np.max(np.abs(errors))) if errors.size else None,
+                        'rms_after_blend': float(np.sqrt(np.mean(after ** 2)))
+                        if after.size else None,
+                        'max_after_blend': float(np.max(np.abs(after))) if after.size else None,
                         'samples': int(errors.size)})
     truth_t = np.array([tt for tt, _ in truth_log])
     truth_l = np.array([lengths for _, lengths in truth_log])
@@ -244,7 +248,13 @@ def main():
         print(f'seed {seed} done', file=sys.stderr)
     cable_max = [w['max'] for r in runs.values() for w in r['winches'] if w['max'] is not None]
     cable_rms = [w['rms'] for r in runs.values() for w in r['winches'] if w['rms'] is not None]
+    after = [w['max_after_blend'] for r in runs.values() for w in r['winches']
+             if w['max_after_blend'] is not None]
+    after_rms = [w['rms_after_blend'] for r in runs.values() for w in r['winches']
+                 if w['rms_after_blend'] is not None]
     summary = {'max_cable_error_max': max(cable_max), 'cable_rms_max': max(cable_rms),
+               'max_cable_error_after_blend': max(after) if after else None,
+               'cable_rms_after_blend_max': max(after_rms) if after_rms else None,
                'position_rms': [r['platform']['position_rms'] for r in runs.values()],
                'orientation_rms': [r['platform']['orientation_rms'] for r in runs.values()],
                'false_flags': sum(r['false_flags'] for r in runs.values()),

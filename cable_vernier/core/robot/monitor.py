@@ -29,7 +29,7 @@ class MonitorParams:
     release: float = 1.0          # s of passing stamps before the flag is cleared
     max_age: float = 0.5          # s behind the newest stamp: a winch has no length
     max_gap: float = 0.1          # s between two samples interpolated across
-    period: float = 0.01          # s, least stamp interval between solves (0: every time)
+    period: float = 0.01          # s, least stamp interval between solves, less 1 ms (0: all)
     strain_period: float = 0.1    # s between strain predictions
     # m: strains only from a pose no cable misses by more: a suspended platform's tensions
     # change fast with its height, and lengths centimetres apart put it anywhere
@@ -92,7 +92,8 @@ class RobotMonitor:
         latest = max(newest)
         active = [i for i, t in enumerate(newest) if t >= latest - self.params.max_age]
         t = min(newest[i] for i in active)
-        if t <= self.last_solved or t - self.last_solved < self.params.period:
+        # (1 ms of slack: stamps of a 100 Hz winch come 9.99 ms apart as often as 10.01)
+        if t <= self.last_solved or t - self.last_solved < self.params.period - 1e-3:
             return None
         self.last_solved = t
         n = len(self.buffers)
