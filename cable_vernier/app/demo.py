@@ -359,6 +359,7 @@ def platform_statistics(robot: RobotDescription, records: list[WinchRecord],
     # drives follow the path; more when the process fell behind its inputs (the drives
     # stop on a late command), and then the platform figures say little.
     true_residual = 0.0
+    truth_misfit: list[tuple[int, float]] = []    # (stamp ns, the true cables' worst misfit)
     for stamp, p, r in poses:
         if stamp < since_ns or (until_ns is not None and stamp >= until_ns):
             continue
@@ -370,6 +371,7 @@ def platform_statistics(robot: RobotDescription, records: list[WinchRecord],
             continue
         truth_pose = fk.pose
         true_residual = max(true_residual, float(np.max(np.abs(fk.residuals))))
+        truth_misfit.append((stamp, float(np.max(np.abs(fk.residuals)))))
         position.append(np.linalg.norm(p - fk.pose.position))
         rotation.append(np.linalg.norm(kinematics.rotation_vector(r @ fk.pose.orientation.T)))
         stamps.append(stamp)
@@ -381,6 +383,7 @@ def platform_statistics(robot: RobotDescription, records: list[WinchRecord],
             'position_max': float(np.max(position)),
             'orientation_rms': float(np.sqrt(np.mean(rotation ** 2))),
             'samples': len(position), 'true_residual_max': true_residual,
+            'truth_misfit': truth_misfit,
             'times': (np.array(stamps) - since_ns) * 1e-9, 'position_error': position}
 
 
@@ -517,6 +520,16 @@ def run_demo(options: DemoOptions, progress: Progress | None = None) -> dict[str
         platform = platform_statistics(robot, records, monitor.poses, judged_ns, fault_ns)
         faults, false_flags = [], 0
         flags = [(stamp, named) for stamp, named in monitor.flag_events if stamp >= judged_ns]
+        # A flag raised while the TRUE cables disagree (by more than 10 mm: the process fell
+        # behind and the drives stopped on late commands) is a right flag, not a false one.
+        misfit = platform_statistics(robot, records, monitor.poses, judged_ns).get(
+            'truth_misfit', [])
+
+        def truth_disagrees(stamp: int) -> bool:
+            near = [m for s, m in misfit if abs(s - stamp) <= 200_000_000]
+            return bool(near) and max(near) > 0.01
+        disagreeing = [f for f in flags if truth_disagrees(f[0])]
+        flags = [f for f in flags if not truth_disagrees(f[0])]
         if fault is not None:
             after = [(stamp, named) for stamp, named in flags if stamp >= fault_ns]
             faults.append({'winch': fault.winch, 'kind': fault.kind, 'value': fault.value,
@@ -530,6 +543,7 @@ def run_demo(options: DemoOptions, progress: Progress | None = None) -> dict[str
         return {'winches': results, 'wall_time': time.monotonic() - wall0,
                 'options': options, 'robot': robot.name, 'platform': platform,
                 'faults': faults, 'false_flags': false_flags,
+                'flags_true_cables_disagreeing': len(disagreeing),
                 'judged_from': options.blend}
     finally:
         for node in nodes:

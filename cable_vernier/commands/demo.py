@@ -108,7 +108,9 @@ def run(args: argparse.Namespace) -> int:
                  'true_residual_max')}
     if args.json:
         print_json({'winches': winches, 'platform': platform, 'faults': result['faults'],
-                    'false_flags': result['false_flags'], 'robot': result['robot'],
+                    'false_flags': result['false_flags'],
+                    'flags_true_cables_disagreeing': result['flags_true_cables_disagreeing'],
+                    'robot': result['robot'],
                     'duration': args.duration, 'judged_from': result['judged_from'],
                     'wall_time': round(result['wall_time'], 1), 'plot': args.plot or None})
     else:
@@ -137,7 +139,10 @@ def run(args: argparse.Namespace) -> int:
                     + (', winch named' if f['named'] else ', winch not named'))
             print(f'fault {f["winch"]} {f["kind"]} {f["value"]:g} from {f["injected_at"]:g} '
                   f's: {when}')
-        print(f'false flags: {result["false_flags"]}')
+        print(f'false flags: {result["false_flags"]}'
+              + (f' ({result["flags_true_cables_disagreeing"]} more raised while the true '
+                 'cables disagreed: the process fell behind its inputs)'
+                 if result['flags_true_cables_disagreeing'] else ''))
         for w in winches:
             if not w['initialized']:
                 print(f'{w["name"]}: auto-init failed: {w["init_message"]}')
