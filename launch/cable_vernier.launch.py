@@ -7,7 +7,8 @@ same parser; each winch gets a winch_estimator (and a winch_sim unless ``sim: fa
 namespace. With ``can: {mode: real, ...}`` (config/bringup_cdpr4_can.yaml) the estimators
 and one can_bridge with the parameters ``cable-vernier bringup`` gives it. ``mode:
 simulated`` is for ``cable-vernier bringup`` only: the simulated devices and the bridge
-share an in-process virtual bus.
+share an in-process virtual bus. ``robot:=cdpr4`` (a robot description, doc/robot.md) adds
+the cdpr_monitor of those winches.
 """
 from cable_vernier.core.errors import ConfigError
 from cable_vernier.app.bringup import bridge_parameters, load_bringup
@@ -35,6 +36,10 @@ def nodes_of(context):
     if spec.can is not None:
         actions.append(Node(package='cable_vernier', executable='can_bridge', namespace='/',
                             output='screen', parameters=[bridge_parameters(spec)]))
+    robot = LaunchConfiguration('robot').perform(context)
+    if robot:
+        actions.append(Node(package='cable_vernier', executable='cdpr_monitor', namespace='/',
+                            output='screen', parameters=[{'robot': robot}]))
     return actions
 
 
@@ -42,5 +47,8 @@ def generate_launch_description():
     return LaunchDescription([
         DeclareLaunchArgument('bringup', default_value='bringup_cdpr4',
                               description='bring-up file: a path or a name in config/'),
+        DeclareLaunchArgument('robot', default_value='',
+                              description='robot description (config/robots/): also start '
+                              'cdpr_monitor; empty: none'),
         OpaqueFunction(function=nodes_of),
     ])

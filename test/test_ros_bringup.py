@@ -173,7 +173,7 @@ def test_launch_file_matches_the_entry_points_and_the_bringup_statically():
             assert executable not in nodes, executable
             nodes[executable] = {k: ast.unparse(v) for k, v in kw.items()}
     assert set(nodes) == set(scripts) - {'cable-vernier'}
-    assert set(nodes) == {'winch_estimator', 'winch_sim', 'can_bridge'}
+    assert set(nodes) == {'winch_estimator', 'winch_sim', 'can_bridge', 'cdpr_monitor'}
     for executable in nodes:
         # The entry point exists, and its node is named like the executable (the
         # README's /winch1/winch_estimator).
@@ -192,13 +192,15 @@ def test_launch_file_matches_the_entry_points_and_the_bringup_statically():
         assert nodes[executable]['parameters'] == f'[{{**spec.common, **winch.{side}}}]'
     assert nodes['can_bridge']['namespace'] == "'/'"
     assert nodes['can_bridge']['parameters'] == '[bridge_parameters(spec)]'
-    # Its one argument is the bring-up file; the default one loads.
+    assert nodes['cdpr_monitor']['namespace'] == "'/'"
+    assert nodes['cdpr_monitor']['parameters'] == "[{'robot': robot}]"
+    # Its arguments are the bring-up file (the default one loads) and the robot.
     declared = [c for c in ast.walk(tree) if isinstance(c, ast.Call)
                 and getattr(c.func, 'id', '') == 'DeclareLaunchArgument']
-    assert [ast.literal_eval(c.args[0]) for c in declared] == ['bringup']
+    assert [ast.literal_eval(c.args[0]) for c in declared] == ['bringup', 'robot']
     used = [ast.literal_eval(c.args[0]) for c in ast.walk(tree) if isinstance(c, ast.Call)
             and getattr(c.func, 'id', '') == 'LaunchConfiguration']
-    assert used == ['bringup']
+    assert used == ['bringup', 'robot']
     spec = load_bringup(ast.literal_eval(keywords(declared[0])['default_value']))
     assert spec.winches
 

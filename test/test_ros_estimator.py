@@ -126,10 +126,11 @@ def test_auto_init_identifies_the_length_then_stops_the_drum():
         assert probe.spin(lambda: len(probe.lengths) > count + 50)
         errors = probe.errors()
         assert errors and max(errors) < 0.03
-        # one sigma per length, of the same stamp
-        assert probe.spin(lambda: stamp_ns(probe.lengths[-1]) in probe.sigmas)
-        sigmas = [probe.sigmas[stamp_ns(m)] for m in probe.lengths[-50:]]
-        assert all(0.0 < s < 0.02 for s in sigmas)
+        # the sigma goes with a length (of its stamp) when it changed by 5 % or every 0.1 s
+        assert probe.sigmas and set(probe.sigmas) <= {stamp_ns(m) for m in probe.lengths}
+        stamps = sorted(probe.sigmas)
+        assert all(0.0 < probe.sigmas[k] < 0.02 for k in stamps)
+        assert max(b - a for a, b in zip(stamps, stamps[1:])) <= 0.1e9 + 0.02e9
         assert probe.events, 'no vernier_events'
         layout = probe.events[-1].layout.dim
         assert layout[1].label == 'stamp,sensor,mark,colour,rho,residual,accepted'

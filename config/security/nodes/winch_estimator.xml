@@ -5,6 +5,7 @@
   <xi:include href="common.xml" xpointer="xpointer(/profile/*)"/>
   <topics publish="ALLOW">
     <topic>cable_length</topic>
+    <topic>cable_length_sigma</topic>
     <topic>vernier_events</topic>
     <topic>drum_velocity_command</topic>
     <topic>/diagnostics</topic>
@@ -12,6 +13,8 @@
   <topics subscribe="ALLOW">
     <topic>joint_states</topic>
     <topic>color_readings</topic>
+    <topic>strain_prior</topic>
+    <topic>length_prior</topic>
   </topics>
   <services reply="ALLOW">
     <service>~/auto_init</service>

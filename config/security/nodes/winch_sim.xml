@@ -9,5 +9,6 @@
   </topics>
   <topics subscribe="ALLOW">
     <topic>drum_velocity_command</topic>
+    <topic>true_strain</topic>
   </topics>
 </profile>
