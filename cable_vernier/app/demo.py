@@ -96,11 +96,16 @@ class DemoOptions:
     period: float = 40.0            # s, platform trajectory period
     blend: float = 6.0              # s to bring the cables from their init end to the path
     gain: float = 2.0               # 1/s, proportional term of the cable position loop
-    via: str = 'ros'                # 'ros': winch_sim topics; 'can': through can_bridge
+    via: str = 'ros'                # 'ros': winch_sim topics; 'can': through can_bridge (DBC
+    #                                 devices); 'canopen': CiA 406 encoders, CiA 402 drives
     robot: str = 'cdpr4'            # robot description (config/robots/)
     strain_prior: bool = True       # the estimators follow the monitor's predicted strain
     length_prior: bool = True       # the monitor offers predicted lengths to identification
     fault: Fault | None = None
+
+    @property
+    def via_protocol(self) -> str:
+        return 'canopen' if self.via == 'canopen' else 'dbc'
 
 
 @dataclass
@@ -333,9 +338,9 @@ def demo_robot(options: DemoOptions) -> RobotDescription:
     if options.fault is not None and options.fault.winch not in robot.names[:n]:
         raise ConfigError('--fault', f'no winch {options.fault.winch!r} in the robot '
                           f'({", ".join(robot.names[:n])})')
-    if options.fault is not None and options.via == 'can':
-        raise ConfigError('--fault', 'not with --via can (the fault relays an estimator of '
-                          'the ROS path)')
+    if options.fault is not None and options.via != 'ros':
+        raise ConfigError('--fault', f'not with --via {options.via} (the fault relays an '
+                          'estimator of the ROS path)')
     from dataclasses import replace
     return replace(robot, cables=robot.cables[:n]) if n < len(robot.cables) else robot
 
@@ -412,9 +417,9 @@ def run_demo(options: DemoOptions, progress: Progress | None = None) -> dict[str
     executor = SingleThreadedExecutor(context=context)
     nodes = []
     try:
-        if options.via == 'can':     # sim -> CAN (virtual bus) -> can_bridge -> estimator
-            nodes = create_nodes_via_can(spec, context=context)
-        elif fault is None:
+        if options.via in ('can', 'canopen'):   # sim -> CAN (virtual bus) -> can_bridge
+            nodes = create_nodes_via_can(spec, context=context, protocol=options.via_protocol)
+        else:
             nodes = create_nodes(spec, context=context)
         else:                        # the faulty winch's estimator publishes cable_length_raw
             from dataclasses import replace

@@ -34,6 +34,7 @@ import time
 from typing import Any
 
 import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
+from cable_vernier.core.errors import ConfigError
 from cable_vernier.pipeline.node_parameters import (ALL_NODE_SPECS, CONFIG_FILE,
                                                     estimator_params, geometry_specs,
                                                     ROS_BUILTIN)
@@ -46,10 +47,10 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import ClockChange, JumpThreshold
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from sensor_msgs.msg import Image, JointState
-from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import Trigger
 
 
@@ -126,13 +127,25 @@ class EstimatorNode(Node):
         self.sigma_pub = self.create_publisher(JointState, 'cable_length_sigma', 100)
         self.events_pub = self.create_publisher(Float64MultiArray, 'vernier_events', 100)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.command_pub = self.create_publisher(Float64, 'drum_velocity_command', 10)
+        self.command_array = self.p['auto_init.command_type'] == 'float64_array'
+        if self.command_array and not (self.p['auto_init.command_index']
+                                       < self.p['auto_init.command_size']):
+            raise ConfigError('auto_init.command_index', f'{self.p["auto_init.command_index"]} '
+                              'is not an entry of an array of auto_init.command_size '
+                              f'{self.p["auto_init.command_size"]}')
+        self.command_pub = self.create_publisher(
+            Float64MultiArray if self.command_array else Float64,
+            self.p['auto_init.command_topic'], 10)
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, qos)
         self.create_subscription(Image, 'color_readings', self.on_color_readings, qos)
         self.create_subscription(JointState, 'strain_prior', self.on_strain_prior, 10)
         self.create_subscription(JointState, 'length_prior', self.on_length_prior, 10)
         self.length_prior_taken = False
         self.recent_angles: deque = deque(maxlen=512)    # (stamp, angle) of the inputs used
+        # a CANopen drive's fault, from can_bridge (latched): auto-init fails with its reason
+        self.create_subscription(String, 'drive_fault', self.on_drive_fault, QoSProfile(
+            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.drive_fault = ''
         # Its own group: while the coroutine waits, the default (mutually exclusive) group
         # stays free for the subscriptions and timers that drive it to completion.
         self.create_service(Trigger, '~/auto_init', self.on_auto_init,
@@ -376,7 +389,17 @@ class EstimatorNode(Node):
         self.command(auto.velocity)
 
     def command(self, velocity: float) -> None:
-        self.command_pub.publish(Float64(data=float(velocity)))
+        if self.command_array:
+            data = [0.0] * self.p['auto_init.command_size']
+            data[self.p['auto_init.command_index']] = float(velocity)
+            self.command_pub.publish(Float64MultiArray(data=data))
+        else:
+            self.command_pub.publish(Float64(data=float(velocity)))
+
+    def on_drive_fault(self, msg: String) -> None:
+        self.drive_fault = msg.data
+        if msg.data and self.auto is not None:
+            self.finish_auto_init(False, f'drive fault: {msg.data}')
 
     def travel(self) -> float:
         auto = self.auto
@@ -388,6 +411,9 @@ class EstimatorNode(Node):
         """Timer: keep commanding while running, and check limits when no sample comes."""
         auto = self.auto
         if auto is None:
+            return
+        if self.drive_fault:
+            self.finish_auto_init(False, f'drive fault: {self.drive_fault}')
             return
         if auto.waiting:
             if self.command_pub.get_subscription_count() > 0:

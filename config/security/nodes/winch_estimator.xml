@@ -15,6 +15,7 @@
     <topic>color_readings</topic>
     <topic>strain_prior</topic>
     <topic>length_prior</topic>
+    <topic>drive_fault</topic>
   </topics>
   <services reply="ALLOW">
     <service>~/auto_init</service>
