@@ -419,7 +419,7 @@ def run_demo(options: DemoOptions, progress: Progress | None = None) -> dict[str
     try:
         if options.via in ('can', 'canopen'):   # sim -> CAN (virtual bus) -> can_bridge
             nodes = create_nodes_via_can(spec, context=context, protocol=options.via_protocol)
-        else:
+        elif fault is None:
             nodes = create_nodes(spec, context=context)
         else:                        # the faulty winch's estimator publishes cable_length_raw
             from dataclasses import replace
