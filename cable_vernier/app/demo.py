@@ -419,16 +419,13 @@ def run_demo(options: DemoOptions, progress: Progress | None = None) -> dict[str
     try:
         if options.via in ('can', 'canopen'):   # sim -> CAN (virtual bus) -> can_bridge
             nodes = create_nodes_via_can(spec, context=context, protocol=options.via_protocol)
-        elif fault is None:
-            nodes = create_nodes(spec, context=context)
         else:                        # the faulty winch's estimator publishes cable_length_raw
             from dataclasses import replace
-            healthy = [w for w in spec.winches if w.name != fault.winch]
-            faulty = [w for w in spec.winches if w.name == fault.winch]
-            nodes = create_nodes(replace(spec, winches=healthy), context=context) \
-                if healthy else []
-            nodes += create_nodes(replace(spec, winches=faulty), context=context, cli_args=[
-                '--ros-args', '-r', 'cable_length:=cable_length_raw'])
+            if fault is not None:
+                spec = replace(spec, winches=[
+                    replace(w, remap={'cable_length': 'cable_length_raw'})
+                    if w.name == fault.winch else w for w in spec.winches])
+            nodes = create_nodes(spec, context=context)
         for node in nodes:     # the progress bar and the table tell the story
             node.get_logger().set_level(LoggingSeverity.WARN)
         radius = float(nodes[0].config.drum.radius)
