@@ -92,7 +92,8 @@ def test_ros2_control_sample_remaps_the_inputs_and_commands_the_controller():
         for i, node in enumerate(nodes):
             topics = {sub.topic_name for sub in node.subscriptions}
             assert topics == {'/joint_states', f'/winch{i + 1}/color_readings',
-                              f'/winch{i + 1}/drive_fault'}
+                              f'/winch{i + 1}/drive_fault', f'/winch{i + 1}/strain_prior',
+                              f'/winch{i + 1}/length_prior'}
             assert node.command_pub.topic_name == '/winch_velocity_controller/commands'
             assert node.p['auto_init.command_index'] == i
             assert node.p['drum_joint'] == f'drum{i + 1}'
