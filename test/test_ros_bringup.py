@@ -92,7 +92,8 @@ def test_ros2_control_sample_remaps_the_inputs_and_commands_the_controller():
         for i, node in enumerate(nodes):
             topics = {sub.topic_name for sub in node.subscriptions}
             assert topics == {'/joint_states', f'/winch{i + 1}/color_readings',
-                              f'/winch{i + 1}/drive_fault'}
+                              f'/winch{i + 1}/drive_fault', f'/winch{i + 1}/strain_prior',
+                              f'/winch{i + 1}/length_prior'}
             assert node.command_pub.topic_name == '/winch_velocity_controller/commands'
             assert node.p['auto_init.command_index'] == i
             assert node.p['drum_joint'] == f'drum{i + 1}'
@@ -196,7 +197,7 @@ def test_launch_file_matches_the_entry_points_and_the_bringup_statically():
             assert executable not in nodes, executable
             nodes[executable] = {k: ast.unparse(v) for k, v in kw.items()}
     assert set(nodes) == set(scripts) - {'cable-vernier'}
-    assert set(nodes) == {'winch_estimator', 'winch_sim', 'can_bridge'}
+    assert set(nodes) == {'winch_estimator', 'winch_sim', 'can_bridge', 'cdpr_monitor'}
     for executable in nodes:
         # The entry point exists, and its node is named like the executable (the
         # README's /winch1/winch_estimator).
@@ -216,13 +217,15 @@ def test_launch_file_matches_the_entry_points_and_the_bringup_statically():
     assert nodes['winch_estimator']['remappings'] == 'list(winch.remap.items())'
     assert nodes['can_bridge']['namespace'] == "'/'"
     assert nodes['can_bridge']['parameters'] == '[bridge_parameters(spec)]'
-    # Its one argument is the bring-up file; the default one loads.
+    assert nodes['cdpr_monitor']['namespace'] == "'/'"
+    assert nodes['cdpr_monitor']['parameters'] == "[{'robot': robot}]"
+    # Its arguments are the bring-up file (the default one loads) and the robot.
     declared = [c for c in ast.walk(tree) if isinstance(c, ast.Call)
                 and getattr(c.func, 'id', '') == 'DeclareLaunchArgument']
-    assert [ast.literal_eval(c.args[0]) for c in declared] == ['bringup']
+    assert [ast.literal_eval(c.args[0]) for c in declared] == ['bringup', 'robot']
     used = [ast.literal_eval(c.args[0]) for c in ast.walk(tree) if isinstance(c, ast.Call)
             and getattr(c.func, 'id', '') == 'LaunchConfiguration']
-    assert used == ['bringup']
+    assert used == ['bringup', 'robot']
     spec = load_bringup(ast.literal_eval(keywords(declared[0])['default_value']))
     assert spec.winches
 

@@ -42,6 +42,10 @@ class Probe:
         self.truth = {}
         n = self.node
         n.create_subscription(JointState, 'cable_length', self.lengths.append, 1000)
+        self.sigmas = {}
+        n.create_subscription(JointState, 'cable_length_sigma',
+                              lambda m: self.sigmas.__setitem__(stamp_ns(m), m.position[0]),
+                              1000)
         n.create_subscription(JointState, 'true_cable_length',
                               lambda m: self.truth.__setitem__(stamp_ns(m), m.position[0]), 1000)
         n.create_subscription(Float64, 'drum_velocity_command',
@@ -122,6 +126,11 @@ def test_auto_init_identifies_the_length_then_stops_the_drum():
         assert probe.spin(lambda: len(probe.lengths) > count + 50)
         errors = probe.errors()
         assert errors and max(errors) < 0.03
+        # the sigma goes with a length (of its stamp) when it changed by 5 % or every 0.1 s
+        assert probe.sigmas and set(probe.sigmas) <= {stamp_ns(m) for m in probe.lengths}
+        stamps = sorted(probe.sigmas)
+        assert all(0.0 < probe.sigmas[k] < 0.02 for k in stamps)
+        assert max(b - a for a, b in zip(stamps, stamps[1:])) <= 0.1e9 + 0.02e9
         assert probe.events, 'no vernier_events'
         layout = probe.events[-1].layout.dim
         assert layout[1].label == 'stamp,sensor,mark,colour,rho,residual,accepted'

@@ -3,9 +3,19 @@
 Subscribes ``joint_states`` (the drum joint ``drum_joint``) and ``color_readings`` (one Image
 column, a row per mast sensor), feeds the core LengthEstimator and publishes ``cable_length``
 (JointState: name [cable_name], position [m], velocity [m/s], stamped with the joint_states
-sample it comes from), ``vernier_events`` (Float64MultiArray, see EVENT_FIELDS) and
-``/diagnostics``. Services ``~/auto_init`` and ``~/reset`` (std_srvs/Trigger); parameter
-``initial_length`` sets the length by hand. All timing uses the node clock (use_sim_time).
+sample it comes from), ``cable_length_sigma`` (JointState: name [cable_name], position [the
+length's standard deviation, m], the stamp of the cable_length it goes with; published with
+a length when it changed by SIGMA_CHANGE since the last one published or SIGMA_PERIOD s of
+stamps passed, so that a robot of many winches does not double its messages), ``vernier_events``
+(Float64MultiArray, see EVENT_FIELDS) and ``/diagnostics``. Subscribes ``strain_prior``
+(JointState: position [strain], effort [its sigma], stamped; cdpr_monitor's prediction from
+the platform statics): the length follows it between events; and ``length_prior``
+(JointState: position [length], effort [sigma], stamped; cdpr_monitor's prediction from
+the other cables): while the length is not known, the first one since the last ~/reset or
+~/auto_init becomes the identification's prior (the warm-start path: published only once
+the events confirm it). Services ``~/auto_init`` and
+``~/reset`` (std_srvs/Trigger); parameter ``initial_length`` sets the length by hand. All
+timing uses the node clock (use_sim_time).
 
 ``~/auto_init`` is a coroutine: the single-threaded executor keeps running the subscriptions
 while it waits, and every exit path (identified, travel/time limit, stall, reset, node stop)
@@ -20,6 +30,7 @@ import math
 import os
 from pathlib import Path
 import sys
+import time
 from typing import Any
 
 import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
@@ -42,6 +53,11 @@ from rclpy.task import Future
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import Trigger
+
+
+# cable_length_sigma: published when the sigma changed by this fraction, or after this long
+SIGMA_CHANGE = 0.05
+SIGMA_PERIOD = 0.1       # s of stamps
 
 
 @dataclass
@@ -85,12 +101,17 @@ class EstimatorNode(Node):
             apply_calibration(self.estimator, self.p['calibration_file'])
             self.get_logger().info(f'calibration from {self.p["calibration_file"]}')
         self.counters = self.pipeline.counters
-        self.counters.update({'lengths_published': 0, 'state_file_errors': 0,
+        self.counters.update({'lengths_published': 0, 'strain_priors': 0,
+                              'bad_strain_priors': 0, 'length_priors_used': 0,
+                              'bad_length_priors': 0, 'state_file_errors': 0,
                               'internal_errors': 0})
         self.last_internal_error = ''
         self.reported_reason = ''
+        self.warned_at = -math.inf
         self.clock = self.get_clock()
         self.length_msg = JointState(name=[self.p['cable_name']])   # reused: publish copies
+        self.sigma_msg = JointState(name=[self.p['cable_name']])
+        self.sigma_sent = (-math.inf, 0.0)     # (stamp, sigma) last published
         self.seen_stamp: float | None = None
         # The clock is read per message only while auto-init runs; otherwise the timers
         # notice silence by counting messages (cheaper at kHz rates).
@@ -108,6 +129,7 @@ class EstimatorNode(Node):
         if self.p['best_effort_inputs']:
             qos.reliability = ReliabilityPolicy.BEST_EFFORT
         self.length_pub = self.create_publisher(JointState, 'cable_length', 100)
+        self.sigma_pub = self.create_publisher(JointState, 'cable_length_sigma', 100)
         self.events_pub = self.create_publisher(Float64MultiArray, 'vernier_events', 100)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.command_array = self.p['auto_init.command_type'] == 'float64_array'
@@ -121,6 +143,10 @@ class EstimatorNode(Node):
             self.p['auto_init.command_topic'], 10)
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, qos)
         self.create_subscription(Image, 'color_readings', self.on_color_readings, qos)
+        self.create_subscription(JointState, 'strain_prior', self.on_strain_prior, 10)
+        self.create_subscription(JointState, 'length_prior', self.on_length_prior, 10)
+        self.length_prior_taken = False
+        self.recent_angles: deque = deque(maxlen=512)    # (stamp, angle) of the inputs used
         # a CANopen drive's fault, from can_bridge (latched): auto-init fails with its reason
         self.create_subscription(String, 'drive_fault', self.on_drive_fault, QoSProfile(
             depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
@@ -163,6 +189,38 @@ class EstimatorNode(Node):
             self.process_output(self.pipeline.on_color_readings(msg, self.now()))
         except Exception as exc:  # noqa: BLE001 - see internal_error
             self.internal_error(exc)
+
+    def on_strain_prior(self, msg: JointState) -> None:
+        if not msg.position or not msg.effort:
+            self.counters['bad_strain_priors'] += 1
+            return
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        if self.estimator.set_strain_prior(stamp, msg.position[0], msg.effort[0]):
+            self.counters['strain_priors'] += 1
+        else:
+            self.counters['bad_strain_priors'] += 1
+
+    def on_length_prior(self, msg: JointState) -> None:
+        """One prior per identification: a wrong one costs one confirmation, not a loop."""
+        if self.length_prior_taken or self.known_length() is not None:
+            return
+        if not msg.position or not msg.effort or not self.recent_angles:
+            self.counters['bad_length_priors'] += 1
+            return
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        angle = None
+        for t, a in reversed(self.recent_angles):     # the drum angle at the prior's stamp
+            if t <= stamp:
+                angle = a
+                break
+        if angle is None:
+            self.counters['bad_length_priors'] += 1
+            return
+        self.length_prior_taken = True
+        self.counters['length_priors_used'] += 1
+        self.estimator.set_prior(float(msg.position[0]), float(msg.effort[0]), angle)
+        self.get_logger().info(f'length prior from the robot: {msg.position[0]:.4f} m '
+                               f'(sigma {msg.effort[0] * 1000:.1f} mm)')
 
     def internal_error(self, exc: Exception) -> None:
         """A bug below must not take the node (and the robot's length) down: count, log,
@@ -228,10 +286,15 @@ class EstimatorNode(Node):
         counters = pipeline.counters
         if pipeline.last_reason != self.reported_reason:
             self.reported_reason = pipeline.last_reason
-            self.get_logger().warn(f'bad input: {pipeline.last_reason}',
-                                   throttle_duration_sec=5.0)
+            # Throttled here: rclpy's throttle walks the stack on every call, and the reason
+            # (with its stamp) changes per input, so a node behind its inputs got slower.
+            wall = time.monotonic()
+            if wall - self.warned_at >= 5.0:
+                self.warned_at = wall
+                self.get_logger().warn(f'bad input: {pipeline.last_reason}')
         if pipeline.last_stamp is not None and pipeline.last_stamp != self.seen_stamp:
             self.seen_stamp = pipeline.last_stamp
+            self.recent_angles.append((pipeline.last_stamp, pipeline.last_angle))
             auto = self.auto
             if auto is not None:
                 self.last_encoder_time = auto.last_used = self.now()
@@ -241,6 +304,7 @@ class EstimatorNode(Node):
                 if not auto.waiting and pipeline.last_stamp >= auto.start_time:
                     auto.angles.append((pipeline.last_stamp, pipeline.last_angle))
         msg = self.length_msg
+        sigma_msg = self.sigma_msg
         for sample, header in out.lengths:
             msg.header.stamp = header.stamp
             msg.header.frame_id = header.frame_id
@@ -248,6 +312,13 @@ class EstimatorNode(Node):
             msg.velocity = [float(sample.velocity)]
             self.length_pub.publish(msg)
             counters['lengths_published'] += 1
+            stamp, sent = self.sigma_sent
+            sigma = float(sample.sigma)
+            if abs(sigma - sent) > SIGMA_CHANGE * sent or sample.stamp - stamp >= SIGMA_PERIOD:
+                self.sigma_sent = (sample.stamp, sigma)
+                sigma_msg.header = msg.header
+                sigma_msg.position = [sigma]
+                self.sigma_pub.publish(sigma_msg)
         if out.events:
             self.publish_events(out.events)
         if self.auto is not None:
@@ -291,6 +362,7 @@ class EstimatorNode(Node):
             response.message = (f'already initialized: length {known:.4f} m (call ~/reset '
                                 'first to identify it again)')
             return response
+        self.length_prior_taken = False
         sign = -1.0 if self.p['auto_init.direction'] == 'coil' else 1.0
         try:
             self.auto = auto = AutoInit(
@@ -451,6 +523,7 @@ class EstimatorNode(Node):
         if self.auto is not None:
             self.finish_auto_init(False, 'aborted by ~/reset')
         self.pipeline.reset()
+        self.length_prior_taken = False
         self.last_internal_error = ''
         self.save_state(force=True)
         response.success = True

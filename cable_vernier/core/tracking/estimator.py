@@ -43,6 +43,7 @@ from cable_vernier.core.tracking.params import EstimatorParams
 from cable_vernier.core.tracking.outputs import (EstimatorState, FeedResult, LengthSample,
                                                  VernierEvent)
 from cable_vernier.core.tracking.readout import Readout
+from cable_vernier.core.tracking.strain_prior import StrainPrior
 from cable_vernier.core.tracking.pulses import (angle_at, classify, PulseDetector, PulseEnd,
                                                 Stuck)
 
@@ -101,6 +102,7 @@ class LengthEstimator(Readout):
         self.calibration = Calibration(self.sensors, self.marks, p.sensor_offset_sigma,
                                        p.mark_error_sigma, p.event_sigma, p.calibration_travel,
                                        [self.index.lever(m) for m in range(1, self.marks + 1)])
+        self.strain_prior = StrainPrior(self.path_length)
         self.reset()
 
     # Public API --------------------------------------------------------------------------
@@ -129,6 +131,7 @@ class LengthEstimator(Readout):
         self.identify.reset()
 
     def _clear_tracking(self) -> None:
+        self.strain_prior.restart()
         self._tracking = False        # the tracking filters run (confirming or tracking)
         self.evidence.clear()
         self._events_tracked = 0
@@ -156,6 +159,11 @@ class LengthEstimator(Readout):
         self._start_tracking(float(length), float(sigma), theta, t, 'set_length')
         # Before any encoder sample the length is the one at the first sample.
         self._anchor_at_first_sample = not self._angles
+
+    def set_strain_prior(self, stamp: float, strain: float, sigma: float) -> bool:
+        """A predicted strain of the cable at ``stamp`` (``strain_prior``): the published
+        length follows it between events."""
+        return self.strain_prior.add(float(stamp), float(strain), float(sigma))
 
     def set_prior(self, length: float, sigma: float, angle: float) -> None:
         """Warm start: the length was ``length`` +- ``sigma`` at drum angle ``angle``."""
@@ -210,6 +218,8 @@ class LengthEstimator(Readout):
             here, _, _ = track.steps[track.pos]
             if here < 0:
                 track.set_radius(*self.layers.step_radius(track.pos, track))
+        if self.strain_prior.active:
+            self.strain_prior.seed(self._tracks, stamp, lever)
         self.identify.stop()
         self.health.place(length, self._active.e)
         if confirm and p.confirm_events > 0:
@@ -290,6 +300,8 @@ class LengthEstimator(Readout):
         if tracking and not self.evidence.left:
             track = self._active
             rho = track.predict(angle)
+            if self.strain_prior.active:
+                rho += self.strain_prior.stretch(stamp, rho)
             health = self.health
             if not health.lo <= rho <= health.hi:
                 health.check(rho, track.e, self._travel)
@@ -426,6 +438,8 @@ class LengthEstimator(Readout):
         """An event while tracking: gated by both tracks (``gating``), then used or
         rejected by the active one."""
         k = sensor - 1
+        if self.strain_prior.active:
+            self.strain_prior.fold(self._tracks, t)
         self.health.saw_mark(k, self._travel)
         candidates = self.index.by_key.get((sensor, colour))
         if not candidates:
@@ -452,7 +466,13 @@ class LengthEstimator(Readout):
         if wrong is not None:
             # Then go on as without geometry (the node's default).
             self._drop_layer_geometry(wrong, t)
-        self._select_track(t)
+        if self.strain_prior.seeded and not self.evidence.left:
+            # The robot predicts the strain: its e L on the events is known, not to be
+            # inferred from them (a static strain looks to the plain model like a length).
+            if self._active is not self._tracks[1]:
+                self._switch(self._tracks[1], t, 'strain predicted by the robot')
+        else:
+            self._select_track(t)
         best, L, res, gate, ok = results[self._active.name]
         mark = marks[best]
         rho_event = rhos[best] + self._active.e * L
