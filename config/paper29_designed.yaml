@@ -32,15 +32,25 @@ cable:
   mark_width: 0.02
 
 drum:
-  # Radius of the bare drum to the axis of the first layer of cable. m. Default 0.1.
-  radius: 0.1
+  # The radius, in one of two conventions named by the key (exactly one of them; a bare
+  # `radius` is refused as ambiguous):
+  #   first_layer_radius: from the drum axis to the AXIS of the first layer of cable. m.
+  #   bare_radius: from the drum axis to the drum SURFACE, m; needs cable_diameter, the
+  #     first layer's axis is then bare_radius + cable_diameter / 2.
+  first_layer_radius: 0.1
   # Encoder counts per drum revolution. Default 4096.
   counts_per_rev: 4096
-  # Cable diameter: each layer adds one diameter to the coiling radius. m. Default 0.004.
+  # Cable diameter. m. Default 0.004 (required with bare_radius).
   cable_diameter: 0.004
-  # Axial width of the drum available for cable (turns per layer = width / diameter). m.
-  # Default 0.2.
+  # Axial width of the drum available for cable. m. Default 0.2.
   width: 0.2
+  # Radius added by each layer of cable. m. Default cable_diameter (a plain drum); about
+  # 0.87 * cable_diameter when the layers nest in the grooves of the one below. Allowed
+  # 0.85 .. 1.2 cable diameters. A starting value: the estimator fits it from the events.
+  # layer_pitch: 0.004
+  # Turns in one layer, any real number (the layer's last turn may be partial). Default
+  # width / cable_diameter; at most that + 1. A starting value, fitted like layer_pitch.
+  # turns_per_layer: 50
 
 # Colours of the marks: id (used in cable.sequence, 1..254; 0 means no mark), a name and
 # the nominal RGB reading (0..255 each) of a sensor facing such a mark.

@@ -202,7 +202,10 @@ def test_paper29_is_valid():
     ('cable.window', 40),
     ('cable.dead_length', -2),
     ('cable.mark_width', 2.5),
-    ('drum.radius', 0),
+    ('drum.first_layer_radius', 0),
+    ('drum.radius', 0.1),          # ambiguous: which radius convention?
+    ('drum.layer_pitch', 0.001),   # a layer cannot add a quarter of the cable diameter
+    ('drum.turns_per_layer', 80),  # 80 turns of 4 mm do not fit in 0.2 m
     ('drum.counts_per_rev', 1.5),
     ('drum.cable_diameter', 0.5),
     ('drum.spokes', 3),

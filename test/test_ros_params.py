@@ -46,8 +46,8 @@ def test_geometry_defaults_to_the_config_file_and_can_be_overridden():
 @pytest.mark.parametrize('overrides, name', [
     ({'mast.sensors': 0}, 'mast.sensors'),
     ({'mast.sensors': 9}, 'mast.sensors'),          # 9 * 2.4 m does not fit in 15 m
-    ({'drum.radius': -0.1}, 'drum.radius'),
-    ({'drum.radius': 'big'}, 'drum.radius'),
+    ({'drum.first_layer_radius': -0.1}, 'drum.first_layer_radius'),
+    ({'drum.first_layer_radius': 'big'}, 'drum.first_layer_radius'),
     ({'cable.sequence': '1231231'}, 'cable.sequence'),   # window 123 repeats
     ({'cable.sequence': '12345'}, 'cable.sequence'),     # colours 4, 5 not in the palette
     ({'config_file': 'no_such_winch'}, 'config_file'),

@@ -51,6 +51,51 @@ def estimator_params(scenario: SimScenario) -> EstimatorParams:
     return EstimatorParams.from_mapping(values)
 
 
+def crossings(t: np.ndarray, layer: np.ndarray, true: np.ndarray, error: np.ndarray,
+               radius: np.ndarray, event_stamps: np.ndarray) -> list[dict[str, Any]]:
+    """Every crossing of a layer change by the true cable, in order, with the largest length
+    error from it to the next crossing (or the end): ``change`` i lies between layers i and
+    i + 1; ``first``: the first crossing of that change in the run. ``bound``: what a
+    never-seen change of that radius step costs, |dr| / r x the cable travel from the
+    crossing to the next used event (the travel on the wrong radius before an event can
+    tell); NaN when no event followed."""
+    moved = np.concatenate(([0.0], np.cumsum(np.abs(np.diff(true)))))
+    where = np.flatnonzero(np.diff(layer) != 0) + 1
+    out: list[dict[str, Any]] = []
+    seen: set[int] = set()
+    for n, i in enumerate(where):
+        end = int(where[n + 1]) if n + 1 < len(where) else len(t)
+        change = int(min(layer[i], layer[i - 1]))
+        window = error[i:end]
+        window = window[np.isfinite(window)]
+        after = np.searchsorted(event_stamps, t[i])
+        bound = math.nan
+        if after < len(event_stamps):
+            j = min(int(np.searchsorted(t, event_stamps[after])), len(t) - 1)
+            step = abs(radius[i] - radius[i - 1]) / radius[i]
+            bound = float(step * (moved[j] - moved[i]))
+        out.append({'t': float(t[i]), 'change': change, 'length': float(true[i]),
+                    'direction': 'coiling' if layer[i] > layer[i - 1] else 'paying out',
+                    'first': change not in seen,
+                    'max': float(np.max(np.abs(window))) if window.size else math.nan,
+                    'bound': bound})
+        seen.add(change)
+    return out
+
+
+def crossing_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Largest error over the first crossings and over the re-crossings (m), and the worst
+    first crossing against its bound."""
+    first = [r['max'] for r in rows if r['first'] and math.isfinite(r['max'])]
+    again = [r['max'] for r in rows if not r['first'] and math.isfinite(r['max'])]
+    ratio = [r['max'] / r['bound'] for r in rows
+             if r['first'] and math.isfinite(r['max']) and r['bound'] > 0]
+    return {'first_crossings': len(first), 're_crossings': len(again),
+            'first_max': max(first, default=math.nan),
+            'recross_max': max(again, default=math.nan),
+            'first_over_bound': max(ratio, default=math.nan)}
+
+
 def run_benchmark(scenario: SimScenario, config: Any,
                   params: EstimatorParams | None = None) -> dict[str, Any]:
     """Simulate the scenario once and score the three length sources on it."""
@@ -61,6 +106,8 @@ def run_benchmark(scenario: SimScenario, config: Any,
     truth: list[float] = []
     angles: list[float] = []
     lengths: list[float] = []
+    layers: list[int] = []
+    radii: list[float] = []
     nan = math.nan
     start = time.perf_counter()
     estimator_time = 0.0
@@ -72,6 +119,8 @@ def run_benchmark(scenario: SimScenario, config: Any,
         stamps.append(s.stamp)
         truth.append(s.true_length)
         angles.append(s.angle)
+        layers.append(s.layer)
+        radii.append(sim.drum.radius(s.layer))
         lengths.append(sample.length if sample is not None else nan)
     wall = time.perf_counter() - start
     t = np.array(stamps)
@@ -110,6 +159,11 @@ def run_benchmark(scenario: SimScenario, config: Any,
         'estimator_us_per_sample': 1e6 * estimator_time / max(1, len(stamps)),
         'wall_time': wall,
     }
+    used = np.array([e.stamp for e in est.new_events if e.accepted])
+    rows = crossings(t, np.array(layers)[i0:], true, errors['vernier'], np.array(radii)[i0:],
+                     used)
+    result['crossings'] = rows
+    result['crossing_summary'] = crossing_summary(rows)
     result['_series'] = (t, errors)
     return result
 

@@ -72,16 +72,81 @@ class Colour:
 
 @dataclass(frozen=True)
 class DrumConfig:
-    """The winch drum: base radius, encoder and the cable coiled on it in layers."""
+    """The winch drum: encoder and the cable coiled on it in layers (every length in m).
 
-    radius: float = 0.1               # m, radius of the bare drum (cable axis, first layer)
+    ``radius`` is the axis of the first layer of cable (``drum.first_layer_radius``, or
+    ``drum.bare_radius + drum.cable_diameter / 2`` from the drum surface); layer i lies at
+    ``radius + i * layer_pitch`` and holds ``turns_per_layer`` turns (any real number).
+    """
+
+    radius: float = 0.1               # m, axis of the first layer of cable
     counts_per_rev: int = 4096        # encoder counts per drum revolution
     cable_diameter: float = 0.004     # m
     width: float = 0.2                # m, axial width available for the cable
+    layer_pitch: float = 0.004        # m, radius added by each layer (d; 0.87 d when nested)
+    turns_per_layer: float = 50.0     # turns in one layer (width / d on a plain drum)
 
-    @property
-    def turns_per_layer(self) -> int:
-        return max(1, int(self.width / self.cable_diameter))
+
+# A layer cannot sit closer to the one below than in hexagonal packing (sqrt(3)/2 d, less a
+# tolerance for a slightly flattened cable), and a tight winding adds no more than about d.
+PITCH_MIN = 0.85
+PITCH_MAX = 1.2
+
+
+def drum_from_mapping(drum_d: Mapping[str, Any]) -> DrumConfig:
+    """The ``drum:`` section, its radius convention named by the key (module doc of
+    DrumConfig); ConfigError on an ambiguous or impossible drum."""
+    check_keys(drum_d, 'drum', {'first_layer_radius', 'bare_radius', 'radius',
+                                'counts_per_rev', 'cable_diameter', 'width', 'layer_pitch',
+                                'turns_per_layer'})
+    defaults = DrumConfig()
+    if 'radius' in drum_d:
+        raise ConfigError('drum.radius', 'ambiguous, name the convention: '
+                          'drum.first_layer_radius (to the axis of the first layer of cable) '
+                          'or drum.bare_radius with drum.cable_diameter (the drum surface; '
+                          'the first axis is bare_radius + cable_diameter / 2)')
+    diameter = positive_float(drum_d.get('cable_diameter', defaults.cable_diameter),
+                              'drum.cable_diameter')
+    width = positive_float(drum_d.get('width', defaults.width), 'drum.width')
+    if diameter > width:
+        raise ConfigError('drum.cable_diameter', 'must not exceed drum.width')
+    given = [k for k in ('first_layer_radius', 'bare_radius') if drum_d.get(k) is not None]
+    if len(given) == 2:
+        raise ConfigError('drum.bare_radius', 'give drum.first_layer_radius or '
+                          'drum.bare_radius, not both')
+    if drum_d and not given:
+        raise ConfigError('drum.first_layer_radius', 'missing: give drum.first_layer_radius '
+                          '(to the axis of the first layer) or drum.bare_radius with '
+                          'drum.cable_diameter (the drum surface)')
+    if given == ['bare_radius']:
+        if drum_d.get('cable_diameter') is None:
+            raise ConfigError('drum.cable_diameter', 'required with drum.bare_radius (the '
+                              'first axis is bare_radius + cable_diameter / 2)')
+        radius = positive_float(drum_d['bare_radius'], 'drum.bare_radius') + 0.5 * diameter
+    elif given:
+        radius = positive_float(drum_d['first_layer_radius'], 'drum.first_layer_radius')
+        if radius < 0.5 * diameter:
+            raise ConfigError('drum.first_layer_radius', f'{radius} m is less than half the '
+                              f'cable diameter ({diameter} m): no drum inside')
+    else:
+        radius = defaults.radius
+    pitch = positive_float(drum_d.get('layer_pitch', diameter), 'drum.layer_pitch')
+    if not PITCH_MIN * diameter <= pitch <= PITCH_MAX * diameter:
+        raise ConfigError('drum.layer_pitch', f'{pitch} m per layer is impossible for a '
+                          f'{diameter} m cable (nested layers add sqrt(3)/2 d = '
+                          f'{0.866 * diameter:.5f} m, plain ones d; allowed '
+                          f'{PITCH_MIN} d .. {PITCH_MAX} d)')
+    turns = positive_float(drum_d.get('turns_per_layer', width / diameter),
+                           'drum.turns_per_layer')
+    if not 1.0 <= turns <= width / diameter + 1.0:
+        raise ConfigError('drum.turns_per_layer', f'{turns} turns of a {diameter} m cable do '
+                          f'not fit in drum.width {width} m (at most {width / diameter:g}, '
+                          'at least 1)')
+    return DrumConfig(
+        radius=radius,
+        counts_per_rev=positive_int(drum_d.get('counts_per_rev', defaults.counts_per_rev),
+                                    'drum.counts_per_rev'),
+        cable_diameter=diameter, width=width, layer_pitch=pitch, turns_per_layer=turns)
 
 
 @dataclass(frozen=True)
@@ -134,7 +199,6 @@ class WinchConfig:
         check_keys(mast_d, 'mast', {'height', 'sensor_spacing', 'sensors'})
         check_keys(cable_d, 'cable', {'mark_spacing', 'sequence', 'window', 'dead_length',
                                       'mark_width'})
-        check_keys(drum_d, 'drum', {'radius', 'counts_per_rev', 'cable_diameter', 'width'})
 
         height = positive(require(mast_d, 'mast', 'height'), 'mast.height')
         dm = positive(require(mast_d, 'mast', 'sensor_spacing'), 'mast.sensor_spacing')
@@ -165,17 +229,7 @@ class WinchConfig:
         if mark_width >= dc:
             raise ConfigError('cable.mark_width', 'must be smaller than cable.mark_spacing')
 
-        defaults = DrumConfig()
-        drum = DrumConfig(
-            radius=positive_float(drum_d.get('radius', defaults.radius), 'drum.radius'),
-            counts_per_rev=positive_int(drum_d.get('counts_per_rev', defaults.counts_per_rev),
-                                        'drum.counts_per_rev'),
-            cable_diameter=positive_float(drum_d.get('cable_diameter', defaults.cable_diameter),
-                                          'drum.cable_diameter'),
-            width=positive_float(drum_d.get('width', defaults.width), 'drum.width'),
-        )
-        if drum.cable_diameter > drum.width:
-            raise ConfigError('drum.cable_diameter', 'must not exceed drum.width')
+        drum = drum_from_mapping(drum_d)
         raw_name = data.get('name', name)
         if not isinstance(raw_name, str) or not raw_name:
             raise ConfigError('name', f'must be a non-empty string (got {raw_name!r})')

@@ -8,7 +8,10 @@ Physical model (the conventions of doc/design.md):
 
 - The drum angle ``theta`` increases when paying out. The cable wound on the drum is a
   function of the wound angle ``phi = phi0 - theta`` through layers: layer i (0-based) has
-  radius ``base_radius + i * layer_pitch`` and holds ``turns_per_layer`` turns; at the start
+  radius ``base_radius + i * layer_pitch`` (``base_radius``: the axis of the first layer;
+  a scenario may give the drum surface ``bare_radius`` instead, the first axis then lies
+  half a cable diameter above it; ``layer_pitch`` below the diameter when the layers nest,
+  0.87 d on a grooved drum) and holds ``turns_per_layer`` turns (any real number); at the start
   of a layer the radius climbs from the previous one over ``crossover`` turns. With
   ``helical: true`` there is a single layer of unbounded width whose effective radius is
   ``sqrt(r^2 + (pitch / 2 pi)^2)``.
@@ -200,19 +203,28 @@ class SimScenario:
         if not isinstance(estimator, Mapping):
             raise ConfigError('estimator', 'must be a mapping of estimator parameters')
         nominal = config.drum if config is not None else None
-        d = _mapping(data, 'drum', {'base_radius', 'layer_pitch', 'turns_per_layer',
-                                    'crossover', 'helical', 'helix_pitch', 'coiled_at_zero',
-                                    'path_length', 'radius_error'})
-        base = _number(d, 'base_radius', 'drum', nominal.radius if nominal else 0.1,
-                       low=0.0, low_open=True)
-        base *= 1.0 + _number(d, 'radius_error', 'drum', 0.0, low=-0.5, high=0.5)
+        d = _mapping(data, 'drum', {'base_radius', 'bare_radius', 'layer_pitch',
+                                    'turns_per_layer', 'crossover', 'helical', 'helix_pitch',
+                                    'coiled_at_zero', 'path_length', 'radius_error'})
         diameter = nominal.cable_diameter if nominal else 0.004
+        if 'bare_radius' in d:
+            if 'base_radius' in d:
+                raise ConfigError('drum.bare_radius', 'give base_radius (first layer axis) '
+                                  'or bare_radius (drum surface), not both')
+            # The first layer's axis lies half a cable diameter above the drum surface.
+            base = _number(d, 'bare_radius', 'drum', None, low=0.0, low_open=True) \
+                + 0.5 * diameter
+        else:
+            base = _number(d, 'base_radius', 'drum', nominal.radius if nominal else 0.1,
+                           low=0.0, low_open=True)
+        base *= 1.0 + _number(d, 'radius_error', 'drum', 0.0, low=-0.5, high=0.5)
         helical = d.get('helical', False)
         if not isinstance(helical, bool):
             raise ConfigError('drum.helical', 'must be true or false')
         drum = DrumTruth(
             base_radius=base,
-            layer_pitch=_number(d, 'layer_pitch', 'drum', diameter, low=0.0),
+            layer_pitch=_number(d, 'layer_pitch', 'drum',
+                                nominal.layer_pitch if nominal else diameter, low=0.0),
             turns_per_layer=_number(d, 'turns_per_layer', 'drum',
                                     float(nominal.turns_per_layer) if nominal else 50.0,
                                     low=1.0),

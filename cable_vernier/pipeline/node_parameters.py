@@ -50,14 +50,21 @@ def geometry_specs(base: WinchConfig) -> list[ParamSpec]:
                   'attachment point', 0.0, 10000.0, True),
         ParamSpec('cable.mark_width', float(c.mark_width), 'm', 'width of one mark along the '
                   'cable', 0.0001, 100.0, True),
-        ParamSpec('drum.radius', float(d.radius), 'm', 'bare drum radius to the first '
-                  "layer's cable axis", 0.001, 10.0, True),
+        ParamSpec('drum.first_layer_radius', float(d.radius), 'm', 'from the drum axis to '
+                  "the axis of the first layer of cable (bare drum radius + cable_diameter / 2)",
+                  0.001, 10.0, True),
         ParamSpec('drum.counts_per_rev', d.counts_per_rev, '', 'encoder counts per drum '
                   'revolution', 1, 1 << 30, True),
-        ParamSpec('drum.cable_diameter', float(d.cable_diameter), 'm', 'cable diameter (each '
-                  'layer adds one)', 0.0001, 1.0, True),
+        ParamSpec('drum.cable_diameter', float(d.cable_diameter), 'm', 'cable diameter',
+                  0.0001, 1.0, True),
         ParamSpec('drum.width', float(d.width), 'm', 'axial drum width for the cable',
                   0.001, 100.0, True),
+        ParamSpec('drum.layer_pitch', float(d.layer_pitch), 'm', 'radius added by each layer '
+                  '(cable_diameter; about 0.87 of it when the layers nest), a starting value',
+                  0.0001, 1.0, True),
+        ParamSpec('drum.turns_per_layer', float(d.turns_per_layer), '', 'turns in one layer '
+                  '(width / cable_diameter on a plain drum), a starting value', 1.0, 1e6,
+                  True),
     ]
 
 

@@ -8,8 +8,8 @@ before exiting non-zero (no traceback).
 
 The winch geometry comes from ``config_file`` (a path or a name in config/, default
 ``paper29``); every key of that file is also a read-only parameter (``mast.height``,
-``cable.sequence``, ``drum.radius``, ...) whose default is the file's value, so a single key
-can be overridden without writing a file.
+``cable.sequence``, ``drum.first_layer_radius``, ...) whose default is the file's value, so a
+single key can be overridden without writing a file.
 """
 from __future__ import annotations
 
