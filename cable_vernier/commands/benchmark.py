@@ -52,7 +52,7 @@ def estimator_params(scenario: SimScenario) -> EstimatorParams:
 
 
 def crossings(t: np.ndarray, layer: np.ndarray, true: np.ndarray, error: np.ndarray,
-               radius: np.ndarray, event_stamps: np.ndarray) -> list[dict[str, Any]]:
+              radius: np.ndarray, event_stamps: np.ndarray) -> list[dict[str, Any]]:
     """Every crossing of a layer change by the true cable, in order, with the largest length
     error from it to the next crossing (or the end): ``change`` i lies between layers i and
     i + 1; ``first``: the first crossing of that change in the run. ``bound``: what a
@@ -66,7 +66,8 @@ def crossings(t: np.ndarray, layer: np.ndarray, true: np.ndarray, error: np.ndar
     for n, i in enumerate(where):
         end = int(where[n + 1]) if n + 1 < len(where) else len(t)
         change = int(min(layer[i], layer[i - 1]))
-        window = error[i:end]
+        window = np.abs(error[i:end])
+        worst = int(np.nanargmax(window)) if np.any(np.isfinite(window)) else 0
         window = window[np.isfinite(window)]
         after = np.searchsorted(event_stamps, t[i])
         bound = math.nan
@@ -78,7 +79,7 @@ def crossings(t: np.ndarray, layer: np.ndarray, true: np.ndarray, error: np.ndar
                     'direction': 'coiling' if layer[i] > layer[i - 1] else 'paying out',
                     'first': change not in seen,
                     'max': float(np.max(np.abs(window))) if window.size else math.nan,
-                    'bound': bound})
+                    'bound': bound, 'max_after': float(moved[i + worst] - moved[i])})
         seen.add(change)
     return out
 

@@ -79,10 +79,7 @@ class LengthEstimator(Readout):
                                            p.colour_enter, p.colour_leave)
         self.layers = LayerModel(config.drum, p.coiled_at_zero, self.path_length,
                                  p.boundary_sigma, p.radius_sigma_rel, p.blend_min,
-                                 p.event_sigma)
-        # What the tracking filters use: the radius walks faster without layer geometry.
-        self._kf = (p if self.layers.nominal
-                    else replace(p, radius_noise=max(p.radius_noise, p.radius_noise_no_layers)))
+                                 p.event_sigma, p.layer_pitch_sigma_rel, p.turns_sigma)
         # read per input (params is frozen)
         self._max_velocity = p.max_velocity
         self._jump_tolerance = p.jump_tolerance
@@ -115,6 +112,9 @@ class LengthEstimator(Readout):
         self.new_events: list[VernierEvent] = []   # since the last pop_events (read only)
         self.classifier.reset()
         self.layers.reset()
+        # What the tracking filters use: the radius walks faster without layer geometry.
+        self._kf = (p if self.layers.bounds
+                    else replace(p, radius_noise=max(p.radius_noise, p.radius_noise_no_layers)))
         self.health = SensorHealth(self.sensors, self.index, p.health_margin, p.dead_after,
                                    self.mark_width, self.counters)
         self._clear_tracking()
@@ -432,6 +432,9 @@ class LengthEstimator(Readout):
                                       self._theta_now())
         results = gated.results
         self.counters['layer_changes'] += gated.layer_changes
+        if self.layers.jumps and self.layers.register_jump(self._active, self._tracks,
+                                                           self._theta_now()):
+            self._kf = self.params        # the change is kept: the radius walks slowly
         wrong = self.doubt.observe(gated, sensor, self._travel)
         if wrong is not None:
             # Then go on as without geometry (the node's default).
@@ -461,7 +464,7 @@ class LengthEstimator(Readout):
             # Not from an unconfirmed identification: a wrong one (or a strained cable
             # under the strain-free model) fits its radius to the wrong events, and the
             # next identification's odometry would use it (20 % off was seen).
-            self.layers.learned[here] = (active.r, active.radius_variance)
+            self.layers.learn_radius(here, active, self._tracks, self._theta_now())
         drop = self.layers.refit(active, self._accepted, self._tracks, self._theta_now())
         if drop is not None:
             self._drop_layer_geometry(drop, self._times[-1] if self._times else 0.0)

@@ -62,8 +62,8 @@ class Identification:
         without drum geometry, the last learned radius, else the nominal one a layer up."""
         layers = self.layers
         if not layers.bounds:
-            if 0 in layers.learned:
-                return layers.learned[0][0]
+            if layers.base in layers.learned:
+                return layers.learned[layers.base][0]
             return self.nominal_radius + self.cable_diameter
         where = (self.last_length if self.last_length is not None
                  else 0.5 * (self.index.rho_min + self.index.rho_max))

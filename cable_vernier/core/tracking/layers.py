@@ -1,24 +1,31 @@
 """The drum / layer model: where the cable changes layer, and each layer's radius.
 
-Nominal geometry (``coiled_at_zero`` C: cable on the drum at rho = 0, zero strain), layer i
-of radius r_i = r_drum + i d (d: cable diameter) holding 2 pi n r_i (n turns per layer):
-
-    bound_i = C - sum_{j <= i} 2 pi n r_j        (decreasing lengths; below bound_i: layer i+1)
+The layer changes are predicted by a fitted drum model (``drum_model.DrumFit``: cable on
+the drum at length 0, first-layer radius, radial step and turns per layer, starting from
+the configuration with its uncertainty). ``bounds[i]`` is the change between layers i and
+i + 1 (a zero-strain length; below it the cable is on layer i + 1): where the events saw it
+once seen, else the model's prediction; a radius learned on a layer whose index is certain
+(the length far from every change) refits the model, so one layer's radius tells where
+the others' changes are.
 
 Under strain e the drum holds material length, so a change at zero-strain length b is
 crossed at the length  rho = (1 + e)(b + p) - p  (p: path from the drum to the mast exit).
-A change whose position is uncertain (sigma > blend_min) is crossed in three radius steps
-at b + 0.97 sigma, b, b - 0.97 sigma, blending r_i and r_{i+1} by 1/3, 2/3, 1.
+A change never seen whose position is uncertain (sigma > blend_min) is crossed in three
+radius steps at b + 0.97 sigma, b, b - 0.97 sigma, blending r_i and r_{i+1} by 1/3, 2/3, 1; a
+change once seen is crossed at once, in both directions (its sigma goes into the length's).
 
-Each layer learns its radius from the track; after a crossing each change is refitted from
-the accepted events on both sides (theta, rho): with c = mean(rho - r theta) per side,
+After a crossing each change is refitted from the accepted events on both sides
+(theta, rho): with c = mean(rho - r theta) per side,
 
     theta_fit = (c_old - c_new) / (r_new - r_old),   rho_fit = c_old + r_old theta_fit,
     var_fit = sigma_event^2 (1/n_old + 1/n_new) / (r_new - r_old)^2 r_old^2
 
-and merged with its prior by inverse variance. Without geometry a layer change is found
-from one event's residual: a one-diameter radius step dr at the angle x between the anchor
-and the event with residual = dr (theta - x) (``layer_step``).
+and given to the drum model as an observation. Without the drum content (``coiled_at_zero``)
+nothing is predicted until a change is seen: it is found from one event's residual (a
+one-pitch radius step dr at the angle x between the anchor and the event with residual =
+dr (theta - x), ``layer_step``), then kept (``register_jump``): from there the model knows
+the content too. Layers are then numbered from ``BASE`` (the one tracking started on), since
+which layer that is cannot be known.
 """
 from __future__ import annotations
 
@@ -28,27 +35,13 @@ import math
 from typing import Iterable
 
 from cable_vernier.core.config import DrumConfig
+from cable_vernier.core.tracking.drum_model import DrumFit, RADIUS_FLOOR
 from cable_vernier.core.tracking.kalman import LengthTrack, Noise
 
 LOG = logging.getLogger(__name__)
 TWO_PI = 2.0 * math.pi
-
-
-def nominal_layers(drum: DrumConfig, coiled0: float | None
-                   ) -> tuple[list[float], list[float]]:
-    """Lengths at which the layer changes (decreasing) and each layer's nominal radius."""
-    radii = [drum.radius + i * drum.cable_diameter for i in range(64)]
-    if coiled0 is None:
-        return [], radii
-    bounds = []
-    content = 0.0
-    for i in range(63):
-        content += TWO_PI * drum.turns_per_layer * radii[i]
-        bound = coiled0 - content
-        bounds.append(bound)
-        if bound < -5.0:
-            break
-    return bounds, radii
+BASE = 16                     # label of the first layer tracked without the drum content
+LAYERS = 64                   # layers the model predicts at most
 
 
 class LayerModel:
@@ -58,22 +51,63 @@ class LayerModel:
 
     def __init__(self, drum: DrumConfig, coiled_at_zero: float | None, path_length: float,
                  boundary_sigma: float, radius_sigma_rel: float, blend_min: float,
-                 event_sigma: float) -> None:
-        self.nominal, self.radii = nominal_layers(drum, coiled_at_zero)
+                 event_sigma: float, pitch_sigma_rel: float = 0.1,
+                 turns_sigma: float = 1.0) -> None:
+        self.drum = drum
+        self.coiled_at_zero = coiled_at_zero
         self.cable_diameter = drum.cable_diameter
+        self.pitch = drum.layer_pitch
         self.path_length = path_length
         self.boundary_sigma = boundary_sigma
         self.radius_sigma_rel = radius_sigma_rel
+        self.pitch_sigma_rel = pitch_sigma_rel
+        self.turns_sigma = turns_sigma
         self.blend_min = blend_min
         self.event_sigma = event_sigma
+        self.jumps: dict[str, tuple[float, float, float, float]] = {}
         self.reset()
+        self.radii = [self.fit.radius(i)[0] for i in range(LAYERS)]
+        self.nominal = list(self.bounds)
+
+    def _new_fit(self, coiled: float | None) -> None:
+        """The drum model from the configuration; layers numbered from ``base``."""
+        drum = self.drum
+        self.base = 0 if coiled is not None else BASE
+        pitch_sigma = self.pitch_sigma_rel * drum.layer_pitch
+        r0_sigma = math.hypot(self.radius_sigma_rel * drum.radius, self.base * pitch_sigma)
+        self.fit = DrumFit(coiled, self.boundary_sigma, drum.radius - self.base * drum.layer_pitch,
+                           r0_sigma, drum.layer_pitch, pitch_sigma, drum.turns_per_layer,
+                           self.turns_sigma)
 
     def reset(self) -> None:
-        self.bounds = list(self.nominal)
-        self.bound_var = [self.boundary_sigma ** 2] * len(self.bounds)
+        self._new_fit(self.coiled_at_zero)
         self.learned: dict[int, tuple[float, float]] = {}
+        self.jumps.clear()
+        self._predict()
+
+    def _predict(self) -> None:
+        """``bounds``/``bound_var`` from the fitted model, seen changes where seen."""
+        fit = self.fit
+        self.bounds = []
+        self.bound_var = []
+        if not fit.coiled_known:
+            return
+        fit.fit()
+        for i in range(LAYERS - 1):
+            b, var = fit.changes[i] if i in fit.changes else fit.bound(i)
+            self.bounds.append(b)
+            self.bound_var.append(var)
+            if b < -5.0:
+                break
+
+    def _update(self, tracks: Iterable[LengthTrack], theta_now: float | None) -> None:
+        self._predict()
+        for track in tracks:
+            self.track_bounds(track, theta_now)
 
     def layer_of(self, rho: float) -> int:
+        if not self.bounds:
+            return self.base
         layer = 0
         for bound in self.bounds:
             if rho < bound:
@@ -83,32 +117,45 @@ class LayerModel:
         return layer
 
     def prior(self, layer: int) -> tuple[float, float]:
-        """Radius (effective) and its variance for a layer: learned, else from neighbours."""
+        """Radius (effective) and its variance for a layer: learned, else the model's."""
         learned = self.learned
-        if not self.bounds and layer in learned:
-            # Without geometry the cable may have changed layer since it was learned.
-            r, var = learned[layer]
-            return r, max(var, self.cable_diameter ** 2)
-        if layer in learned:
-            return learned[layer]
-        nominal = self.radii[min(layer, len(self.radii) - 1)]
-        if not self.bounds and not learned:
+        if not self.bounds:
+            if layer in learned:
+                # Without geometry the cable may have changed layer since it was learned.
+                r, var = learned[layer]
+                return r, max(var, self.cable_diameter ** 2)
             # No drum geometry to say which layer: a few cable diameters either way.
+            nominal = self.drum.radius
             spread = 2.0 * self.cable_diameter
             return (nominal + 0.5 * spread,
                     (self.radius_sigma_rel * nominal) ** 2 + spread ** 2)
-        # Shift the nominal radius by what the nearest learned layer taught us.
-        if learned:
-            near = min(learned, key=lambda i: abs(i - layer))
-            r_near, _ = learned[near]
-            pitch = self.cable_diameter
-            others = [i for i in learned if i != near]
-            if others:
-                other = min(others, key=lambda i: abs(i - near))
-                pitch = (learned[other][0] - r_near) / (other - near)
-            value = r_near + (layer - near) * pitch
-            return value, (self.radius_sigma_rel * value) ** 2
-        return nominal, (self.radius_sigma_rel * nominal) ** 2
+        if layer in learned:
+            return learned[layer]
+        r, var = self.fit.radius(layer)
+        return r, max(var, RADIUS_FLOOR ** 2)
+
+    def certain(self, rho: float) -> bool:
+        """Is the layer at zero-strain length ``rho`` known: every change (seen or not)
+        further than 3 sigma and a turn (the crossover) away?"""
+        turn = TWO_PI * self.drum.radius
+        return all(abs(rho - b) > 3.0 * math.sqrt(v) + turn
+                   for b, v in zip(self.bounds, self.bound_var))
+
+    def learn_radius(self, layer: int, track: LengthTrack, tracks: Iterable[LengthTrack],
+                     theta_now: float | None) -> None:
+        """The track's radius is the layer's; where the layer is certain, it refits the drum
+        model (the other layers' radii and changes follow)."""
+        self.learned[layer] = (track.r, track.radius_variance)
+        if not self.bounds:
+            return
+        rho = (track.rho_a + self.path_length) / (1.0 + track.e) - self.path_length
+        if not self.certain(rho):
+            return
+        r = track.r / (1.0 + track.e)
+        old = self.fit.radii.get(layer)
+        self.fit.observe_radius(layer, r, track.radius_variance)
+        if old is None or abs(old[0] - r) > 0.25 * RADIUS_FLOOR:
+            self._update(tracks, theta_now)
 
     def step_radius(self, pos: int, track: LengthTrack) -> tuple[float, float]:
         """Radius and variance below threshold ``pos - 1``: a layer's, or a blend inside an
@@ -130,12 +177,13 @@ class LayerModel:
         scale = 1.0 + track.e
         path = self.path_length
         bounds: list[float] = []
-        steps: list[tuple[int, int, float]] = [(0, -1, 0.0)]
+        steps: list[tuple[int, int, float]] = [(self.layer_of(math.inf), -1, 0.0)]
         spread = self.blend_min
+        seen = self.fit.changes
         for i, b in enumerate(self.bounds):
             rho = scale * (b + path) - path
             sigma = math.sqrt(self.bound_var[i])
-            if sigma > spread:
+            if sigma > spread and i not in seen:
                 for offset, fraction in ((0.97, 1.0 / 3.0), (0.0, 2.0 / 3.0), (-0.97, 1.0)):
                     bounds.append(rho + offset * sigma)
                     steps.append((i + 1 if fraction == 1.0 else -1, i, fraction))
@@ -202,7 +250,7 @@ class LayerModel:
         """(angle x, radius step dr) of a one-diameter layer change between the anchor and
         ``theta`` that explains ``residual``, or None."""
         moved = theta - track.theta_a
-        pitch = self.cable_diameter
+        pitch = self.pitch
         noise = 3.0 * math.sqrt(2.0) * self.event_sigma
         if abs(moved) * pitch + noise < abs(residual) or abs(moved) < 1e-9:
             return None
@@ -221,33 +269,140 @@ class LayerModel:
         if change is None:
             return None
         x, dr = change
-        pitch = self.cable_diameter
+        pitch = self.pitch
         event_noise = 3.0 * math.sqrt(2.0) * self.event_sigma
         track.move_anchor(x, stamp, travel, noise)
+        self.jumps[track.name] = (x, dr, track.rho_a, theta)
         track.jump_radius(dr, (event_noise / 3.0) ** 2, (0.1 * pitch) ** 2)
         return change
 
     def far_from_bounds(self, track: LengthTrack, angle: float) -> bool:
         """Is the length at ``angle`` further from every predicted layer change than their
         uncertainty allows?"""
+        scale = 1.0 + track.e
+        path = self.path_length
         rho = track.predict(angle)
-        margin = 4.0 * math.sqrt(max(self.bound_var, default=0.0)) + 0.05
-        return all(abs(rho - b) > margin for b in track.bounds)
+        return all(abs(rho - (scale * (b + path) - path)) > 4.0 * math.sqrt(v) + 0.05
+                   for b, v in zip(self.bounds, self.bound_var))
 
     def drop(self, tracks: Iterable[LengthTrack], theta_now: float | None) -> None:
-        """The predicted geometry does not fit the events: learn the changes from them."""
+        """No drum of the configured kind fits the events: forget the content and what was
+        learned under it, and learn the changes from the events."""
         self.nominal = []
-        self.bounds = []
-        self.bound_var = []
+        self.coiled_at_zero = None            # kept across resets
+        self._new_fit(None)
         self.learned.clear()
+        self.jumps.clear()
+        self._predict()
         pitch = self.cable_diameter
         for track in tracks:
             track.crossing = None
-            self.track_bounds(track, theta_now)
+            track.steps = [(self.base, -1, 0.0)]
             track.pos = 0
-            track.layer = 0
+            self.track_bounds(track, theta_now)
+            track.layer = self.base
             # The radius is no longer tied to a layer: it may be a diameter off.
             track.widen_radius((0.1 * pitch) ** 2)
+
+    def _intersect(self, side_old: list[tuple[float, float]],
+                   side_new: list[tuple[float, float]], var_old: float, var_new: float,
+                   r_old: float, r_new: float) -> tuple[float, float]:
+        """Where the lines rho = c + r u of the two sides meet (u = theta - mean theta), and
+        its variance. Each side's c and r are fitted from its events, r with the learned
+        value as a prior: a radius 0.2 mm off moves the meeting point by 0.2 mm x the
+        angle to the events / the radius step (10 cm was seen with r taken as known)."""
+        ref = sum(th for th, _ in side_old + side_new) / len(side_old + side_new)
+        floor = (1e-4) ** 2                   # a learned radius: a prior, not the truth
+        lines = []
+        for side, r_prior, var_r in ((side_old, r_old, var_old), (side_new, r_new, var_new)):
+            w = 1.0 / self.event_sigma ** 2
+            q = 1.0 / max(var_r, floor)
+            su = sum(th - ref for th, _ in side)
+            a00, a01, a11 = w * len(side), w * su, w * sum((th - ref) ** 2 for th, _ in side) + q
+            b0 = w * sum(rho for _, rho in side)
+            b1 = w * sum((th - ref) * rho for th, rho in side) + q * r_prior
+            det = a00 * a11 - a01 * a01
+            c = (a11 * b0 - a01 * b1) / det
+            r = (a00 * b1 - a01 * b0) / det
+            lines.append((c, r, a11 / det, -a01 / det, a00 / det))   # c, r, cov
+        (c_o, r_o, vcc_o, vcr_o, vrr_o), (c_n, r_n, vcc_n, vcr_n, vrr_n) = lines
+        step = r_n - r_o
+        u = (c_o - c_n) / step
+        # rho* = c_o + r_o u*: gradients in (c, r) of each side.
+        g_co, g_ro = 1.0 + r_o / step, u + r_o * u / step
+        g_cn, g_rn = -r_o / step, -r_o * u / step
+        var = (g_co * g_co * vcc_o + 2.0 * g_co * g_ro * vcr_o + g_ro * g_ro * vrr_o
+               + g_cn * g_cn * vcc_n + 2.0 * g_cn * g_rn * vcr_n + g_rn * g_rn * vrr_n)
+        return c_o + r_o * u, var
+
+    def register_jump(self, active: LengthTrack, tracks: Iterable[LengthTrack],
+                      theta_now: float | None) -> bool:
+        """Without predicted changes: keep the change the active track just jumped over
+        (``jump``), so that it is crossed at once from now on, in both directions, and the
+        drum model (now knowing the content) predicts the others. True if kept."""
+        jumps, self.jumps = self.jumps, {}
+        found = jumps.get(active.name)
+        if found is None or self.bounds:
+            return False
+        x, dr, rho_x, theta = found
+        old = active.layer
+        new = old + 1 if dr > 0 else old - 1
+        index = min(old, new)
+        if index < 0:
+            return False
+        b = (rho_x + self.path_length) / (1.0 + active.e) - self.path_length
+        # Where the change is: the event noise over the radius step, and the step itself
+        # uncertain (a pitch of 0.87 d taken for d puts it 13 % of the travel since off).
+        var_b = (2.0 * self.event_sigma ** 2 * (active.r / dr) ** 2
+                 + ((theta - x) * active.r * self.pitch_sigma_rel) ** 2)
+        if old in self.learned:
+            r_old, var_old = self.learned[old]
+            self.fit.observe_radius(old, r_old / (1.0 + active.e), var_old)
+        self.fit.observe_change(index, b, var_b)
+        self._predict()
+        for track in tracks:
+            if track is active or track.name in jumps:
+                # Its radius already jumped: it is on the new layer.
+                track.steps = [(new, -1, 0.0)]
+                track.pos = 0
+                self.track_bounds(track, theta_now)
+                track.layer = new
+            else:
+                track.steps = [(old, -1, 0.0)]
+                track.pos = 0
+                self.track_bounds(track, theta_now)
+        active.crossing = (index, old)
+        LOG.info('layer change %d (layers %d/%d) kept at %.3f m', index, old, new, b)
+        return True
+
+    def export(self) -> dict[str, object]:
+        """What was learned of the drum, for a state file (``restore``)."""
+        d = self.drum
+        return {'drum': [d.radius, d.layer_pitch, d.turns_per_layer, d.cable_diameter],
+                'coiled_at_zero': self.coiled_at_zero, 'base': self.base,
+                'fit': self.fit.export(),
+                'learned': {str(k): list(v) for k, v in sorted(self.learned.items())}}
+
+    def restore(self, state: dict[str, object]) -> bool:
+        """What ``export`` gave, if it was learned on this drum (same configuration)."""
+        d = self.drum
+        try:
+            same = (list(state['drum']) == [d.radius, d.layer_pitch, d.turns_per_layer,
+                                            d.cable_diameter]  # type: ignore[call-overload]
+                    and state['coiled_at_zero'] == self.coiled_at_zero)
+            if not same:
+                return False
+            base = int(state['base'])  # type: ignore[call-overload]
+            fit = state['fit']
+            learned = {int(k): (float(v[0]), float(v[1]))
+                       for k, v in state['learned'].items()}  # type: ignore[attr-defined]
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError):
+            return False
+        self._new_fit(self.coiled_at_zero if base == 0 else None)
+        self.fit.restore(fit)  # type: ignore[arg-type]
+        self.learned = learned
+        self._predict()
+        return True
 
     def refit(self, active: LengthTrack, accepted: deque[tuple[float, float, int]],
               tracks: Iterable[LengthTrack], theta_now: float | None) -> str | None:
@@ -271,12 +426,9 @@ class LayerModel:
             # The radius did not change where the geometry said the layer would.
             return (f'no layer change at the predicted {self.bounds[index]:.3f} m (radius '
                     f'{r_old:.5f} -> {r_new:.5f} m)')
-        c_old = sum(rho - r_old * th for th, rho in side_old) / len(side_old)
-        c_new = sum(rho - r_new * th for th, rho in side_new) / len(side_new)
-        theta_fit = (c_old - c_new) / (r_new - r_old)
-        rho_fit = c_old + r_old * theta_fit
-        var_fit = (self.event_sigma ** 2 * (1.0 / len(side_old) + 1.0 / len(side_new))
-                   / (r_new - r_old) ** 2) * r_old * r_old
+        rho_fit, var_fit = self._intersect(side_old, side_new,
+                                           self.learned.get(old, (r_old, 0.0))[1],
+                                           active.radius_variance, r_old, r_new)
         # Back to zero strain, where the layer changes are kept.
         rho_fit = (rho_fit + self.path_length) / (1.0 + active.e) - self.path_length
         prior = self.bounds[index]
@@ -286,11 +438,14 @@ class LayerModel:
             LOG.warning('layer change %d refit at %.3f m, far from %.3f m: ignored', index,
                         rho_fit, prior)
             return None
-        var = 1.0 / (1.0 / var_prior + 1.0 / var_fit)
-        self.bounds[index] = var * (prior / var_prior + rho_fit / var_fit)
-        self.bound_var[index] = var
-        for track in tracks:
-            self.track_bounds(track, theta_now)
+        seen = self.fit.changes.get(index)
+        if seen is not None:
+            # Seen before: both sightings, by inverse variance.
+            var = 1.0 / (1.0 / seen[1] + 1.0 / var_fit)
+            rho_fit = var * (seen[0] / seen[1] + rho_fit / var_fit)
+            var_fit = var
+        self.fit.observe_change(index, rho_fit, var_fit)
+        self._update(tracks, theta_now)
         LOG.debug('layer change %d learned at %.4f m (+- %.4f)', index, self.bounds[index],
-                  math.sqrt(var))
+                  math.sqrt(var_fit))
         return None

@@ -65,8 +65,15 @@ class EstimatorParams:
                                       optional=True)
     path_length: float | None = _p(None, 'm', 'cable from the drum to the mast exit A; None: '
                                    'the mast height', optional=True)
-    boundary_sigma: float = _p(0.3, 'm', 'uncertainty of a predicted (never seen) layer '
-                               'change', 1e-9)
+    boundary_sigma: float = _p(0.3, 'm', 'uncertainty of coiled_at_zero (the drum model '
+                               'adds its radius, pitch and turns to each predicted change)',
+                               1e-9)
+    # A plain drum's layer adds d within a few %; nesting (0.87 d) is 2.6 sigma off, seen
+    # at the first crossings and learned there (state drum.layer_pitch when it is known).
+    layer_pitch_sigma_rel: float = _p(0.05, '', 'relative uncertainty of drum.layer_pitch',
+                                      1e-6, 1.0)
+    # A layer holds width / d turns less a partial one: half a turn either way.
+    turns_sigma: float = _p(0.5, '', 'uncertainty of drum.turns_per_layer, turns', 1e-6)
     colour_latency: float = _p(0.0, 's', 'latency of the colour readings, subtracted from '
                                'their stamps', 0.0, 10.0)
     background: tuple[int, int, int] = _p((25, 25, 25), '', 'RGB of the sensors with no mark '

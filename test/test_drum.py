@@ -1,0 +1,154 @@
+"""The drum model (issue 13): the radius convention in the configuration, the simulator's
+drum physics, and the layer changes on the drum scenarios of config/scenarios/.
+
+Each test pins one symptom of the issue; on the code before the drum model they fail as
+noted (figures from ``bench/bench_tracking.py`` and these tests run on that code)."""
+from dataclasses import replace
+import json
+import math
+
+import numpy as np
+import pytest
+
+from cable_vernier.commands.benchmark import estimator_params, run_benchmark
+from cable_vernier.config_file import load_config, load_scenario
+from cable_vernier.core.config import WinchConfig
+from cable_vernier.core.errors import ConfigError
+from cable_vernier.core.estimator import LengthEstimator
+from cable_vernier.core.simulator import SimScenario, WinchSimulator
+
+CONFIG = load_config('paper29')
+
+
+def paper29(**drum):
+    data = {'mast': {'height': 15.0, 'sensor_spacing': 2.4},
+            'cable': {'mark_spacing': 2.0, 'sequence': '12312112213222323313111333212'},
+            'drum': drum}
+    return WinchConfig.from_mapping(data)
+
+
+# Configuration ---------------------------------------------------------------------------------
+def test_a_bare_radius_key_is_refused_as_ambiguous():
+    # Before: drum.radius was read as the first layer's axis, whatever the integrator meant.
+    with pytest.raises(ConfigError) as info:
+        paper29(radius=0.1)
+    assert info.value.key == 'drum.radius'
+    assert 'first_layer_radius' in str(info.value) and 'bare_radius' in str(info.value)
+
+
+def test_the_bare_radius_puts_the_first_axis_half_a_diameter_up():
+    drum = paper29(bare_radius=0.1, cable_diameter=0.004).drum
+    assert drum.radius == pytest.approx(0.102)
+    assert paper29(first_layer_radius=0.1).drum.radius == 0.1
+    # Plain-drum defaults: a layer adds d and holds width / d turns.
+    assert drum.layer_pitch == 0.004 and drum.turns_per_layer == pytest.approx(50.0)
+
+
+@pytest.mark.parametrize('drum, key', [
+    ({'bare_radius': 0.1}, 'drum.cable_diameter'),        # the pair is required
+    ({'bare_radius': 0.1, 'first_layer_radius': 0.1, 'cable_diameter': 0.004},
+     'drum.bare_radius'),
+    ({'counts_per_rev': 4096}, 'drum.first_layer_radius'),     # no radius at all
+    ({'first_layer_radius': 0.001, 'cable_diameter': 0.004}, 'drum.first_layer_radius'),
+    ({'first_layer_radius': 0.1, 'layer_pitch': 0.003}, 'drum.layer_pitch'),   # < sqrt(3)/2 d
+    ({'first_layer_radius': 0.1, 'layer_pitch': 0.006}, 'drum.layer_pitch'),
+    ({'first_layer_radius': 0.1, 'turns_per_layer': 52}, 'drum.turns_per_layer'),
+    ({'first_layer_radius': 0.1, 'turns_per_layer': 0.5}, 'drum.turns_per_layer'),
+])
+def test_an_impossible_drum_is_a_clear_error(drum, key):
+    with pytest.raises(ConfigError) as info:
+        paper29(**drum)
+    assert info.value.key == key, str(info.value)
+
+
+# Simulator -------------------------------------------------------------------------------------
+def test_the_simulated_drum_has_its_own_radius_convention_and_nested_layers():
+    # Before: the scenario key drum.bare_radius did not exist (ConfigError).
+    sc = SimScenario.from_mapping({'drum': {'bare_radius': 0.1, 'layer_pitch': 0.00348,
+                                            'turns_per_layer': 48.6, 'crossover': 0.5,
+                                            'coiled_at_zero': 80.0}}, CONFIG)
+    sim = WinchSimulator(CONFIG, sc)
+    assert sim.drum.radius(0) == pytest.approx(0.102)
+    assert sim.drum.radius(2) - sim.drum.radius(1) == pytest.approx(0.00348)
+    # Layer 0 ends after 48.6 turns (not 48, not 49): 2 pi 48.6 r0 of cable.
+    assert sim.coiled(2 * math.pi * 48.6) == pytest.approx(2 * math.pi * 48.6 * 0.102)
+    assert sim.layer_at(2 * math.pi * 48.59) == 0 and sim.layer_at(2 * math.pi * 48.61) == 1
+    # Within the crossover (half a turn) the radius climbs: dcoiled/dphi between the two.
+    phi = 2 * math.pi * (48.6 + 0.25)
+    slope = (sim.coiled(phi + 1e-4) - sim.coiled(phi - 1e-4)) / 2e-4
+    assert 0.102 < slope < 0.102 + 0.00348
+
+
+# Layer changes on the drum scenarios -----------------------------------------------------------
+def run(name, learned=False, legs=None, seed=None):
+    sc = load_scenario(name)
+    if legs is not None:
+        sc = replace(sc, trajectory=tuple(sc.trajectory[i] for i in legs))
+    if seed is not None:
+        sc = replace(sc, seed=seed)
+    config = load_config(sc.config)
+    p = estimator_params(sc)
+    if learned:
+        p = replace(p, coiled_at_zero=None)
+    return run_benchmark(sc, config, p)
+
+
+def test_a_learned_layer_change_is_sharp_every_time_it_is_crossed_again():
+    # Before: each re-crossing of the learned change cost 14-19 mm again (15.5, 18.7 here).
+    result = run('drum_recross', learned=True, legs=range(5))
+    rows = result['crossings']
+    assert [r['first'] for r in rows] == [True, False, False, False]
+    assert {r['direction'] for r in rows} == {'coiling', 'paying out'}
+    assert max(r['max'] for r in rows[1:]) < 0.005, rows
+    assert result['lost'] == 0
+
+
+def test_drum_content_given_with_the_bare_radius_taken_for_the_axis():
+    # Before: the geometry was dropped ("events from sensors [1, 6] show a layer change ...
+    # far from every predicted one") and the error reached 41 mm.
+    result = run('drum_bare_radius', legs=[0, 1, 2, 3, 9, 10])
+    assert result['vernier']['max'] < 0.005, result['crossings']
+    assert result['lost'] == 0
+    assert all(r['max'] < 0.005 for r in result['crossings'])
+
+
+def test_nested_layers_are_learned_at_their_first_crossing():
+    # Before: the geometry was dropped, the length lost 4 times, 52 mm on re-crossings.
+    result = run('drum_nested', legs=[0, 1, 2, 3, 9, 10, 11])
+    rows = result['crossings']
+    assert result['lost'] == 0 and result['tracked_fraction'] == 1.0
+    assert max(r['max'] for r in rows if not r['first']) < 0.005, rows
+    assert sum(r['first'] for r in rows) == 2
+
+
+def test_learned_layer_changes_survive_a_restart():
+    # What the layer model learned goes to the state file (as JSON) and back: after a
+    # restart the next crossing is a re-crossing, not a first one (~15 mm).
+    sc = load_scenario('drum_recross')
+    sc = replace(sc, trajectory=sc.trajectory[:3])
+    p = replace(estimator_params(sc), coiled_at_zero=None)
+    sim = WinchSimulator(CONFIG, sc, seed=sc.seed)
+    est = LengthEstimator(CONFIG, p)
+    for s in sim.run():
+        est.on_encoder(s.stamp, s.angle)
+        est.on_colours(s.stamp, s.rgb)
+    assert est.layers.fit.changes, 'the change was not kept'
+    state = json.loads(json.dumps(est.layers.export()))
+    # A new estimator: restored, the length set by hand, across the change again.
+    sc2 = replace(sc, trajectory=sc.trajectory[3:5], initial_length=sim.rho)
+    sim2 = WinchSimulator(CONFIG, sc2, seed=sc.seed + 1)
+    restored = LengthEstimator(CONFIG, p)
+    assert restored.layers.restore(state)
+    assert restored.layers.bounds == est.layers.bounds
+    errors = []
+    for i, s in enumerate(sim2.run()):
+        sample = restored.on_encoder(s.stamp, s.angle)
+        if i == 0:
+            restored.set_length(s.true_length, 0.001)
+        restored.on_colours(s.stamp, s.rgb)
+        if sample is not None:
+            errors.append(sample.length - s.true_length)
+    assert np.max(np.abs(errors)) < 0.005
+    # A state from another drum is refused.
+    other = LengthEstimator(load_config('paper40'), p)
+    assert not other.layers.restore(dict(state, drum=[0.2, 0.004, 50.0, 0.004]))
