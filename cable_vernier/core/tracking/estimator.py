@@ -436,8 +436,10 @@ class LengthEstimator(Readout):
                                                            self._theta_now()):
             self._kf = self.params        # the change is kept: the radius walks slowly
         wrong = self.doubt.observe(gated, sensor, self._travel)
-        if wrong is not None:
-            # Then go on as without geometry (the node's default).
+        if wrong is not None and not self.layers.refit_far(
+                self._active, self._tracks, theta, results[self._active.name][2], t,
+                self._travel, self._kf, self._theta_now()):
+            # No drum of the configured kind fits: go on as without geometry.
             self._drop_layer_geometry(wrong, t)
         self._select_track(t)
         best, L, res, gate, ok = results[self._active.name]
@@ -513,7 +515,9 @@ class LengthEstimator(Readout):
         evidence = self.evidence
         for track, reason in model_switches(plain, strained, self._active, self.params,
                                             self._events_tracked,
-                                            evidence.left and not evidence.settling):
+                                            (evidence.left and not evidence.settling)
+                                            # a change never seen explains misfits
+                                            or self.layers.unresolved(self._active)):
             self._switch(track, t, reason)
 
     def _switch(self, track: LengthTrack, t: float, reason: str) -> None:

@@ -107,9 +107,12 @@ class Gate:
             best, L, res, s, gate = self.match(track, theta, rhos, marks, travel, kf)
             ok = abs(res) <= gate
             if not ok and healthy and layers.bounds and track is active:
-                change = layers.layer_step(track, theta, res)
-                if change is not None and layers.far_from_bounds(track, change[0]):
-                    far_change = track.predict(change[0])
+                # A change far from the predicted ones, or one never seen elsewhere than
+                # predicted (the events show where), explains the rejection.
+                change = layers.locate(track, theta, res)
+                if change is not None and (layers.unresolved(track)
+                                           or layers.far_from_bounds(track, change[0])):
+                    far_change = change[2]
                     far_residual = abs(res)
             if not ok and healthy and not layers.bounds:
                 jump = layers.jump(track, theta, t, res, travel, kf)

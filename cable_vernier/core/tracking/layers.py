@@ -34,7 +34,7 @@ import logging
 import math
 from typing import Iterable
 
-from cable_vernier.core.config import DrumConfig
+from cable_vernier.core.config import DrumConfig, PITCH_MAX, PITCH_MIN
 from cable_vernier.core.tracking.drum_model import DrumFit, RADIUS_FLOOR
 from cable_vernier.core.tracking.kalman import LengthTrack, Noise
 
@@ -65,6 +65,8 @@ class LayerModel:
         self.blend_min = blend_min
         self.event_sigma = event_sigma
         self.jumps: dict[str, tuple[float, float, float, float]] = {}
+        # per track: (theta, rho, r, layer, change) as it left a layer for an unseen change
+        self.before: dict[str, tuple[float, float, float, int, int]] = {}
         self.reset()
         self.radii = [self.fit.radius(i)[0] for i in range(LAYERS)]
         self.nominal = list(self.bounds)
@@ -83,6 +85,7 @@ class LayerModel:
         self._new_fit(self.coiled_at_zero)
         self.learned: dict[int, tuple[float, float]] = {}
         self.jumps.clear()
+        self.before.clear()
         self._predict()
 
     def _predict(self) -> None:
@@ -229,6 +232,10 @@ class LayerModel:
             self.learned[here] = (track.r, track.radius_variance)
         threshold = min(track.pos, new_pos)
         _, index, _ = track.steps[threshold + 1]
+        if here >= 0 and index not in self.fit.changes:
+            # Leaving a layer for a change never seen: where the events may show it
+            # (``locate``) is measured from here, on this layer's radius.
+            self.before[track.name] = (theta_b, track.rho_a, r_old, here, index)
         track.pos = new_pos
         r_new, var_new = self.step_radius(new_pos, track)
         # Until learned, where the change is stays uncertain: an angle error there turns
@@ -237,6 +244,8 @@ class LayerModel:
         angle_var = self.bound_var[index] / (r_old * r_old) / max(parts, 1)
         track.step_radius(r_new, var_new, angle_var)
         layer, _, _ = track.steps[new_pos]
+        if layer >= 0 and self.before.get(track.name, (0, 0, 0, -1))[3] == layer:
+            del self.before[track.name]       # back on the layer it left
         if layer >= 0 and layer != old_layer:
             track.layer = layer
             track.crossing = (index, old_layer)
@@ -244,6 +253,36 @@ class LayerModel:
                       bound)
             return 1
         return 0
+
+    def locate(self, track: LengthTrack, theta: float,
+               residual: float) -> tuple[float, float, float, int, int] | None:
+        """Where a layer change explains an event's ``residual``: (angle x, radius step dr,
+        length at x, layer before, layer after), or None. After leaving a layer for a change
+        never seen, from the track as it left (theta_b, rho_b, r_old), with the radius r of
+        the next layer: the event's length rho_e = rho_b + r_old (x - theta_b) + r (theta - x),
+        wherever the change really was (before or after the threshold); else from the
+        anchor, a one-pitch step (``layer_step``)."""
+        before = self.before.get(track.name)
+        if before is not None:
+            theta_b, rho_b, r_old, old, index = before
+            new = index + 1 if index == old else index
+            r_new = self.prior(new)[0]
+            step = r_new - r_old
+            rho_e = track.predict(theta) + residual
+            if abs(step) < 0.2 * self.pitch:
+                return None
+            x = (rho_b - rho_e + r_new * theta - r_old * theta_b) / step
+            # Not beyond the event, nor more than 20 turns before the threshold.
+            way = 1.0 if theta >= theta_b else -1.0
+            if (theta - x) * way < 0.0 or (theta_b - x) * way > 20.0 * TWO_PI:
+                return None
+            return x, step, rho_b + r_old * (x - theta_b), old, new
+        change = self.layer_step(track, theta, residual)
+        if change is None:
+            return None
+        x, dr = change
+        old = track.layer
+        return x, dr, track.predict(x), old, old + 1 if dr > 0 else old - 1
 
     def layer_step(self, track: LengthTrack, theta: float,
                    residual: float) -> tuple[float, float] | None:
@@ -334,6 +373,72 @@ class LayerModel:
         var = (g_co * g_co * vcc_o + 2.0 * g_co * g_ro * vcr_o + g_ro * g_ro * vrr_o
                + g_cn * g_cn * vcc_n + 2.0 * g_cn * g_rn * vcr_n + g_rn * g_rn * vrr_n)
         return c_o + r_o * u, var
+
+    def unresolved(self, track: LengthTrack) -> bool:
+        """Is the track crossing, or has it just crossed, a change never seen (its position
+        still a guess)?"""
+        return track.name in self.before or (track.crossing is not None
+                                             and track.crossing[0] not in self.fit.changes)
+
+    def plausible(self) -> bool:
+        """Is the fitted drum of the configured kind: pitch and turns within what the
+        configuration allows (``config.drum_from_mapping``), a drum inside the first layer,
+        and every observation within 3 sigma on average?"""
+        c, r0, pitch, turns = (float(v) for v in self.fit.x)
+        d = self.drum
+        n_obs = len(self.fit.radii) + len(self.fit.changes)
+        chi2 = self.fit.fit()
+        return (PITCH_MIN * d.cable_diameter <= pitch <= PITCH_MAX * d.cable_diameter
+                and 1.0 <= turns <= d.width / d.cable_diameter + 1.0
+                and r0 + self.base * pitch > 0.5 * d.cable_diameter
+                and chi2 <= 9.0 * max(n_obs, 1))
+
+    def refit_far(self, active: LengthTrack, tracks: Iterable[LengthTrack], theta: float,
+                  residual: float, stamp: float, travel: float, noise: Noise,
+                  theta_now: float | None) -> bool:
+        """Events show a layer change far from the predicted one (``GeometryDoubt``):
+        refit the drum model with it where they show it; True if a drum of the configured
+        kind fits, the tracks then cross it there (anchor at the change, the radius
+        beyond it)."""
+        found = self.locate(active, theta, residual)
+        if found is None:
+            return False
+        x, dr, rho_x, old, new = found
+        index = min(old, new)
+        if index < 0 or index in self.fit.changes or index >= len(self.bounds):
+            return False
+        b = (rho_x + self.path_length) / (1.0 + active.e) - self.path_length
+        var_b = (2.0 * self.event_sigma ** 2 * (active.r / dr) ** 2
+                 + ((theta - x) * active.r * self.pitch_sigma_rel) ** 2)
+        self.fit.observe_change(index, b, var_b)
+        if not self.plausible():
+            del self.fit.changes[index]
+            self.fit.fit()
+            return False
+        self._predict()
+        r_new, var_new = self.prior(new)
+        for track in tracks:
+            # The track from the change on: there, at the length the events show, with the
+            # next layer's radius (the change's sigma in its length).
+            mine = self.locate(track, theta, residual) if track is not active else found
+            track.move_anchor(x, stamp, travel, noise)
+            track.rho_a = mine[2] if mine is not None else rho_x
+            track.r = r_new
+            p00, _, p02, _, _, p22 = track.P
+            track.P = [p00 + dr * dr * var_b / (active.r * active.r), 0.0, p02, var_new, 0.0,
+                       p22]
+            # The rejections that showed it are explained.
+            track.rejects = 0
+            track.reject_sensors.clear()
+            track.steps = [(new, -1, 0.0)]
+            track.pos = 0
+            self.track_bounds(track, theta_now)
+            track.layer = new
+            track.crossing = (index, old)
+        self.before.clear()
+        LOG.info('layer change %d (layers %d/%d) seen at %.3f m, far from the predicted one: '
+                 'drum model refitted', index, old, new, b)
+        return True
 
     def register_jump(self, active: LengthTrack, tracks: Iterable[LengthTrack],
                       theta_now: float | None) -> bool:
@@ -445,6 +550,7 @@ class LayerModel:
             rho_fit = var * (seen[0] / seen[1] + rho_fit / var_fit)
             var_fit = var
         self.fit.observe_change(index, rho_fit, var_fit)
+        self.before.clear()
         self._update(tracks, theta_now)
         LOG.debug('layer change %d learned at %.4f m (+- %.4f)', index, self.bounds[index],
                   math.sqrt(var_fit))

@@ -72,8 +72,9 @@ class EstimatorParams:
     # at the first crossings and learned there (state drum.layer_pitch when it is known).
     layer_pitch_sigma_rel: float = _p(0.05, '', 'relative uncertainty of drum.layer_pitch',
                                       1e-6, 1.0)
-    # A layer holds width / d turns less a partial one: half a turn either way.
-    turns_sigma: float = _p(0.5, '', 'uncertainty of drum.turns_per_layer, turns', 1e-6)
+    # A plain drum holds width / d turns to a fraction of one; more off (nested layers not
+    # stated) is seen where the events show the change, and refitted there.
+    turns_sigma: float = _p(0.25, '', 'uncertainty of drum.turns_per_layer, turns', 1e-6)
     colour_latency: float = _p(0.0, 's', 'latency of the colour readings, subtracted from '
                                'their stamps', 0.0, 10.0)
     background: tuple[int, int, int] = _p((25, 25, 25), '', 'RGB of the sensors with no mark '
