@@ -51,6 +51,9 @@ drum:
   # Turns in one layer, any real number (the layer's last turn may be partial). Default
   # width / cable_diameter; at most that + 1. A starting value, fitted like layer_pitch.
   # turns_per_layer: 50
+  # Turns over which the cable climbs from one layer to the next (crossover zone). turn.
+  # Default 0.25; 0 .. 1.
+  # crossover: 0.25
 
 # Colours of the marks: id (used in cable.sequence, 1..254; 0 means no mark), a name and
 # the nominal RGB reading (0..255 each) of a sensor facing such a mark.

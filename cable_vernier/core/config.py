@@ -85,6 +85,7 @@ class DrumConfig:
     width: float = 0.2                # m, axial width available for the cable
     layer_pitch: float = 0.004        # m, radius added by each layer (d; 0.87 d when nested)
     turns_per_layer: float = 50.0     # turns in one layer (width / d on a plain drum)
+    crossover: float = 0.25           # turns over which the cable climbs to the next layer
 
 
 # A layer cannot sit closer to the one below than in hexagonal packing (sqrt(3)/2 d, less a
@@ -98,7 +99,7 @@ def drum_from_mapping(drum_d: Mapping[str, Any]) -> DrumConfig:
     DrumConfig); ConfigError on an ambiguous or impossible drum."""
     check_keys(drum_d, 'drum', {'first_layer_radius', 'bare_radius', 'radius',
                                 'counts_per_rev', 'cable_diameter', 'width', 'layer_pitch',
-                                'turns_per_layer'})
+                                'turns_per_layer', 'crossover'})
     defaults = DrumConfig()
     if 'radius' in drum_d:
         raise ConfigError('drum.radius', 'ambiguous, name the convention: '
@@ -142,8 +143,11 @@ def drum_from_mapping(drum_d: Mapping[str, Any]) -> DrumConfig:
         raise ConfigError('drum.turns_per_layer', f'{turns} turns of a {diameter} m cable do '
                           f'not fit in drum.width {width} m (at most {width / diameter:g}, '
                           'at least 1)')
+    crossover = exact(drum_d.get('crossover', defaults.crossover), 'drum.crossover')
+    if not 0 <= crossover <= 1:
+        raise ConfigError('drum.crossover', f'must be 0 .. 1 turn (got {float(crossover)})')
     return DrumConfig(
-        radius=radius,
+        radius=radius, crossover=float(crossover),
         counts_per_rev=positive_int(drum_d.get('counts_per_rev', defaults.counts_per_rev),
                                     'drum.counts_per_rev'),
         cable_diameter=diameter, width=width, layer_pitch=pitch, turns_per_layer=turns)

@@ -62,6 +62,8 @@ def geometry_specs(base: WinchConfig) -> list[ParamSpec]:
         ParamSpec('drum.layer_pitch', float(d.layer_pitch), 'm', 'radius added by each layer '
                   '(cable_diameter; about 0.87 of it when the layers nest), a starting value',
                   0.0001, 1.0, True),
+        ParamSpec('drum.crossover', float(d.crossover), 'turn', 'turns over which the cable '
+                  'climbs to the next layer', 0.0, 1.0, True),
         ParamSpec('drum.turns_per_layer', float(d.turns_per_layer), '', 'turns in one layer '
                   '(width / cable_diameter on a plain drum), a starting value', 1.0, 1e6,
                   True),

@@ -6,10 +6,12 @@
 Layer i lies at r_i = r0 + i p and holds 2 pi n r_i of cable, so the change between layers
 i and i + 1 (the length below which the cable is on layer i + 1) is at
 
-    b_i(x) = C - 2 pi n sum_{j <= i} r_j = C - 2 pi n ((i + 1) r0 + p i (i + 1) / 2)
+    b_i(x) = C - 2 pi n sum_{j <= i} r_j - pi c r_{i+1}
+           = C - 2 pi n ((i + 1) r0 + p i (i + 1) / 2) - pi c (r0 + (i + 1) p)
 
-(the crossover, where the cable climbs over part of a turn, shifts b_i by about pi p c for
-c turns: a few mm of cable, negligible against where the change is known). The
+where the cable climbs to layer i + 1 over a crossover of c turns (configured, not fitted:
+it moves every change alike, as C does), its radius ramping from r_i to r_{i+1}: a sharp
+change at mid-ramp holds the same cable, half a crossover (pi c r) after it begins. The
 configuration gives x0 with its uncertainty P0 (C unknown: a prior so wide it says
 nothing); observations are the radius r_i learned on a layer whose index is certain and the
 position b_i of a change seen by the events. The fit minimises
@@ -36,7 +38,9 @@ class DrumFit:
     """Fitted drum parameters (module doc). ``coiled`` None: C is unknown."""
 
     def __init__(self, coiled: float | None, coiled_sigma: float, r0: float, r0_sigma: float,
-                 pitch: float, pitch_sigma: float, turns: float, turns_sigma: float) -> None:
+                 pitch: float, pitch_sigma: float, turns: float, turns_sigma: float,
+                 crossover: float = 0.0) -> None:
+        self.crossover = crossover
         self.x0 = np.array([coiled if coiled is not None else 0.0, r0, pitch, turns])
         self.sigma0 = np.array([coiled_sigma if coiled is not None else FREE, r0_sigma,
                                 pitch_sigma, turns_sigma])
@@ -53,15 +57,17 @@ class DrumFit:
         return self.sigma0[0] < FREE or bool(self.changes)
 
     # The model ------------------------------------------------------------------------------
-    @staticmethod
-    def bound_of(x: np.ndarray, i: int) -> float:
+    def bound_of(self, x: np.ndarray, i: int) -> float:
         c, r0, p, n = x
-        return float(c - TWO_PI * n * ((i + 1) * r0 + p * i * (i + 1) / 2.0))
+        climb = math.pi * self.crossover
+        return float(c - TWO_PI * n * ((i + 1) * r0 + p * i * (i + 1) / 2.0)
+                     - climb * (r0 + (i + 1) * p))
 
-    @staticmethod
-    def bound_jacobian(x: np.ndarray, i: int) -> np.ndarray:
+    def bound_jacobian(self, x: np.ndarray, i: int) -> np.ndarray:
         _, r0, p, n = x
-        return np.array([1.0, -TWO_PI * n * (i + 1), -TWO_PI * n * i * (i + 1) / 2.0,
+        climb = math.pi * self.crossover
+        return np.array([1.0, -TWO_PI * n * (i + 1) - climb,
+                         -TWO_PI * n * i * (i + 1) / 2.0 - climb * (i + 1),
                          -TWO_PI * ((i + 1) * r0 + p * i * (i + 1) / 2.0)])
 
     def bound(self, i: int) -> tuple[float, float]:

@@ -79,7 +79,7 @@ class LayerModel:
         r0_sigma = math.hypot(self.radius_sigma_rel * drum.radius, self.base * pitch_sigma)
         self.fit = DrumFit(coiled, self.boundary_sigma, drum.radius - self.base * drum.layer_pitch,
                            r0_sigma, drum.layer_pitch, pitch_sigma, drum.turns_per_layer,
-                           self.turns_sigma)
+                           self.turns_sigma, drum.crossover)
 
     def reset(self) -> None:
         self._new_fit(self.coiled_at_zero)
@@ -483,7 +483,8 @@ class LayerModel:
     def export(self) -> dict[str, object]:
         """What was learned of the drum, for a state file (``restore``)."""
         d = self.drum
-        return {'drum': [d.radius, d.layer_pitch, d.turns_per_layer, d.cable_diameter],
+        return {'drum': [d.radius, d.layer_pitch, d.turns_per_layer, d.cable_diameter,
+                         d.crossover],
                 'coiled_at_zero': self.coiled_at_zero, 'base': self.base,
                 'fit': self.fit.export(),
                 'learned': {str(k): list(v) for k, v in sorted(self.learned.items())}}
@@ -493,7 +494,7 @@ class LayerModel:
         d = self.drum
         try:
             same = (list(state['drum']) == [d.radius, d.layer_pitch, d.turns_per_layer,
-                                            d.cable_diameter]  # type: ignore[call-overload]
+                                            d.cable_diameter, d.crossover]  # type: ignore
                     and state['coiled_at_zero'] == self.coiled_at_zero)
             if not same:
                 return False
