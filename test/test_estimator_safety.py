@@ -86,7 +86,10 @@ def test_a_wrong_coiled_at_zero_is_dropped_not_trusted(error):
     assert row['wrong_samples'] == 0, describe(row)
     assert abs(row['worst_error']) < 0.035, describe(row)
     assert row['lost'] == 0, describe(row)
-    assert row['layer_geometry'] == 'dropped', describe(row)
+    # Dropped, or (3 m: one change seen, a drum of the configured kind with the content,
+    # first radius and turns moved fits it) refitted where the events put the change.
+    assert row['layer_geometry'] in ('dropped', 'predicted'), describe(row)
+    assert row['layer_geometry'] == 'dropped' or abs(error) < 5.0, describe(row)
     # From the first contradicting event on, sigma carries the suspected change (24 sigma
     # without it); what is left is the stretch before that event, as without geometry.
     assert row['worst_error_sigmas'] < 15, describe(row)

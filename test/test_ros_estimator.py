@@ -242,6 +242,8 @@ def test_warm_start_after_a_restart(tmp_path):
         # What the node last knew (the hand-set length followed with the nominal radius).
         assert abs(saved['length'] - probe.lengths[-1].position[0]) < 1e-3
         assert saved['angle'] > 2.0 and abs(saved['length'] - sim.sample.true_length) < 0.05
+        # What the layer model learned is kept too (issue 13), and read back below.
+        assert saved['drum']['drum'][0] == est.config.drum.radius, saved['drum']
         # A new node (no initial_length) starts from the file.
         probe.lengths.clear()
         est2 = EstimatorNode(context=ros.context, node_name='winch_estimator',
@@ -249,6 +251,7 @@ def test_warm_start_after_a_restart(tmp_path):
         # The prior is not published as such (a stale state file would be a wrong length):
         # it goes to the identification filter, and the events confirm it while moving.
         assert est2.known_length() is None
+        assert est2.estimator.layers.export() == saved['drum']
         ros.executor.add_node(est2)
         assert not probe.spin(lambda: probe.lengths, 0.5)
         assert probe.spin(lambda: mover.publish(Float64(data=-8.0)) or

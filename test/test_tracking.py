@@ -269,10 +269,11 @@ def test_radius_is_tracked_per_layer_across_a_layer_change():
     assert np.max(np.abs(error)) < 0.015
     assert np.sqrt(np.mean(error ** 2)) < 0.003
     # The change was crossed three times: its position was learned. Truth: 62 m minus
-    # 49.6 turns; the nominal prediction (62.5 m minus 50 turns) is over 0.3 m off.
-    true_bound = sc.drum.coiled_at_zero - sim.coiled(2 * math.pi * 49.6)
+    # 49.6 turns and half the crossover (where a sharp change holds the same cable); the
+    # nominal prediction (62.5 m minus 50 turns) is over 0.2 m off.
+    true_bound = sc.drum.coiled_at_zero - sim.coiled(2 * math.pi * (49.6 + sc.drum.crossover / 2))
     nominal_bound = est.layers.nominal[0]
-    assert abs(nominal_bound - true_bound) > 0.3
+    assert abs(nominal_bound - true_bound) > 0.2
     assert abs(model['bounds'][0] - true_bound) < 0.1
     assert model['bound_sigma'][0] < est.params.boundary_sigma / 3
 
@@ -461,7 +462,11 @@ def test_colour_readings_are_aligned_by_stamp_not_arrival_order():
 # Strain ---------------------------------------------------------------------------------------
 @pytest.mark.parametrize('strain', [0.0, 0.01])
 def test_strain_is_estimated_and_compensated_only_when_significant(strain):
-    sc = scenario(initial_length=30.0, strain={'static': strain}, drum=OFF_DRUM,
+    # Starts 1.5 m past the layer change (30.2-30.7 m under 1 % strain): started at 30 m,
+    # within the change's uncertainty (0.46 m with the first layer's radius unknown to 1 %)
+    # and under a strain not yet known, the length is lost there and found again (issue 13
+    # branch; before, a 0.3 m sigma that ignored the radius made the blend start later).
+    sc = scenario(initial_length=32.0, strain={'static': strain}, drum=OFF_DRUM,
                   sensors={'jitter': 0.002},
                   trajectory=[{'length': 45.0, 'speed': 0.8}, {'length': 33.0, 'speed': 0.8}])
     sim = WinchSimulator(CONFIG, sc, seed=9)

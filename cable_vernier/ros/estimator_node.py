@@ -445,6 +445,12 @@ class EstimatorNode(Node):
             self.counters['state_file_errors'] += 1
             self.get_logger().warn(f'state file {self.state_path} ignored: {exc}')
             return
+        # What was learned of the drum (layer changes, radii), if from this drum: a restart
+        # does not learn them again.
+        drum = state.get('drum')
+        if isinstance(drum, dict) and not self.estimator.layers.restore(drum):
+            self.get_logger().warn(f'state file {self.state_path}: drum model from another '
+                                   'drum configuration ignored')
         self.estimator.set_prior(float(length), self.p['warm_start_sigma'], float(angle))
         self.get_logger().info(f'warm start from {self.state_path}: length {length} m at '
                                f'angle {angle} rad')
@@ -456,11 +462,14 @@ class EstimatorNode(Node):
         if length is None and not force:
             return
         radius = self.estimator.radius if length is not None else None
-        state = (length, radius, self.pipeline.last_angle if length is not None else None)
+        drum = self.estimator.layers.export()
+        state = (length, radius, self.pipeline.last_angle if length is not None else None,
+                 json.dumps(drum, sort_keys=True))
         if state == self.last_saved:
             return
         text = json.dumps({'cable_name': self.p['cable_name'], 'length': state[0],
-                           'radius': state[1], 'angle': state[2], 'stamp': self.now()})
+                           'radius': state[1], 'angle': state[2], 'stamp': self.now(),
+                           'drum': drum})
         temporary = self.state_path.with_name(self.state_path.name + '.tmp')
         try:
             temporary.write_text(text + '\n', encoding='utf-8')

@@ -515,9 +515,9 @@ class LengthEstimator(Readout):
         evidence = self.evidence
         for track, reason in model_switches(plain, strained, self._active, self.params,
                                             self._events_tracked,
-                                            (evidence.left and not evidence.settling)
+                                            evidence.left and not evidence.settling,
                                             # a change never seen explains misfits
-                                            or self.layers.unresolved(self._active)):
+                                            self.layers.unresolved(self._active)):
             self._switch(track, t, reason)
 
     def _switch(self, track: LengthTrack, t: float, reason: str) -> None:

@@ -175,10 +175,12 @@ class GeometryDoubt:
 
 
 def model_switches(plain: LengthTrack, strained: LengthTrack, active: LengthTrack,
-                   params: EstimatorParams, events_tracked: int, plain_only: bool
-                   ) -> list[tuple[LengthTrack, str]]:
+                   params: EstimatorParams, events_tracked: int, plain_only: bool,
+                   crossing: bool = False) -> list[tuple[LengthTrack, str]]:
     """The switches after an event, in order: (track, reason). ``plain_only``: an
-    identification is being confirmed and the strain model has not been given it."""
+    identification is being confirmed and the strain model has not been given it;
+    ``crossing``: a layer change never seen is being crossed (its misfits are the change's
+    position, which the strain model would absorb as a strain)."""
     if plain_only and active is plain:
         # The strain model's wide prior (e L) would fit a wrong length (one Vernier step
         # off reads as 1 % strain at 40 m).
@@ -193,7 +195,8 @@ def model_switches(plain: LengthTrack, strained: LengthTrack, active: LengthTrac
         active = plain
     # A run of rejections the other model does not share: that model is right.
     other = plain if active is strained else strained
-    if active.rejects >= 2 and other.rejects == 0 and other.score > active.score:
+    if (active.rejects >= 2 and other.rejects == 0 and other.score > active.score
+            and not crossing):
         out.append((other, 'events consistent only with this model'))
     return out
 

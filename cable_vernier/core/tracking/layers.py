@@ -119,8 +119,9 @@ class LayerModel:
                 break
         return layer
 
-    def prior(self, layer: int) -> tuple[float, float]:
-        """Radius (effective) and its variance for a layer: learned, else the model's."""
+    def prior(self, layer: int, strain: float = 0.0) -> tuple[float, float]:
+        """Radius (effective: d rho / d theta under ``strain``) and its variance for a layer:
+        learned, else the model's."""
         learned = self.learned
         if not self.bounds:
             if layer in learned:
@@ -134,8 +135,17 @@ class LayerModel:
                     (self.radius_sigma_rel * nominal) ** 2 + spread ** 2)
         if layer in learned:
             return learned[layer]
+        if learned:
+            # The nearest learned layer and the fitted pitch: the learned radius holds what
+            # the fit cannot (the strain, a layer learned too near a change to be fitted).
+            near = min(learned, key=lambda i: abs(i - layer))
+            r_near, var_near = learned[near]
+            j = layer - near
+            pitch, var_pitch = self.fit.x[2], self.fit.cov[2, 2]
+            return (r_near + j * float(pitch) * (1.0 + strain),
+                    max(var_near + j * j * float(var_pitch), RADIUS_FLOOR ** 2))
         r, var = self.fit.radius(layer)
-        return r, max(var, RADIUS_FLOOR ** 2)
+        return r * (1.0 + strain), max(var, RADIUS_FLOOR ** 2)
 
     def certain(self, rho: float) -> bool:
         """Is the layer at zero-strain length ``rho`` known: every change (seen or not)
@@ -165,9 +175,9 @@ class LayerModel:
         uncertain change (the expected radius, given where the change may be)."""
         layer, index, fraction = track.steps[pos]
         if layer >= 0:
-            return self.prior(layer)
-        r_a, var_a = self.prior(index)
-        r_b, var_b = self.prior(index + 1)
+            return self.prior(layer, track.e)
+        r_a, var_a = self.prior(index, track.e)
+        r_b, var_b = self.prior(index + 1, track.e)
         return (1.0 - fraction) * r_a + fraction * r_b, max(var_a, var_b)
 
     def track_bounds(self, track: LengthTrack, theta_now: float | None) -> None:
@@ -266,7 +276,7 @@ class LayerModel:
         if before is not None:
             theta_b, rho_b, r_old, old, index = before
             new = index + 1 if index == old else index
-            r_new = self.prior(new)[0]
+            r_new = self.prior(new, track.e)[0]
             step = r_new - r_old
             rho_e = track.predict(theta) + residual
             if abs(step) < 0.2 * self.pitch:
@@ -383,15 +393,17 @@ class LayerModel:
     def plausible(self) -> bool:
         """Is the fitted drum of the configured kind: pitch and turns within what the
         configuration allows (``config.drum_from_mapping``), a drum inside the first layer,
-        and every observation within 3 sigma on average?"""
+        the content within 5 sigma of the configured one, and every observation within
+        3 sigma on average?"""
         c, r0, pitch, turns = (float(v) for v in self.fit.x)
         d = self.drum
+        content_off = abs(c - float(self.fit.x0[0])) / float(self.fit.sigma0[0])
         n_obs = len(self.fit.radii) + len(self.fit.changes)
         chi2 = self.fit.fit()
         return (PITCH_MIN * d.cable_diameter <= pitch <= PITCH_MAX * d.cable_diameter
                 and 1.0 <= turns <= d.width / d.cable_diameter + 1.0
                 and r0 + self.base * pitch > 0.5 * d.cable_diameter
-                and chi2 <= 9.0 * max(n_obs, 1))
+                and content_off <= 5.0 and chi2 <= 9.0 * max(n_obs, 1))
 
     def refit_far(self, active: LengthTrack, tracks: Iterable[LengthTrack], theta: float,
                   residual: float, stamp: float, travel: float, noise: Noise,
@@ -416,8 +428,8 @@ class LayerModel:
             self.fit.fit()
             return False
         self._predict()
-        r_new, var_new = self.prior(new)
         for track in tracks:
+            r_new, var_new = self.prior(new, track.e)
             # The track from the change on: there, at the length the events show, with the
             # next layer's radius (the change's sigma in its length).
             mine = self.locate(track, theta, residual) if track is not active else found
@@ -524,6 +536,8 @@ class LayerModel:
         if len(side_new) < 6:
             return None
         active.crossing = None
+        # The events past it have spoken: misfits from now on are not the change's.
+        self.before.clear()
         if len(side_old) < 3:
             return None
         r_old = self.learned.get(old, (active.r, 0.0))[0]
