@@ -126,8 +126,8 @@ def test_nested_layers_are_learned_at_their_first_crossing():
 def test_learned_layer_changes_survive_a_restart():
     # What the layer model learned goes to the state file (as JSON) and back: after a
     # restart the next crossing is a re-crossing, not a first one (~15 mm).
-    sc = load_scenario('drum_recross')
-    sc = replace(sc, trajectory=sc.trajectory[:3])
+    full = load_scenario('drum_recross')
+    sc = replace(full, trajectory=full.trajectory[:3])
     p = replace(estimator_params(sc), coiled_at_zero=None)
     sim = WinchSimulator(CONFIG, sc, seed=sc.seed)
     est = LengthEstimator(CONFIG, p)
@@ -137,7 +137,7 @@ def test_learned_layer_changes_survive_a_restart():
     assert est.layers.fit.changes, 'the change was not kept'
     state = json.loads(json.dumps(est.layers.export()))
     # A new estimator: restored, the length set by hand, across the change again.
-    sc2 = replace(sc, trajectory=sc.trajectory[3:5], initial_length=sim.rho)
+    sc2 = replace(sc, trajectory=full.trajectory[3:5], initial_length=sim.rho)
     sim2 = WinchSimulator(CONFIG, sc2, seed=sc.seed + 1)
     restored = LengthEstimator(CONFIG, p)
     assert restored.layers.restore(state)
