@@ -185,10 +185,11 @@ def test_feed_is_the_per_input_path_with_layers_and_bad_inputs(seed):
     assert c['layer_changes'] > 0 and c['encoder_jumps'] >= 1 and c['lost'] >= 1
 
 
-@pytest.mark.parametrize('error', [-3.0, 8.0])
+@pytest.mark.parametrize('error', [-8.0, 8.0])
 def test_feed_when_a_wrong_drum_geometry_is_dropped(error):
     # coiled_at_zero metres off: the events make the estimator drop the predicted layers
-    # part way through; feed must switch with it.
+    # part way through; feed must switch with it. (3 m off is refitted now, not dropped: a
+    # drum of the configured kind, its turns and first radius moved, fits the change seen.)
     items, sc = sim_inputs(4, 16.0, bad=False)
     params = EstimatorParams(coiled_at_zero=sc.drum.coiled_at_zero + error,
                              path_length=sc.drum.path_length)
