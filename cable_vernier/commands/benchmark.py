@@ -192,4 +192,9 @@ def run(args: argparse.Namespace) -> int:
     print(f'events used {result["events_used"]}, rejected {result["events_rejected"]}; '
           f'lost {result["lost"]} times; tracked {100 * result["tracked_fraction"]:.1f} % of '
           f'the samples; sensors {", ".join(result["sensor_health"])}')
+    cross = result['crossing_summary']
+    if cross['first_crossings']:
+        print(f'layer changes: {cross["first_crossings"]} first crossings, max '
+              f'{1e3 * cross["first_max"]:.2f} mm; {cross["re_crossings"]} re-crossings, max '
+              f'{1e3 * cross["recross_max"]:.2f} mm')
     return 0
