@@ -432,9 +432,8 @@ class LengthEstimator(Readout):
                                       self._theta_now())
         results = gated.results
         self.counters['layer_changes'] += gated.layer_changes
-        if self.layers.jumps and self.layers.register_jump(self._active, self._tracks,
-                                                           self._theta_now()):
-            self._kf = self.params        # the change is kept: the radius walks slowly
+        if self.layers.jumps:
+            self.layers.register_jump(self._active)
         wrong = self.doubt.observe(gated, sensor, self._travel)
         if wrong is not None and not self.layers.refit_far(
                 self._active, self._tracks, theta, results[self._active.name][2], t,
@@ -470,6 +469,8 @@ class LengthEstimator(Readout):
         drop = self.layers.refit(active, self._accepted, self._tracks, self._theta_now())
         if drop is not None:
             self._drop_layer_geometry(drop, self._times[-1] if self._times else 0.0)
+        elif self.layers.bounds:
+            self._kf = self.params            # changes kept: the radius walks slowly
         self.health.limits(self._active.e)
 
     def _strain_unsettled(self, theta: float, t: float) -> bool:

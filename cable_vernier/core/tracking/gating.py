@@ -114,6 +114,9 @@ class Gate:
                                            or layers.far_from_bounds(track, change[0])):
                     far_change = change[2]
                     far_residual = abs(res)
+                    layers.far_events.append((theta, track.predict(theta) + res))
+            if ok and track is active:
+                layers.far_events.clear()
             if not ok and healthy and not layers.bounds:
                 jump = layers.jump(track, theta, t, res, travel, kf)
                 ok = jump is not None

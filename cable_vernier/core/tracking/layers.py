@@ -32,6 +32,8 @@ from __future__ import annotations
 from collections import deque
 import logging
 import math
+
+import numpy as np
 from typing import Iterable
 
 from cable_vernier.core.config import DrumConfig, PITCH_MAX, PITCH_MIN
@@ -42,6 +44,7 @@ LOG = logging.getLogger(__name__)
 TWO_PI = 2.0 * math.pi
 BASE = 16                     # label of the first layer tracked without the drum content
 LAYERS = 64                   # layers the model predicts at most
+PRIOR_MOVE = 7.0              # sigmas the configured drum may move in a refit (``plausible``)
 
 
 class LayerModel:
@@ -67,6 +70,10 @@ class LayerModel:
         self.jumps: dict[str, tuple[float, float, float, float]] = {}
         # per track: (theta, rho, r, layer, change) as it left a layer for an unseen change
         self.before: dict[str, tuple[float, float, float, int, int]] = {}
+        # (theta, event length) of the active track's rejected events a change explains
+        self.far_events: list[tuple[float, float]] = []
+        # a change found by a jump, until the events on both sides confirm it
+        self.pending: tuple[float, float, float, float, float, int, int] | None = None
         self.reset()
         self.radii = [self.fit.radius(i)[0] for i in range(LAYERS)]
         self.nominal = list(self.bounds)
@@ -86,6 +93,8 @@ class LayerModel:
         self.learned: dict[int, tuple[float, float]] = {}
         self.jumps.clear()
         self.before.clear()
+        self.far_events.clear()
+        self.pending = None
         self._predict()
 
     def _predict(self) -> None:
@@ -141,9 +150,11 @@ class LayerModel:
             near = min(learned, key=lambda i: abs(i - layer))
             r_near, var_near = learned[near]
             j = layer - near
-            pitch, var_pitch = self.fit.x[2], self.fit.cov[2, 2]
-            return (r_near + j * float(pitch) * (1.0 + strain),
-                    max(var_near + j * j * float(var_pitch), RADIUS_FLOOR ** 2))
+            pitch = float(self.fit.x[2])
+            value = r_near + j * pitch * (1.0 + strain)
+            # As loose as an unseen layer's: the learned one may not be the layer it is
+            # labelled (too near a change to tell), and then the events must move it.
+            return value, (self.radius_sigma_rel * value) ** 2
         r, var = self.fit.radius(layer)
         return r * (1.0 + strain), max(var, RADIUS_FLOOR ** 2)
 
@@ -355,11 +366,12 @@ class LayerModel:
 
     def _intersect(self, side_old: list[tuple[float, float]],
                    side_new: list[tuple[float, float]], var_old: float, var_new: float,
-                   r_old: float, r_new: float) -> tuple[float, float]:
+                   r_old: float, r_new: float) -> tuple[float, float, float, float]:
         """Where the lines rho = c + r u of the two sides meet (u = theta - mean theta), and
-        its variance. Each side's c and r are fitted from its events, r with the learned
-        value as a prior: a radius 0.2 mm off moves the meeting point by 0.2 mm x the
-        angle to the events / the radius step (10 cm was seen with r taken as known)."""
+        its variance, and the two fitted radii. Each side's c and r are fitted from its
+        events, r with the learned value as a prior: a radius 0.2 mm off moves the meeting
+        point by 0.2 mm x the angle to the events / the radius step (10 cm was seen with r
+        taken as known)."""
         ref = sum(th for th, _ in side_old + side_new) / len(side_old + side_new)
         floor = (1e-4) ** 2                   # a learned radius: a prior, not the truth
         lines = []
@@ -382,7 +394,7 @@ class LayerModel:
         g_cn, g_rn = -r_o / step, -r_o * u / step
         var = (g_co * g_co * vcc_o + 2.0 * g_co * g_ro * vcr_o + g_ro * g_ro * vrr_o
                + g_cn * g_cn * vcc_n + 2.0 * g_cn * g_rn * vcr_n + g_rn * g_rn * vrr_n)
-        return c_o + r_o * u, var
+        return c_o + r_o * u, var, r_o, r_n
 
     def unresolved(self, track: LengthTrack) -> bool:
         """Is the track crossing, or has it just crossed, a change never seen (its position
@@ -393,17 +405,19 @@ class LayerModel:
     def plausible(self) -> bool:
         """Is the fitted drum of the configured kind: pitch and turns within what the
         configuration allows (``config.drum_from_mapping``), a drum inside the first layer,
-        the content within 5 sigma of the configured one, and every observation within
-        3 sigma on average?"""
+        the parameters within PRIOR_MOVE sigmas of the configured ones (together: nested
+        layers with turns not stated move them ~6, a content 10 m off ~22), and every
+        observation within 3 sigma on average?"""
         c, r0, pitch, turns = (float(v) for v in self.fit.x)
         d = self.drum
-        content_off = abs(c - float(self.fit.x0[0])) / float(self.fit.sigma0[0])
+        # How far the configuration had to move, in its own sigmas (all four together).
+        moved = float(np.sum(((self.fit.x - self.fit.x0) / self.fit.sigma0) ** 2))
         n_obs = len(self.fit.radii) + len(self.fit.changes)
         chi2 = self.fit.fit()
         return (PITCH_MIN * d.cable_diameter <= pitch <= PITCH_MAX * d.cable_diameter
                 and 1.0 <= turns <= d.width / d.cable_diameter + 1.0
                 and r0 + self.base * pitch > 0.5 * d.cable_diameter
-                and content_off <= 5.0 and chi2 <= 9.0 * max(n_obs, 1))
+                and moved <= PRIOR_MOVE ** 2 and chi2 <= 9.0 * max(n_obs, 1))
 
     def refit_far(self, active: LengthTrack, tracks: Iterable[LengthTrack], theta: float,
                   residual: float, stamp: float, travel: float, noise: Noise,
@@ -418,6 +432,20 @@ class LayerModel:
         x, dr, rho_x, old, new = found
         index = min(old, new)
         if index < 0 or index in self.fit.changes or index >= len(self.bounds):
+            return False
+        # The last two such events, both past the change, must climb at the new radius, not
+        # the old one: a radius wrong since a predicted change that is not there would put
+        # a change at that threshold too (10 m off in the content: lost).
+        events = self.far_events[-2:]
+        way = 1.0 if theta >= x else -1.0
+        if len(events) < 2 or any((th - x) * way < 0.0 for th, _ in events):
+            return False
+        (th1, rho1), (th2, rho2) = events
+        if abs(th2 - th1) < 1e-6:
+            return False
+        slope = (rho2 - rho1) / (th2 - th1)
+        r_old, r_new = self.prior(old, active.e)[0], self.prior(new, active.e)[0]
+        if abs(slope - r_new) >= abs(slope - r_old):
             return False
         b = (rho_x + self.path_length) / (1.0 + active.e) - self.path_length
         var_b = (2.0 * self.event_sigma ** 2 * (active.r / dr) ** 2
@@ -452,45 +480,56 @@ class LayerModel:
                  'drum model refitted', index, old, new, b)
         return True
 
-    def register_jump(self, active: LengthTrack, tracks: Iterable[LengthTrack],
-                      theta_now: float | None) -> bool:
-        """Without predicted changes: keep the change the active track just jumped over
-        (``jump``), so that it is crossed at once from now on, in both directions, and the
-        drum model (now knowing the content) predicts the others. True if kept."""
+    def register_jump(self, active: LengthTrack) -> None:
+        """Without predicted changes: the change the active track just jumped over (``jump``)
+        waits for the events on both sides (``confirm_jump``): a radius that was wrong
+        (after the geometry was dropped) also jumps, and kept it would be a false change."""
         jumps, self.jumps = self.jumps, {}
         found = jumps.get(active.name)
         if found is None or self.bounds:
-            return False
+            return
         x, dr, rho_x, theta = found
         old = active.layer
         new = old + 1 if dr > 0 else old - 1
+        if min(old, new) >= 0:
+            self.pending = (x, 1.0 if theta >= x else -1.0, dr, rho_x, theta, old, new)
+
+    def confirm_jump(self, active: LengthTrack, accepted: deque[tuple[float, float, int]],
+                     tracks: Iterable[LengthTrack], theta_now: float | None) -> None:
+        """Keep the pending change once 6 events past it and 3 before it (by position) show
+        two radii a half pitch apart: crossed at once from now on, in both directions, and
+        the drum model (now knowing the content) predicts the others."""
+        if self.pending is None or self.bounds:
+            return
+        x, way, dr, rho_x, theta, old, new = self.pending
+        side_new = [(th, rho) for th, rho, _ in accepted if (th - x) * way > 0.0]
+        side_old = [(th, rho) for th, rho, _ in accepted if (th - x) * way <= 0.0]
+        if len(side_new) < 6:
+            return
+        self.pending = None
+        if len(side_old) < 3:
+            return
+        r_old = self.learned.get(old, (active.r - dr, 0.0))[0]
+        b, var_b, r_o, r_n = self._intersect(side_old, side_new, (0.5 * self.pitch) ** 2,
+                                             (0.5 * self.pitch) ** 2, r_old, active.r)
+        if abs(r_n - r_o) < 0.5 * self.pitch or (r_n - r_o) * dr < 0.0:
+            LOG.info('layer change at %.3f m not kept: radius %.5f -> %.5f m', rho_x, r_o, r_n)
+            return
         index = min(old, new)
-        if index < 0:
-            return False
-        b = (rho_x + self.path_length) / (1.0 + active.e) - self.path_length
-        # Where the change is: the event noise over the radius step, and the step itself
-        # uncertain (a pitch of 0.87 d taken for d puts it 13 % of the travel since off).
-        var_b = (2.0 * self.event_sigma ** 2 * (active.r / dr) ** 2
-                 + ((theta - x) * active.r * self.pitch_sigma_rel) ** 2)
-        if old in self.learned:
-            r_old, var_old = self.learned[old]
-            self.fit.observe_radius(old, r_old / (1.0 + active.e), var_old)
+        b = (b + self.path_length) / (1.0 + active.e) - self.path_length
+        self.fit.observe_radius(old, r_o / (1.0 + active.e), (0.1 * self.pitch) ** 2)
         self.fit.observe_change(index, b, var_b)
         self._predict()
         for track in tracks:
-            if track is active or track.name in jumps:
-                # Its radius already jumped: it is on the new layer.
-                track.steps = [(new, -1, 0.0)]
-                track.pos = 0
-                self.track_bounds(track, theta_now)
-                track.layer = new
-            else:
-                track.steps = [(old, -1, 0.0)]
-                track.pos = 0
-                self.track_bounds(track, theta_now)
-        active.crossing = (index, old)
+            # Each track on the side its length is (its radius learned by now).
+            rho = (track.rho_a + self.path_length) / (1.0 + track.e) - self.path_length
+            here = new if (rho < b) == (new > old) else old
+            track.steps = [(here, -1, 0.0)]
+            track.pos = 0
+            self.track_bounds(track, theta_now)
+            track.layer = here
+            track.crossing = None
         LOG.info('layer change %d (layers %d/%d) kept at %.3f m', index, old, new, b)
-        return True
 
     def export(self) -> dict[str, object]:
         """What was learned of the drum, for a state file (``restore``)."""
@@ -526,6 +565,7 @@ class LayerModel:
               tracks: Iterable[LengthTrack], theta_now: float | None) -> str | None:
         """After a layer change, refit where it was from the events on both sides; returns
         why the geometry must be dropped, if it must."""
+        self.confirm_jump(active, accepted, tracks, theta_now)
         crossing = active.crossing
         if crossing is None:
             return None
@@ -546,9 +586,9 @@ class LayerModel:
             # The radius did not change where the geometry said the layer would.
             return (f'no layer change at the predicted {self.bounds[index]:.3f} m (radius '
                     f'{r_old:.5f} -> {r_new:.5f} m)')
-        rho_fit, var_fit = self._intersect(side_old, side_new,
-                                           self.learned.get(old, (r_old, 0.0))[1],
-                                           active.radius_variance, r_old, r_new)
+        rho_fit, var_fit, _, _ = self._intersect(side_old, side_new,
+                                                 self.learned.get(old, (r_old, 0.0))[1],
+                                                 active.radius_variance, r_old, r_new)
         # Back to zero strain, where the layer changes are kept.
         rho_fit = (rho_fit + self.path_length) / (1.0 + active.e) - self.path_length
         prior = self.bounds[index]
