@@ -517,6 +517,9 @@ class LayerModel:
             return
         index = min(old, new)
         b = (b + self.path_length) / (1.0 + active.e) - self.path_length
+        # Until now both sides were learned under the old label: each its own radius.
+        self.learned[old] = (r_o, (0.05 * self.pitch) ** 2)
+        self.learned[new] = (r_n, (0.05 * self.pitch) ** 2)
         self.fit.observe_radius(old, r_o / (1.0 + active.e), (0.1 * self.pitch) ** 2)
         self.fit.observe_change(index, b, var_b)
         self._predict()
