@@ -22,7 +22,7 @@ encoder_bits: 16
 
 # The real drum. Values not given are the nominal ones of the winch configuration.
 drum:
-  # Relative error of the real bare-drum radius against drum.radius of the config. Default 0.
+  # Relative error of the real bare-drum radius against the configured first-layer radius. Default 0.
   radius_error: 0.002
   # Radius added by each layer, m: less than the 4 mm cable diameter because a layer nests in
   # the grooves of the one below. Default: the cable diameter.

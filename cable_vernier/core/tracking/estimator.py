@@ -81,10 +81,7 @@ class LengthEstimator(Readout):
                                            p.colour_enter, p.colour_leave)
         self.layers = LayerModel(config.drum, p.coiled_at_zero, self.path_length,
                                  p.boundary_sigma, p.radius_sigma_rel, p.blend_min,
-                                 p.event_sigma)
-        # What the tracking filters use: the radius walks faster without layer geometry.
-        self._kf = (p if self.layers.nominal
-                    else replace(p, radius_noise=max(p.radius_noise, p.radius_noise_no_layers)))
+                                 p.event_sigma, p.layer_pitch_sigma_rel, p.turns_sigma)
         # read per input (params is frozen)
         self._max_velocity = p.max_velocity
         self._jump_tolerance = p.jump_tolerance
@@ -122,6 +119,9 @@ class LengthEstimator(Readout):
         self.new_events: list[VernierEvent] = []   # since the last pop_events (read only)
         self.classifier.reset()
         self.layers.reset()
+        # What the tracking filters use: the radius walks faster without layer geometry.
+        self._kf = (p if self.layers.bounds
+                    else replace(p, radius_noise=max(p.radius_noise, p.radius_noise_no_layers)))
         self.health = SensorHealth(self.sensors, self.index, p.health_margin, p.dead_after,
                                    self.mark_width, self.counters)
         self._clear_tracking()
@@ -462,9 +462,13 @@ class LengthEstimator(Readout):
                                       marks, self._travel, kf, healthy, self._theta_now())
         results = gated.results
         self.counters['layer_changes'] += gated.layer_changes
+        if self.layers.jumps:
+            self.layers.register_jump(self._active)
         wrong = self.doubt.observe(gated, sensor, self._travel)
-        if wrong is not None:
-            # Then go on as without geometry (the node's default).
+        if wrong is not None and not self.layers.refit_far(
+                self._active, self._tracks, theta, results[self._active.name][2], t,
+                self._travel, self._kf, self._theta_now()):
+            # No drum of the configured kind fits: go on as without geometry.
             self._drop_layer_geometry(wrong, t)
         if self.strain_prior.seeded and not self.evidence.left:
             # The robot predicts the strain: its e L on the events is known, not to be
@@ -500,7 +504,7 @@ class LengthEstimator(Readout):
             # Not from an unconfirmed identification: a wrong one (or a strained cable
             # under the strain-free model) fits its radius to the wrong events, and the
             # next identification's odometry would use it (20 % off was seen).
-            self.layers.learned[here] = (active.r, active.radius_variance)
+            self.layers.learn_radius(here, active, self._tracks, self._theta_now())
         if calibration.enabled and healthy and not self.evidence.left and here >= 0:
             # (inside an uncertain layer change the radius is a blend, not the odometry's)
             c = self.counters
@@ -511,6 +515,8 @@ class LengthEstimator(Readout):
         drop = self.layers.refit(active, self._accepted, self._tracks, self._theta_now())
         if drop is not None:
             self._drop_layer_geometry(drop, self._times[-1] if self._times else 0.0)
+        elif self.layers.bounds:
+            self._kf = self.params            # changes kept: the radius walks slowly
         self.health.limits(self._active.e)
 
     def _strain_unsettled(self, theta: float, t: float) -> bool:
@@ -556,7 +562,9 @@ class LengthEstimator(Readout):
         evidence = self.evidence
         for track, reason in model_switches(plain, strained, self._active, self.params,
                                             self._events_tracked,
-                                            evidence.left and not evidence.settling):
+                                            evidence.left and not evidence.settling,
+                                            # a change never seen explains misfits
+                                            self.layers.unresolved(self._active)):
             self._switch(track, t, reason)
 
     def _switch(self, track: LengthTrack, t: float, reason: str) -> None:

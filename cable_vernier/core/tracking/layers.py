@@ -1,54 +1,50 @@
 """The drum / layer model: where the cable changes layer, and each layer's radius.
 
-Nominal geometry (``coiled_at_zero`` C: cable on the drum at rho = 0, zero strain), layer i
-of radius r_i = r_drum + i d (d: cable diameter) holding 2 pi n r_i (n turns per layer):
-
-    bound_i = C - sum_{j <= i} 2 pi n r_j        (decreasing lengths; below bound_i: layer i+1)
+The layer changes are predicted by a fitted drum model (``drum_model.DrumFit``: cable on
+the drum at length 0, first-layer radius, radial step and turns per layer, starting from
+the configuration with its uncertainty). ``bounds[i]`` is the change between layers i and
+i + 1 (a zero-strain length; below it the cable is on layer i + 1): where the events saw it
+once seen, else the model's prediction; a radius learned on a layer whose index is certain
+(the length far from every change) refits the model, so one layer's radius tells where
+the others' changes are.
 
 Under strain e the drum holds material length, so a change at zero-strain length b is
 crossed at the length  rho = (1 + e)(b + p) - p  (p: path from the drum to the mast exit).
-A change whose position is uncertain (sigma > blend_min) is crossed in three radius steps
-at b + 0.97 sigma, b, b - 0.97 sigma, blending r_i and r_{i+1} by 1/3, 2/3, 1.
+A change never seen whose position is uncertain (sigma > blend_min) is crossed in three
+radius steps at b + 0.97 sigma, b, b - 0.97 sigma, blending r_i and r_{i+1} by 1/3, 2/3, 1; a
+change once seen is crossed at once, in both directions (its sigma goes into the length's).
 
-Each layer learns its radius from the track; after a crossing each change is refitted from
-the accepted events on both sides (theta, rho): with c = mean(rho - r theta) per side,
+After a crossing each change is refitted from the accepted events on both sides
+(theta, rho): with c = mean(rho - r theta) per side,
 
     theta_fit = (c_old - c_new) / (r_new - r_old),   rho_fit = c_old + r_old theta_fit,
     var_fit = sigma_event^2 (1/n_old + 1/n_new) / (r_new - r_old)^2 r_old^2
 
-and merged with its prior by inverse variance. Without geometry a layer change is found
-from one event's residual: a one-diameter radius step dr at the angle x between the anchor
-and the event with residual = dr (theta - x) (``layer_step``).
+and given to the drum model as an observation. Without the drum content (``coiled_at_zero``)
+nothing is predicted until a change is seen: it is found from one event's residual (a
+one-pitch radius step dr at the angle x between the anchor and the event with residual =
+dr (theta - x), ``layer_step``), then kept (``register_jump``): from there the model knows
+the content too. Layers are then numbered from ``BASE`` (the one tracking started on), since
+which layer that is cannot be known.
 """
 from __future__ import annotations
 
 from collections import deque
 import logging
 import math
+
+import numpy as np
 from typing import Iterable
 
-from cable_vernier.core.config import DrumConfig
+from cable_vernier.core.config import DrumConfig, PITCH_MAX, PITCH_MIN
+from cable_vernier.core.tracking.drum_model import DrumFit, RADIUS_FLOOR
 from cable_vernier.core.tracking.kalman import LengthTrack, Noise
 
 LOG = logging.getLogger(__name__)
 TWO_PI = 2.0 * math.pi
-
-
-def nominal_layers(drum: DrumConfig, coiled0: float | None
-                   ) -> tuple[list[float], list[float]]:
-    """Lengths at which the layer changes (decreasing) and each layer's nominal radius."""
-    radii = [drum.radius + i * drum.cable_diameter for i in range(64)]
-    if coiled0 is None:
-        return [], radii
-    bounds = []
-    content = 0.0
-    for i in range(63):
-        content += TWO_PI * drum.turns_per_layer * radii[i]
-        bound = coiled0 - content
-        bounds.append(bound)
-        if bound < -5.0:
-            break
-    return bounds, radii
+BASE = 16                     # label of the first layer tracked without the drum content
+LAYERS = 64                   # layers the model predicts at most
+PRIOR_MOVE = 7.0              # sigmas the configured drum may move in a refit (``plausible``)
 
 
 class LayerModel:
@@ -58,22 +54,72 @@ class LayerModel:
 
     def __init__(self, drum: DrumConfig, coiled_at_zero: float | None, path_length: float,
                  boundary_sigma: float, radius_sigma_rel: float, blend_min: float,
-                 event_sigma: float) -> None:
-        self.nominal, self.radii = nominal_layers(drum, coiled_at_zero)
+                 event_sigma: float, pitch_sigma_rel: float = 0.1,
+                 turns_sigma: float = 1.0) -> None:
+        self.drum = drum
+        self.coiled_at_zero = coiled_at_zero
         self.cable_diameter = drum.cable_diameter
+        self.pitch = drum.layer_pitch
         self.path_length = path_length
         self.boundary_sigma = boundary_sigma
         self.radius_sigma_rel = radius_sigma_rel
+        self.pitch_sigma_rel = pitch_sigma_rel
+        self.turns_sigma = turns_sigma
         self.blend_min = blend_min
         self.event_sigma = event_sigma
+        self.jumps: dict[str, tuple[float, float, float, float]] = {}
+        # per track: (theta, rho, r, layer, change) as it left a layer for an unseen change
+        self.before: dict[str, tuple[float, float, float, int, int]] = {}
+        # (theta, event length) of the active track's rejected events a change explains
+        self.far_events: list[tuple[float, float]] = []
+        # a change found by a jump, until the events on both sides confirm it
+        self.pending: tuple[float, float, float, float, float, int, int] | None = None
         self.reset()
+        self.radii = [self.fit.radius(i)[0] for i in range(LAYERS)]
+        self.nominal = list(self.bounds)
+
+    def _new_fit(self, coiled: float | None) -> None:
+        """The drum model from the configuration; layers numbered from ``base``."""
+        drum = self.drum
+        self.base = 0 if coiled is not None else BASE
+        pitch_sigma = self.pitch_sigma_rel * drum.layer_pitch
+        r0_sigma = math.hypot(self.radius_sigma_rel * drum.radius, self.base * pitch_sigma)
+        self.fit = DrumFit(coiled, self.boundary_sigma, drum.radius - self.base * drum.layer_pitch,
+                           r0_sigma, drum.layer_pitch, pitch_sigma, drum.turns_per_layer,
+                           self.turns_sigma, drum.crossover)
 
     def reset(self) -> None:
-        self.bounds = list(self.nominal)
-        self.bound_var = [self.boundary_sigma ** 2] * len(self.bounds)
+        self._new_fit(self.coiled_at_zero)
         self.learned: dict[int, tuple[float, float]] = {}
+        self.jumps.clear()
+        self.before.clear()
+        self.far_events.clear()
+        self.pending = None
+        self._predict()
+
+    def _predict(self) -> None:
+        """``bounds``/``bound_var`` from the fitted model, seen changes where seen."""
+        fit = self.fit
+        self.bounds = []
+        self.bound_var = []
+        if not fit.coiled_known:
+            return
+        fit.fit()
+        for i in range(LAYERS - 1):
+            b, var = fit.changes[i] if i in fit.changes else fit.bound(i)
+            self.bounds.append(b)
+            self.bound_var.append(var)
+            if b < -5.0:
+                break
+
+    def _update(self, tracks: Iterable[LengthTrack], theta_now: float | None) -> None:
+        self._predict()
+        for track in tracks:
+            self.track_bounds(track, theta_now)
 
     def layer_of(self, rho: float) -> int:
+        if not self.bounds:
+            return self.base
         layer = 0
         for bound in self.bounds:
             if rho < bound:
@@ -82,42 +128,67 @@ class LayerModel:
                 break
         return layer
 
-    def prior(self, layer: int) -> tuple[float, float]:
-        """Radius (effective) and its variance for a layer: learned, else from neighbours."""
+    def prior(self, layer: int, strain: float = 0.0) -> tuple[float, float]:
+        """Radius (effective: d rho / d theta under ``strain``) and its variance for a layer:
+        learned, else the model's."""
         learned = self.learned
-        if not self.bounds and layer in learned:
-            # Without geometry the cable may have changed layer since it was learned.
-            r, var = learned[layer]
-            return r, max(var, self.cable_diameter ** 2)
-        if layer in learned:
-            return learned[layer]
-        nominal = self.radii[min(layer, len(self.radii) - 1)]
-        if not self.bounds and not learned:
+        if not self.bounds:
+            if layer in learned:
+                # Without geometry the cable may have changed layer since it was learned.
+                r, var = learned[layer]
+                return r, max(var, self.cable_diameter ** 2)
             # No drum geometry to say which layer: a few cable diameters either way.
+            nominal = self.drum.radius
             spread = 2.0 * self.cable_diameter
             return (nominal + 0.5 * spread,
                     (self.radius_sigma_rel * nominal) ** 2 + spread ** 2)
-        # Shift the nominal radius by what the nearest learned layer taught us.
+        if layer in learned:
+            return learned[layer]
         if learned:
+            # The nearest learned layer and the fitted pitch: the learned radius holds what
+            # the fit cannot (the strain, a layer learned too near a change to be fitted).
             near = min(learned, key=lambda i: abs(i - layer))
-            r_near, _ = learned[near]
-            pitch = self.cable_diameter
-            others = [i for i in learned if i != near]
-            if others:
-                other = min(others, key=lambda i: abs(i - near))
-                pitch = (learned[other][0] - r_near) / (other - near)
-            value = r_near + (layer - near) * pitch
+            r_near, var_near = learned[near]
+            j = layer - near
+            pitch = float(self.fit.x[2])
+            value = r_near + j * pitch * (1.0 + strain)
+            # As loose as an unseen layer's: the learned one may not be the layer it is
+            # labelled (too near a change to tell), and then the events must move it.
             return value, (self.radius_sigma_rel * value) ** 2
-        return nominal, (self.radius_sigma_rel * nominal) ** 2
+        r, var = self.fit.radius(layer)
+        return r * (1.0 + strain), max(var, RADIUS_FLOOR ** 2)
+
+    def certain(self, rho: float) -> bool:
+        """Is the layer at zero-strain length ``rho`` known: every change (seen or not)
+        further than 3 sigma and a turn (the crossover) away?"""
+        turn = TWO_PI * self.drum.radius
+        return all(abs(rho - b) > 3.0 * math.sqrt(v) + turn
+                   for b, v in zip(self.bounds, self.bound_var))
+
+    def learn_radius(self, layer: int, track: LengthTrack, tracks: Iterable[LengthTrack],
+                     theta_now: float | None) -> None:
+        """The track's radius is the layer's; where the layer is certain, it refits the drum
+        model (the other layers' radii and changes follow)."""
+        self.learned[layer] = (track.r, track.radius_variance)
+        if not self.bounds:
+            return
+        rho = (track.rho_a + self.path_length) / (1.0 + track.e) - self.path_length
+        if not self.certain(rho):
+            return
+        r = track.r / (1.0 + track.e)
+        old = self.fit.radii.get(layer)
+        self.fit.observe_radius(layer, r, track.radius_variance)
+        if old is None or abs(old[0] - r) > 0.25 * RADIUS_FLOOR:
+            self._update(tracks, theta_now)
 
     def step_radius(self, pos: int, track: LengthTrack) -> tuple[float, float]:
         """Radius and variance below threshold ``pos - 1``: a layer's, or a blend inside an
         uncertain change (the expected radius, given where the change may be)."""
         layer, index, fraction = track.steps[pos]
         if layer >= 0:
-            return self.prior(layer)
-        r_a, var_a = self.prior(index)
-        r_b, var_b = self.prior(index + 1)
+            return self.prior(layer, track.e)
+        r_a, var_a = self.prior(index, track.e)
+        r_b, var_b = self.prior(index + 1, track.e)
         return (1.0 - fraction) * r_a + fraction * r_b, max(var_a, var_b)
 
     def track_bounds(self, track: LengthTrack, theta_now: float | None) -> None:
@@ -130,12 +201,13 @@ class LayerModel:
         scale = 1.0 + track.e
         path = self.path_length
         bounds: list[float] = []
-        steps: list[tuple[int, int, float]] = [(0, -1, 0.0)]
+        steps: list[tuple[int, int, float]] = [(self.layer_of(math.inf), -1, 0.0)]
         spread = self.blend_min
+        seen = self.fit.changes
         for i, b in enumerate(self.bounds):
             rho = scale * (b + path) - path
             sigma = math.sqrt(self.bound_var[i])
-            if sigma > spread:
+            if sigma > spread and i not in seen:
                 for offset, fraction in ((0.97, 1.0 / 3.0), (0.0, 2.0 / 3.0), (-0.97, 1.0)):
                     bounds.append(rho + offset * sigma)
                     steps.append((i + 1 if fraction == 1.0 else -1, i, fraction))
@@ -181,6 +253,10 @@ class LayerModel:
             self.learned[here] = (track.r, track.radius_variance)
         threshold = min(track.pos, new_pos)
         _, index, _ = track.steps[threshold + 1]
+        if here >= 0 and index not in self.fit.changes:
+            # Leaving a layer for a change never seen: where the events may show it
+            # (``locate``) is measured from here, on this layer's radius.
+            self.before[track.name] = (theta_b, track.rho_a, r_old, here, index)
         track.pos = new_pos
         r_new, var_new = self.step_radius(new_pos, track)
         # Until learned, where the change is stays uncertain: an angle error there turns
@@ -189,6 +265,8 @@ class LayerModel:
         angle_var = self.bound_var[index] / (r_old * r_old) / max(parts, 1)
         track.step_radius(r_new, var_new, angle_var)
         layer, _, _ = track.steps[new_pos]
+        if layer >= 0 and self.before.get(track.name, (0, 0, 0, -1))[3] == layer:
+            del self.before[track.name]       # back on the layer it left
         if layer >= 0 and layer != old_layer:
             track.layer = layer
             track.crossing = (index, old_layer)
@@ -197,12 +275,42 @@ class LayerModel:
             return 1
         return 0
 
+    def locate(self, track: LengthTrack, theta: float,
+               residual: float) -> tuple[float, float, float, int, int] | None:
+        """Where a layer change explains an event's ``residual``: (angle x, radius step dr,
+        length at x, layer before, layer after), or None. After leaving a layer for a change
+        never seen, from the track as it left (theta_b, rho_b, r_old), with the radius r of
+        the next layer: the event's length rho_e = rho_b + r_old (x - theta_b) + r (theta - x),
+        wherever the change really was (before or after the threshold); else from the
+        anchor, a one-pitch step (``layer_step``)."""
+        before = self.before.get(track.name)
+        if before is not None:
+            theta_b, rho_b, r_old, old, index = before
+            new = index + 1 if index == old else index
+            r_new = self.prior(new, track.e)[0]
+            step = r_new - r_old
+            rho_e = track.predict(theta) + residual
+            if abs(step) < 0.2 * self.pitch:
+                return None
+            x = (rho_b - rho_e + r_new * theta - r_old * theta_b) / step
+            # Not beyond the event, nor more than 20 turns before the threshold.
+            way = 1.0 if theta >= theta_b else -1.0
+            if (theta - x) * way < 0.0 or (theta_b - x) * way > 20.0 * TWO_PI:
+                return None
+            return x, step, rho_b + r_old * (x - theta_b), old, new
+        change = self.layer_step(track, theta, residual)
+        if change is None:
+            return None
+        x, dr = change
+        old = track.layer
+        return x, dr, track.predict(x), old, old + 1 if dr > 0 else old - 1
+
     def layer_step(self, track: LengthTrack, theta: float,
                    residual: float) -> tuple[float, float] | None:
         """(angle x, radius step dr) of a one-diameter layer change between the anchor and
         ``theta`` that explains ``residual``, or None."""
         moved = theta - track.theta_a
-        pitch = self.cable_diameter
+        pitch = self.pitch
         noise = 3.0 * math.sqrt(2.0) * self.event_sigma
         if abs(moved) * pitch + noise < abs(residual) or abs(moved) < 1e-9:
             return None
@@ -221,38 +329,246 @@ class LayerModel:
         if change is None:
             return None
         x, dr = change
-        pitch = self.cable_diameter
+        pitch = self.pitch
         event_noise = 3.0 * math.sqrt(2.0) * self.event_sigma
         track.move_anchor(x, stamp, travel, noise)
+        self.jumps[track.name] = (x, dr, track.rho_a, theta)
         track.jump_radius(dr, (event_noise / 3.0) ** 2, (0.1 * pitch) ** 2)
         return change
 
     def far_from_bounds(self, track: LengthTrack, angle: float) -> bool:
         """Is the length at ``angle`` further from every predicted layer change than their
         uncertainty allows?"""
+        scale = 1.0 + track.e
+        path = self.path_length
         rho = track.predict(angle)
-        margin = 4.0 * math.sqrt(max(self.bound_var, default=0.0)) + 0.05
-        return all(abs(rho - b) > margin for b in track.bounds)
+        return all(abs(rho - (scale * (b + path) - path)) > 4.0 * math.sqrt(v) + 0.05
+                   for b, v in zip(self.bounds, self.bound_var))
 
     def drop(self, tracks: Iterable[LengthTrack], theta_now: float | None) -> None:
-        """The predicted geometry does not fit the events: learn the changes from them."""
+        """No drum of the configured kind fits the events: forget the content and what was
+        learned under it, and learn the changes from the events."""
         self.nominal = []
-        self.bounds = []
-        self.bound_var = []
+        self.coiled_at_zero = None            # kept across resets
+        self._new_fit(None)
         self.learned.clear()
+        self.jumps.clear()
+        self._predict()
         pitch = self.cable_diameter
         for track in tracks:
             track.crossing = None
-            self.track_bounds(track, theta_now)
+            track.steps = [(self.base, -1, 0.0)]
             track.pos = 0
-            track.layer = 0
+            self.track_bounds(track, theta_now)
+            track.layer = self.base
             # The radius is no longer tied to a layer: it may be a diameter off.
             track.widen_radius((0.1 * pitch) ** 2)
+
+    def _intersect(self, side_old: list[tuple[float, float]],
+                   side_new: list[tuple[float, float]], var_old: float, var_new: float,
+                   r_old: float, r_new: float) -> tuple[float, float, float, float]:
+        """Where the lines rho = c + r u of the two sides meet (u = theta - mean theta), and
+        its variance, and the two fitted radii. Each side's c and r are fitted from its
+        events, r with the learned value as a prior: a radius 0.2 mm off moves the meeting
+        point by 0.2 mm x the angle to the events / the radius step (10 cm was seen with r
+        taken as known)."""
+        ref = sum(th for th, _ in side_old + side_new) / len(side_old + side_new)
+        floor = (1e-4) ** 2                   # a learned radius: a prior, not the truth
+        lines = []
+        for side, r_prior, var_r in ((side_old, r_old, var_old), (side_new, r_new, var_new)):
+            w = 1.0 / self.event_sigma ** 2
+            q = 1.0 / max(var_r, floor)
+            su = sum(th - ref for th, _ in side)
+            a00, a01, a11 = w * len(side), w * su, w * sum((th - ref) ** 2 for th, _ in side) + q
+            b0 = w * sum(rho for _, rho in side)
+            b1 = w * sum((th - ref) * rho for th, rho in side) + q * r_prior
+            det = a00 * a11 - a01 * a01
+            c = (a11 * b0 - a01 * b1) / det
+            r = (a00 * b1 - a01 * b0) / det
+            lines.append((c, r, a11 / det, -a01 / det, a00 / det))   # c, r, cov
+        (c_o, r_o, vcc_o, vcr_o, vrr_o), (c_n, r_n, vcc_n, vcr_n, vrr_n) = lines
+        step = r_n - r_o
+        u = (c_o - c_n) / step
+        # rho* = c_o + r_o u*: gradients in (c, r) of each side.
+        g_co, g_ro = 1.0 + r_o / step, u + r_o * u / step
+        g_cn, g_rn = -r_o / step, -r_o * u / step
+        var = (g_co * g_co * vcc_o + 2.0 * g_co * g_ro * vcr_o + g_ro * g_ro * vrr_o
+               + g_cn * g_cn * vcc_n + 2.0 * g_cn * g_rn * vcr_n + g_rn * g_rn * vrr_n)
+        return c_o + r_o * u, var, r_o, r_n
+
+    def unresolved(self, track: LengthTrack) -> bool:
+        """Is the track crossing, or has it just crossed, a change never seen (its position
+        still a guess)?"""
+        return track.name in self.before or (track.crossing is not None
+                                             and track.crossing[0] not in self.fit.changes)
+
+    def plausible(self) -> bool:
+        """Is the fitted drum of the configured kind: pitch and turns within what the
+        configuration allows (``config.drum_from_mapping``), a drum inside the first layer,
+        the parameters within PRIOR_MOVE sigmas of the configured ones (together: nested
+        layers with turns not stated move them ~6, a content 10 m off ~22), and every
+        observation within 3 sigma on average?"""
+        c, r0, pitch, turns = (float(v) for v in self.fit.x)
+        d = self.drum
+        # How far the configuration had to move, in its own sigmas (all four together).
+        moved = float(np.sum(((self.fit.x - self.fit.x0) / self.fit.sigma0) ** 2))
+        n_obs = len(self.fit.radii) + len(self.fit.changes)
+        chi2 = self.fit.fit()
+        return (PITCH_MIN * d.cable_diameter <= pitch <= PITCH_MAX * d.cable_diameter
+                and 1.0 <= turns <= d.width / d.cable_diameter + 1.0
+                and r0 + self.base * pitch > 0.5 * d.cable_diameter
+                and moved <= PRIOR_MOVE ** 2 and chi2 <= 9.0 * max(n_obs, 1))
+
+    def refit_far(self, active: LengthTrack, tracks: Iterable[LengthTrack], theta: float,
+                  residual: float, stamp: float, travel: float, noise: Noise,
+                  theta_now: float | None) -> bool:
+        """Events show a layer change far from the predicted one (``GeometryDoubt``):
+        refit the drum model with it where they show it; True if a drum of the configured
+        kind fits, the tracks then cross it there (anchor at the change, the radius
+        beyond it)."""
+        found = self.locate(active, theta, residual)
+        if found is None:
+            return False
+        x, dr, rho_x, old, new = found
+        index = min(old, new)
+        if index < 0 or index in self.fit.changes or index >= len(self.bounds):
+            return False
+        # The last two such events, both past the change, must climb at the new radius, not
+        # the old one: a radius wrong since a predicted change that is not there would put
+        # a change at that threshold too (10 m off in the content: lost).
+        events = self.far_events[-2:]
+        way = 1.0 if theta >= x else -1.0
+        if len(events) < 2 or any((th - x) * way < 0.0 for th, _ in events):
+            return False
+        (th1, rho1), (th2, rho2) = events
+        if abs(th2 - th1) < 1e-6:
+            return False
+        slope = (rho2 - rho1) / (th2 - th1)
+        r_old, r_new = self.prior(old, active.e)[0], self.prior(new, active.e)[0]
+        if abs(slope - r_new) >= abs(slope - r_old):
+            return False
+        b = (rho_x + self.path_length) / (1.0 + active.e) - self.path_length
+        var_b = (2.0 * self.event_sigma ** 2 * (active.r / dr) ** 2
+                 + ((theta - x) * active.r * self.pitch_sigma_rel) ** 2)
+        self.fit.observe_change(index, b, var_b)
+        if not self.plausible():
+            del self.fit.changes[index]
+            self.fit.fit()
+            return False
+        self._predict()
+        for track in tracks:
+            r_new, var_new = self.prior(new, track.e)
+            # The track from the change on: there, at the length the events show, with the
+            # next layer's radius (the change's sigma in its length).
+            mine = self.locate(track, theta, residual) if track is not active else found
+            track.move_anchor(x, stamp, travel, noise)
+            track.rho_a = mine[2] if mine is not None else rho_x
+            track.r = r_new
+            p00, _, p02, _, _, p22 = track.P
+            track.P = [p00 + dr * dr * var_b / (active.r * active.r), 0.0, p02, var_new, 0.0,
+                       p22]
+            # The rejections that showed it are explained.
+            track.rejects = 0
+            track.reject_sensors.clear()
+            track.steps = [(new, -1, 0.0)]
+            track.pos = 0
+            self.track_bounds(track, theta_now)
+            track.layer = new
+            track.crossing = (index, old)
+        self.before.clear()
+        LOG.info('layer change %d (layers %d/%d) seen at %.3f m, far from the predicted one: '
+                 'drum model refitted', index, old, new, b)
+        return True
+
+    def register_jump(self, active: LengthTrack) -> None:
+        """Without predicted changes: the change the active track just jumped over (``jump``)
+        waits for the events on both sides (``confirm_jump``): a radius that was wrong
+        (after the geometry was dropped) also jumps, and kept it would be a false change."""
+        jumps, self.jumps = self.jumps, {}
+        found = jumps.get(active.name)
+        if found is None or self.bounds:
+            return
+        x, dr, rho_x, theta = found
+        old = active.layer
+        new = old + 1 if dr > 0 else old - 1
+        if min(old, new) >= 0:
+            self.pending = (x, 1.0 if theta >= x else -1.0, dr, rho_x, theta, old, new)
+
+    def confirm_jump(self, active: LengthTrack, accepted: deque[tuple[float, float, int]],
+                     tracks: Iterable[LengthTrack], theta_now: float | None) -> None:
+        """Keep the pending change once 6 events past it and 3 before it (by position) show
+        two radii a half pitch apart: crossed at once from now on, in both directions, and
+        the drum model (now knowing the content) predicts the others."""
+        if self.pending is None or self.bounds:
+            return
+        x, way, dr, rho_x, theta, old, new = self.pending
+        side_new = [(th, rho) for th, rho, _ in accepted if (th - x) * way > 0.0]
+        side_old = [(th, rho) for th, rho, _ in accepted if (th - x) * way <= 0.0]
+        if len(side_new) < 6:
+            return
+        self.pending = None
+        if len(side_old) < 3:
+            return
+        r_old = self.learned.get(old, (active.r - dr, 0.0))[0]
+        b, var_b, r_o, r_n = self._intersect(side_old, side_new, (0.5 * self.pitch) ** 2,
+                                             (0.5 * self.pitch) ** 2, r_old, active.r)
+        if abs(r_n - r_o) < 0.5 * self.pitch or (r_n - r_o) * dr < 0.0:
+            LOG.info('layer change at %.3f m not kept: radius %.5f -> %.5f m', rho_x, r_o, r_n)
+            return
+        index = min(old, new)
+        b = (b + self.path_length) / (1.0 + active.e) - self.path_length
+        # Until now both sides were learned under the old label: each its own radius.
+        self.learned[old] = (r_o, (0.05 * self.pitch) ** 2)
+        self.learned[new] = (r_n, (0.05 * self.pitch) ** 2)
+        self.fit.observe_radius(old, r_o / (1.0 + active.e), (0.1 * self.pitch) ** 2)
+        self.fit.observe_change(index, b, var_b)
+        self._predict()
+        for track in tracks:
+            # Each track on the side its length is (its radius learned by now).
+            rho = (track.rho_a + self.path_length) / (1.0 + track.e) - self.path_length
+            here = new if (rho < b) == (new > old) else old
+            track.steps = [(here, -1, 0.0)]
+            track.pos = 0
+            self.track_bounds(track, theta_now)
+            track.layer = here
+            track.crossing = None
+        LOG.info('layer change %d (layers %d/%d) kept at %.3f m', index, old, new, b)
+
+    def export(self) -> dict[str, object]:
+        """What was learned of the drum, for a state file (``restore``)."""
+        d = self.drum
+        return {'drum': [d.radius, d.layer_pitch, d.turns_per_layer, d.cable_diameter,
+                         d.crossover],
+                'coiled_at_zero': self.coiled_at_zero, 'base': self.base,
+                'fit': self.fit.export(),
+                'learned': {str(k): list(v) for k, v in sorted(self.learned.items())}}
+
+    def restore(self, state: dict[str, object]) -> bool:
+        """What ``export`` gave, if it was learned on this drum (same configuration)."""
+        d = self.drum
+        try:
+            same = (list(state['drum']) == [d.radius, d.layer_pitch, d.turns_per_layer,
+                                            d.cable_diameter, d.crossover]  # type: ignore
+                    and state['coiled_at_zero'] == self.coiled_at_zero)
+            if not same:
+                return False
+            base = int(state['base'])  # type: ignore[call-overload]
+            fit = state['fit']
+            learned = {int(k): (float(v[0]), float(v[1]))
+                       for k, v in state['learned'].items()}  # type: ignore[attr-defined]
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError):
+            return False
+        self._new_fit(self.coiled_at_zero if base == 0 else None)
+        self.fit.restore(fit)  # type: ignore[arg-type]
+        self.learned = learned
+        self._predict()
+        return True
 
     def refit(self, active: LengthTrack, accepted: deque[tuple[float, float, int]],
               tracks: Iterable[LengthTrack], theta_now: float | None) -> str | None:
         """After a layer change, refit where it was from the events on both sides; returns
         why the geometry must be dropped, if it must."""
+        self.confirm_jump(active, accepted, tracks, theta_now)
         crossing = active.crossing
         if crossing is None:
             return None
@@ -263,6 +579,8 @@ class LayerModel:
         if len(side_new) < 6:
             return None
         active.crossing = None
+        # The events past it have spoken: misfits from now on are not the change's.
+        self.before.clear()
         if len(side_old) < 3 or old not in self.learned:
             # (the old layer's radius never learned: crossed while confirming)
             return None
@@ -272,12 +590,9 @@ class LayerModel:
             # The radius did not change where the geometry said the layer would.
             return (f'no layer change at the predicted {self.bounds[index]:.3f} m (radius '
                     f'{r_old:.5f} -> {r_new:.5f} m)')
-        c_old = sum(rho - r_old * th for th, rho in side_old) / len(side_old)
-        c_new = sum(rho - r_new * th for th, rho in side_new) / len(side_new)
-        theta_fit = (c_old - c_new) / (r_new - r_old)
-        rho_fit = c_old + r_old * theta_fit
-        var_fit = (self.event_sigma ** 2 * (1.0 / len(side_old) + 1.0 / len(side_new))
-                   / (r_new - r_old) ** 2) * r_old * r_old
+        rho_fit, var_fit, _, _ = self._intersect(side_old, side_new,
+                                                 self.learned.get(old, (r_old, 0.0))[1],
+                                                 active.radius_variance, r_old, r_new)
         # Back to zero strain, where the layer changes are kept.
         rho_fit = (rho_fit + self.path_length) / (1.0 + active.e) - self.path_length
         prior = self.bounds[index]
@@ -287,11 +602,15 @@ class LayerModel:
             LOG.warning('layer change %d refit at %.3f m, far from %.3f m: ignored', index,
                         rho_fit, prior)
             return None
-        var = 1.0 / (1.0 / var_prior + 1.0 / var_fit)
-        self.bounds[index] = var * (prior / var_prior + rho_fit / var_fit)
-        self.bound_var[index] = var
-        for track in tracks:
-            self.track_bounds(track, theta_now)
+        seen = self.fit.changes.get(index)
+        if seen is not None:
+            # Seen before: both sightings, by inverse variance.
+            var = 1.0 / (1.0 / seen[1] + 1.0 / var_fit)
+            rho_fit = var * (seen[0] / seen[1] + rho_fit / var_fit)
+            var_fit = var
+        self.fit.observe_change(index, rho_fit, var_fit)
+        self.before.clear()
+        self._update(tracks, theta_now)
         LOG.debug('layer change %d learned at %.4f m (+- %.4f)', index, self.bounds[index],
-                  math.sqrt(var))
+                  math.sqrt(var_fit))
         return None
