@@ -190,4 +190,5 @@ def test_a_stall_from_lagging_inputs_says_why(lag, says):
         message = future.result().message
         assert not future.result().success and message.startswith('stall: '), message
         assert says in message, message
-        assert probe.commands[-1] == 0.0
+        # (the stop is published before the answer, but the two travel apart)
+        assert probe.spin(lambda: probe.commands[-1] == 0.0, 5.0)

@@ -85,15 +85,20 @@ def test_nodes_of_every_winch_run_in_their_namespaces():
 
 def test_ros2_control_sample_remaps_the_inputs_and_commands_the_controller():
     spec = load_bringup(str(ROOT / 'config' / 'bringup_ros2_control.yaml'))
+    assert [w.name for w in spec.winches] == [f'winch{i}' for i in range(1, 5)]
+    # Namespaces of their own: test_security reads /winch1..4's entities off the graph, where
+    # a node of this test could linger a moment after it is destroyed.
+    spec = dataclasses.replace(spec, winches=[dataclasses.replace(w, name=f'rc_{w.name}')
+                                              for w in spec.winches])
     with RosContext() as ros:
         nodes = create_nodes(spec, context=ros.context)
         assert [n.get_fully_qualified_name() for n in nodes] == [
-            f'/winch{i}/winch_estimator' for i in range(1, 5)]
+            f'/rc_winch{i}/winch_estimator' for i in range(1, 5)]
         for i, node in enumerate(nodes):
+            ns = f'/rc_winch{i + 1}'
             topics = {sub.topic_name for sub in node.subscriptions}
-            assert topics == {'/joint_states', f'/winch{i + 1}/color_readings',
-                              f'/winch{i + 1}/drive_fault', f'/winch{i + 1}/strain_prior',
-                              f'/winch{i + 1}/length_prior'}
+            assert topics == {'/joint_states', f'{ns}/color_readings', f'{ns}/drive_fault',
+                              f'{ns}/strain_prior', f'{ns}/length_prior'}
             assert node.command_pub.topic_name == '/winch_velocity_controller/commands'
             assert node.p['auto_init.command_index'] == i
             assert node.p['drum_joint'] == f'drum{i + 1}'
