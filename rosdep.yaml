@@ -31,3 +31,10 @@ python3-mcap-ros2-support:
   debian:
     pip:
       packages: [mcap-ros2-support]
+python3-canopen:
+  ubuntu:
+    pip:
+      packages: [canopen]
+  debian:
+    pip:
+      packages: [canopen]
