@@ -25,9 +25,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
-import json
 import math
-import os
 from pathlib import Path
 import sys
 import time
@@ -41,6 +39,7 @@ from cable_vernier.pipeline.node_parameters import (ALL_NODE_SPECS, CONFIG_FILE,
                                                     ROS_BUILTIN)
 from cable_vernier.ros.params import declare_all, load_winch_config, validate_change
 from cable_vernier.pipeline.diagnostics import diagnostic_status, ERROR, WARN
+from cable_vernier.pipeline.state_file import read_state, StateFileError, StateWriter
 from cable_vernier.pipeline.winch import EVENT_FIELDS, event_rows, Output, WinchPipeline
 from cable_vernier.ros.runner import run_nodes
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -121,7 +120,6 @@ class EstimatorNode(Node):
         self.diag_used = 0                             # ... and of those used
         self.last_used_time: float | None = None       # node clock when one was last used
         self.auto: AutoInit | None = None
-        self.last_saved: tuple | None = None
         self.stopped = False
 
         depth = self.p['queue_depth']
@@ -160,6 +158,8 @@ class EstimatorNode(Node):
         self.create_timer(self.p['max_skew'], self.guarded(self.flush_tick))
         self.command_timer = None     # only while auto-init runs: fewer entities to wait on
         self.state_path = Path(self.p['state_file']) if self.p['state_file'] else None
+        self.state_writer = None if self.state_path is None else \
+            StateWriter(self.state_path, self.p['cable_name'])
         if self.state_path is not None:
             self.create_timer(self.p['state_save_period'], self.guarded(self.save_state))
         # use_sim_time: a bag played in a loop or a restarted simulator sends the clock back.
@@ -536,55 +536,30 @@ class EstimatorNode(Node):
         if self.state_path is None or not self.state_path.exists():
             return
         try:
-            state = json.loads(self.state_path.read_text(encoding='utf-8'))
-            if state.get('calibration') and self.estimator.calibration.enabled:
-                # newer than any calibration file: learned since
-                self.estimator.calibration.load(state['calibration'])
-            length, radius, angle = state['length'], state['radius'], state['angle']
-            if length is None:
-                return
-            for name, value in (('length', length), ('radius', radius), ('angle', angle)):
-                if not isinstance(value, (int, float)) or not math.isfinite(value):
-                    raise ValueError(f'{name} is {value!r}')
-            if length <= 0 or radius <= 0:
-                raise ValueError('length and radius must be positive')
-        except (OSError, ValueError, KeyError, TypeError) as exc:
+            found = read_state(self.state_path, self.estimator)
+        except StateFileError as exc:
             self.counters['state_file_errors'] += 1
             self.get_logger().warn(f'state file {self.state_path} ignored: {exc}')
             return
-        # What was learned of the drum (layer changes, radii), if from this drum: a restart
-        # does not learn them again.
-        drum = state.get('drum')
-        if isinstance(drum, dict) and not self.estimator.layers.restore(drum):
+        if found is None:
+            return
+        length, angle, drum_restored = found
+        if not drum_restored:
             self.get_logger().warn(f'state file {self.state_path}: drum model from another '
                                    'drum configuration ignored')
-        self.estimator.set_prior(float(length), self.p['warm_start_sigma'], float(angle))
+        self.estimator.set_prior(length, self.p['warm_start_sigma'], angle)
         self.get_logger().info(f'warm start from {self.state_path}: length {length} m at '
                                f'angle {angle} rad')
 
     def save_state(self, force: bool = False) -> None:
-        if self.state_path is None:
+        if self.state_writer is None:
             return
         length = self.known_length()
         if length is None and not force:
             return
-        radius = self.estimator.radius if length is not None else None
-        drum = self.estimator.layers.export()
-        calibration = self.estimator.calibration
-        pairs = calibration.pairs if calibration.enabled else None
-        state = (length, radius, self.pipeline.last_angle if length is not None else None,
-                 json.dumps(drum, sort_keys=True), pairs)
-        if state == self.last_saved:
-            return
-        text = json.dumps({'cable_name': self.p['cable_name'], 'length': state[0],
-                           'radius': state[1], 'angle': state[2], 'stamp': self.now(),
-                           'drum': drum,
-                           'calibration': calibration.to_dict() if pairs else None})
-        temporary = self.state_path.with_name(self.state_path.name + '.tmp')
         try:
-            temporary.write_text(text + '\n', encoding='utf-8')
-            os.replace(temporary, self.state_path)
-            self.last_saved = state
+            self.state_writer.write(self.estimator, length, self.pipeline.last_angle,
+                                    self.now())
         except OSError as exc:
             self.counters['state_file_errors'] += 1
             self.get_logger().warn(f'cannot write state file: {exc}', throttle_duration_sec=60)
