@@ -17,6 +17,7 @@ from cable_vernier.bag.replay_stats import (ErrorHistogram, RecordedMatch, RESOL
                                             TruthMatch, WINDOW)
 from cable_vernier.config_file import load_config
 from cable_vernier.core.simulator import SimScenario, WinchSimulator
+from test_bag_replay import joint_state, stamp  # the same messages
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 T = STORE.types
@@ -26,17 +27,6 @@ CONFIG = load_config('paper29')
 RATE = 250.0
 SECONDS = 70.0
 STEP_BACK_AT = 40.0     # s: the truth's clock steps back 2 s for 1 s of samples
-
-
-def stamp(t):
-    ns = int(round(t * 1e9))
-    return T['builtin_interfaces/msg/Time'](sec=ns // 10**9, nanosec=ns % 10**9)
-
-
-def joint_state(t, name, position):
-    return T[JS](header=T['std_msgs/msg/Header'](stamp=stamp(t), frame_id=''), name=[name],
-                 position=np.array([position], dtype=np.float64),
-                 velocity=np.array([0.0]), effort=np.array([0.0]))
 
 
 @functools.lru_cache(maxsize=None)

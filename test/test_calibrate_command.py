@@ -18,6 +18,7 @@ from cable_vernier.core.errors import ConfigError
 from cable_vernier.core.estimator import EstimatorParams
 from cable_vernier.core.simulator import SimScenario, WinchSimulator
 from cable_vernier.pipeline.node_parameters import check_parameters
+from test_bag_replay import image, joint_state  # the same messages
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 T = STORE.types
@@ -27,23 +28,6 @@ CONFIG = load_config('paper29')
 OFFSETS = [0.004, -0.0035, 0.001, -0.004, 0.0025, -0.001]
 MARK_ERRORS = [float(v) for v in np.random.default_rng(5).uniform(-0.003, 0.003, 29)]
 ESTIMATOR = {'estimator.coiled_at_zero': 62.0, 'estimator.path_length': 16.0}
-
-
-def stamp(t):
-    ns = int(round(t * 1e9))
-    return T['builtin_interfaces/msg/Time'](sec=ns // 10**9, nanosec=ns % 10**9)
-
-
-def joint_state(t, name, position):
-    return T[JS](header=T['std_msgs/msg/Header'](stamp=stamp(t), frame_id=''), name=[name],
-                 position=np.array([position], dtype=np.float64),
-                 velocity=np.array([0.0]), effort=np.array([0.0]))
-
-
-def image(t, rgb):
-    return T[IMAGE](header=T['std_msgs/msg/Header'](stamp=stamp(t), frame_id='mast'),
-                    height=rgb.shape[0], width=1, encoding='rgb8', is_bigendian=0,
-                    step=3, data=np.ascontiguousarray(rgb, dtype=np.uint8).reshape(-1))
 
 
 @pytest.fixture(scope='module')
