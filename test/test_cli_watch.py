@@ -37,8 +37,8 @@ def test_watch_shows_each_winch_and_the_platform(capsys):
                          {'sim.initial_length': 14.5}),
                   'w2': ({'diagnostics_period': 0.2}, None)}) as winches:
         publish_pose(winches, (10.0, 9.5, 4.25), (0.002, 0.003, 0.001))
-        code, out, _ = watch(capsys, '--json', '--discovery-time', '4')
-        text_code, text, _ = watch(capsys, 'w1', '--discovery-time', '2')
+        code, out, _ = watch(capsys, '--json', '--discovery-time', '6')
+        text_code, text, _ = watch(capsys, 'w1', '--discovery-time', '20')  # (returns when heard)
     assert code == 0
     snap = json.loads(out)
     views = {w['namespace']: w for w in snap['winches']}

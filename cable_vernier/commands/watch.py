@@ -37,7 +37,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='stop after S seconds (default: until Ctrl-C)')
     parser.add_argument('--discovery-time', type=positive_float_arg, default=3.0,
                         metavar='S', help='with --once: seconds to find the winches and '
-                        'hear from them before the snapshot (default 3)')
+                        'hear from them before the snapshot (default 3; named winches: '
+                        'as soon as each was heard)')
     parser.add_argument('--once', action='store_true',
                         help='print one snapshot after --discovery-time and exit')
     parser.add_argument('--pose-topic', default='/platform_pose', metavar='TOPIC',
@@ -91,7 +92,9 @@ def run(args: argparse.Namespace) -> int:
     with OperatorClient(args.node) as client:
         watcher = Watcher(client, named, args.pose_topic)
         if args.once:
-            watcher.spin_for(args.discovery_time)
+            # Named winches: as soon as each was heard (at most --discovery-time); without
+            # names the whole time is waited, for every winch to be found.
+            watcher.spin_for(args.discovery_time, watcher.heard_from_all if named else None)
             snapshot = watcher.snapshot()
             print(json.dumps(snapshot) if args.json else render(snapshot), flush=True)
             return 0 if snapshot['winches'] else 1

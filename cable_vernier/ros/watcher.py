@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import math
 import time
-from typing import Any
+from typing import Any, Callable
 
 import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
 from cable_vernier.pipeline.winch import EVENT_FIELDS
@@ -130,14 +130,20 @@ class Watcher:
         for path in self.client.estimators():
             self.add(path)
 
-    def spin_for(self, seconds: float) -> None:
+    def spin_for(self, seconds: float, until: Callable[[], bool] | None = None) -> None:
         deadline = time.monotonic() + seconds
         while True:
             now = time.monotonic()
-            if now >= deadline:
+            if now >= deadline or (until is not None and until()):
                 return
             self.look(now)
             self.client.executor.spin_once(timeout_sec=min(0.02, deadline - now))
+
+    def heard_from_all(self) -> bool:
+        """Every winch watched has sent its status, and its length when it has one."""
+        return bool(self.views) and all(
+            v.level is not None and (v.length is not None or v.values.get('state') != 'tracking')
+            for v in self.views.values())
 
     # --- callbacks ----------------------------------------------------------------------
 
