@@ -29,6 +29,7 @@ import uuid
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
 
 import cable_vernier.ros  # noqa: E402,F401 - confines discovery before rclpy loads
+from bench_can import bare_recv, fill  # noqa: E402 - the same bare loop as the DBC bench
 import can  # noqa: E402
 import canopen  # noqa: E402
 import rclpy  # noqa: E402
@@ -76,28 +77,6 @@ def record_traffic():
     devices.close()
     tap.shutdown()
     return frames
-
-
-def fill(channel, frames):
-    sender = can.Bus(interface='virtual', channel=channel)
-    for message in frames:
-        sender.send(message)
-    sender.shutdown()
-
-
-def bare_recv(frames):
-    channel = f'bench-co-bare-{uuid.uuid4()}'
-    bus = can.Bus(interface='virtual', channel=channel)
-    fill(channel, frames)
-    count = 0
-    start = time.perf_counter()
-    while count < len(frames):
-        if bus.recv(1.0) is None:
-            break
-        count += 1
-    elapsed = time.perf_counter() - start
-    bus.shutdown()
-    return count / elapsed
 
 
 def bridge(frames):

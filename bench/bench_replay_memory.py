@@ -36,16 +36,7 @@ ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
 sys.path.insert(0, ROOT)
 
-
-def vm_rss_mb(pid):
-    try:
-        with open(f'/proc/{pid}/status', encoding='ascii') as f:
-            for line in f:
-                if line.startswith('VmRSS:'):
-                    return int(line.split()[1]) / 1024
-    except OSError:
-        return None
-    return None
+from bench_soak import rss_mb  # noqa: E402 - the soak's RSS reading (psutil, else /proc)
 
 
 def replay(tree, bag, sample):
@@ -62,7 +53,7 @@ def replay(tree, bag, sample):
             pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
             if pid:
                 break
-            rss = vm_rss_mb(proc.pid)
+            rss = rss_mb(proc.pid)
             if rss is not None:
                 series.append((time.monotonic() - started, rss))
             time.sleep(sample)
