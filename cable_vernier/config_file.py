@@ -51,14 +51,20 @@ def read_yaml(path: str | os.PathLike) -> Any:
         raise ConfigError(str(resolved), f'cannot read: {exc.strerror}') from None
 
 
-def load_config(path: str | os.PathLike) -> WinchConfig:
+def load_mapping(path: str | os.PathLike, from_mapping: Any) -> Any:
+    """``from_mapping(data, name=stem)`` of a YAML file; an empty file, or a bad key (named
+    with the file), is a ConfigError."""
     data = read_yaml(path)
     if data is None:
         raise ConfigError(str(path), 'empty file')
     try:
-        return WinchConfig.from_mapping(data, name=Path(path).stem)
+        return from_mapping(data, name=Path(path).stem)
     except ConfigError as exc:
         raise ConfigError(f'{Path(path).name}: {exc.key}', exc.message) from None
+
+
+def load_config(path: str | os.PathLike) -> WinchConfig:
+    return load_mapping(path, WinchConfig.from_mapping)
 
 
 def load_scenario(path: str | os.PathLike) -> 'SimScenario':
@@ -98,10 +104,4 @@ def load_robot(path: str | os.PathLike) -> 'RobotDescription':
     name = Path(path)
     if not name.exists() and not name.suffix and len(name.parts) == 1:
         path = Path('robots') / name
-    data = read_yaml(path)
-    if data is None:
-        raise ConfigError(str(path), 'empty file')
-    try:
-        return RobotDescription.from_mapping(data, name=Path(path).stem)
-    except ConfigError as exc:
-        raise ConfigError(f'{Path(path).name}: {exc.key}', exc.message) from None
+    return load_mapping(path, RobotDescription.from_mapping)
