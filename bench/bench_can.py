@@ -31,7 +31,8 @@ import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
-from cable_vernier.can.bridge_node import BusReader, CanBridgeNode  # noqa: E402
+from cable_vernier.can.bridge_node import CanBridgeNode  # noqa: E402
+from cable_vernier.can.bus_reader import BusReader  # noqa: E402
 from cable_vernier.can.codec import CanCodec  # noqa: E402
 from cable_vernier.can.devices import SimulatedCanDevices, simulated_winch  # noqa: E402
 from cable_vernier.config_file import load_config  # noqa: E402

@@ -36,7 +36,8 @@ import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
-from cable_vernier.can.bridge_node import BusReader, CanBridgeNode  # noqa: E402
+from cable_vernier.can.bridge_node import CanBridgeNode  # noqa: E402
+from cable_vernier.can.bus_reader import BusReader  # noqa: E402
 from cable_vernier.can.canopen_devices import (SimulatedCanopenDevices,  # noqa: E402
                                                SimulatedEncoder406)
 

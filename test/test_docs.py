@@ -28,7 +28,7 @@ def all_text():
 def generated_tables():
     """NAME -> the Markdown the code generates for that block."""
     from cable_vernier import cli
-    from cable_vernier.can.bridge_node import PARAMETERS
+    from cable_vernier.can.bridge_parameters import PARAMETERS
     from cable_vernier.config_file import load_config
     from cable_vernier.core.simulator import SimScenario
     from cable_vernier.ros import monitor_node, sim_node

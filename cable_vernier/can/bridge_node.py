@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import queue
 import sys
-import threading
 import time
 from typing import Any, Sequence
 
@@ -31,108 +30,16 @@ from cable_vernier.can.bridge import (AngleOut, BridgeCore, BusEvent, ColoursOut
 from cable_vernier.can.canopen_bridge import CanopenSide, EVENTS as CANOPEN_EVENTS, reception_ns
 from cable_vernier.can.canopen_devices import eds_path
 from cable_vernier.can.canopen_master import CanopenWinch, cob_ids
-from cable_vernier.can.codec import CanCodec, DEVICES
+from cable_vernier.can.bridge_parameters import PARAMETERS
+from cable_vernier.can.bus_reader import BusReader
+from cable_vernier.can.codec import CanCodec
 from cable_vernier.config_file import load_config
 from cable_vernier.core.errors import ConfigError
 from cable_vernier.pipeline.diagnostics import diagnostic_status, ERROR, OK, WARN
-from cable_vernier.pipeline.parameters import ParamSpec
 from cable_vernier.ros.params import declare_all
 from cable_vernier.ros.runner import run_nodes
 
-PARAMETERS = [ParamSpec(*spec, read_only=True) for spec in [
-    ('interface', 'socketcan', '', 'python-can interface (socketcan, virtual, pcan, kvaser, '
-     'slcan, ...)'),
-    ('channel', 'can0', '', 'python-can channel of the interface'),
-    ('bitrate', 500000, 'bit/s', 'bitrate passed to the interface (0: leave it as set up; '
-     'socketcan takes it from `ip link`)', 0, 10_000_000),
-    ('dbc', '', '', 'DBC file of the frames (empty: the one the mapping file names)'),
-    ('dbc_mapping', '', '', 'YAML mapping each role the bridge needs to a message and signal '
-     'of the DBC (empty: config/cable_vernier_mapping.yaml, the shipped DBC\'s names)'),
-    ('winches', [''], '', 'namespace of each winch served (relative to the node; "" = the '
-     "node's own namespace)"),
-    ('winch_ids', [0], '', 'winch id of each winch on the bus (0..15, added to the DBC base '
-     'IDs)'),
-    ('config_files', ['paper29'], '', 'winch YAML of each winch (path or name in config/; one '
-     'entry serves all winches): sensors and encoder counts per revolution'),
-    ('devices', list(DEVICES), '', 'devices whose heartbeat is expected on every winch'),
-    ('drum_joint', 'drum', '', 'joint name of the drum in joint_states'),
-    ('frame_id', 'mast', '', 'frame_id of color_readings (the mast frame)'),
-    ('heartbeat_period', 1.0, 's', 'heartbeat period assumed until a device announces its own',
-     0.001, 3600.0),
-    ('heartbeat_tolerance', 1.5, '', 'a device is silent when no heartbeat came for this many '
-     'periods', 1.0, 100.0),
-    ('reconnect_min', 0.5, 's', 'first delay before reopening a failed bus (then doubled)',
-     0.01, 3600.0),
-    ('reconnect_max', 10.0, 's', 'longest delay between two attempts to reopen the bus',
-     0.01, 3600.0),
-    ('diagnostics_period', 1.0, 's', 'period of /diagnostics', 0.01, 3600.0),
-    ('queue_limit', 100000, 'frames', 'frames waiting for the executor beyond which new ones '
-     'are dropped (and counted)', 10, 10_000_000),
-    ('canopen_encoder_ids', [0], '', 'CANopen node-ID of each winch\'s CiA 406 encoder (one '
-     'per winch; 0: that encoder is a DBC device; [0]: no CANopen encoder)'),
-    ('canopen_encoder_eds', [''], '', 'EDS file of each CANopen encoder (path or name in '
-     'config/; one entry serves all; "": the shipped cia406_encoder.eds)'),
-    ('canopen_drive_ids', [0], '', 'CANopen node-ID of each winch\'s CiA 402 drive (one per '
-     'winch; 0: that drive is a DBC device; [0]: no CANopen drive)'),
-    ('canopen_drive_eds', [''], '', 'EDS file of each CANopen drive (path or name in config/; '
-     'one entry serves all; "": the shipped cia402_drive.eds)'),
-    ('canopen_heartbeat_period', 0.1, 's', 'heartbeat period written into every CANopen '
-     'device (0x1017)', 0.001, 65.0),
-    ('canopen_startup_timeout', 3.0, 's', 'how long start-up waits for the CANopen devices to '
-     'be configured (a wrong device or resolution then stops the node; a device that does '
-     'not answer is retried every second)', 0.0, 3600.0),
-    ('encoder_restart_service', 'winch_estimator/reset', '', 'std_srvs/Trigger called, '
-     'relative to the winch namespace, when a CANopen encoder restarted: joint_states resume '
-     'once it answered ("": resume at once; only for encoders that keep their count across '
-     'a power cycle)'),
-]]
-
 DRAIN_BATCH = 2000
-
-
-class BusReader(threading.Thread):
-    """Blocks in bus.recv; hands frames (or the exception that ended it) to the executor.
-
-    Not can.Notifier: on a failing bus its thread either dies with the exception or, when a
-    listener handles errors, retries recv in a tight loop; this reader stops at the first
-    error and lets the node reopen the bus with back-off."""
-
-    def __init__(self, bus: can.BusABC, frames: queue.SimpleQueue, wake, limit: int,
-                 canopen: Any = None) -> None:
-        super().__init__(name='can_bridge_reader', daemon=True)
-        self.bus = bus
-        self.canopen = canopen     # CanopenMaster: takes the COB-IDs it subscribes
-        self.frames = frames
-        self.wake = wake
-        self.limit = limit
-        self.stopping = threading.Event()
-        self.overflow = 0
-        self.canopen_errors = 0
-
-    def run(self) -> None:
-        while not self.stopping.is_set():
-            try:
-                message = self.bus.recv(0.1)
-            except Exception as exc:  # noqa: BLE001 - any bus failure ends this reader
-                if not self.stopping.is_set():
-                    self.frames.put(exc)
-                    self.wake()
-                return
-            if message is None:
-                continue
-            co = self.canopen
-            if co is not None and not message.is_error_frame and \
-                    co.handles(message.arbitration_id):
-                try:   # canopen's callbacks (SDO answers, PDO, heartbeat) put their events
-                    co.notify(message.arbitration_id, message.data, message.timestamp)
-                except Exception:  # noqa: BLE001 - like canopen's own listener: never stop
-                    self.canopen_errors += 1
-                continue
-            if self.frames.qsize() >= self.limit:
-                self.overflow += 1
-                continue
-            self.frames.put(message)
-            self.wake()
 
 
 class CanBridgeNode(Node):
