@@ -31,7 +31,7 @@ def _header(ns: int, frame: str) -> dict:
     return {'stamp': {'sec': ns // 10 ** 9, 'nanosec': ns % 10 ** 9}, 'frame_id': frame}
 
 
-def _metadata(path: Path, name: str, topics: dict[str, tuple[str, int]], start: int,
+def _metadata(name: str, topics: dict[str, tuple[str, int]], start: int,
               end: int) -> str:
     lines = ['rosbag2_bagfile_information:', '  version: 9', '  storage_identifier: mcap',
              f'  duration: {{nanoseconds: {end - start}}}',
@@ -47,19 +47,22 @@ def _metadata(path: Path, name: str, topics: dict[str, tuple[str, int]], start: 
                   f'      message_count: {count}']
     lines += ['  compression_format: ""', '  compression_mode: ""',
               '  relative_file_paths:', f'    - {name}',
-              '  files:', f'    - path: {name}', f'      starting_time: {{nanoseconds_since_epoch: '
-              f'{start}}}', f'      duration: {{nanoseconds: {end - start}}}',
+              '  files:', f'    - path: {name}',
+              f'      starting_time: {{nanoseconds_since_epoch: {start}}}',
+              f'      duration: {{nanoseconds: {end - start}}}',
               f'      message_count: {sum(c for _, c in topics.values())}',
               '  custom_data: ~', '  ros_distro: jazzy', '']
     return '\n'.join(lines)
 
 
 def write_bag(path: str | Path, run, namespace: str = '/winch1', drum_joint: str = 'drum',
-              cable_name: str = 'cable', frame_id: str = 'winch1') -> Path:
+              cable_name: str = 'cable', frame_id: str = 'winch1', truth_every: int = 5
+              ) -> Path:
     """Write `run` (winch_model.Run) as a rosbag2 bag directory: NS/joint_states
     (JointState of `drum_joint`), NS/color_readings (Image rgb8, one row per sensor, row 0 =
-    sensor 1) and NS/true_cable_length (JointState of `cable_name`), one of each per sample,
-    all stamped at the sample's acquisition time."""
+    sensor 1), one of each per sample, and NS/true_cable_length (JointState of `cable_name`)
+    every `truth_every` samples (replay interpolates it), all stamped at the sample's
+    acquisition time."""
     path = Path(path)
     path.mkdir(parents=True, exist_ok=False)
     name = path.name + '_0.mcap'
@@ -67,7 +70,8 @@ def write_bag(path: str | Path, run, namespace: str = '/winch1', drum_joint: str
     sensors = run.rgb.shape[1]
     topics = {f'{namespace}/joint_states': ('sensor_msgs/msg/JointState', stamps.size),
               f'{namespace}/color_readings': ('sensor_msgs/msg/Image', stamps.size),
-              f'{namespace}/true_cable_length': ('sensor_msgs/msg/JointState', stamps.size)}
+              f'{namespace}/true_cable_length': ('sensor_msgs/msg/JointState',
+                                                 len(range(0, stamps.size, truth_every)))}
     velocity = np.gradient(run.angle, run.times)
     with open(path / name, 'wb') as stream:
         writer = Writer(stream)
@@ -84,11 +88,13 @@ def write_bag(path: str | Path, run, namespace: str = '/winch1', drum_joint: str
                 'header': header, 'height': sensors, 'width': 1, 'encoding': 'rgb8',
                 'is_bigendian': 0, 'step': 3, 'data': run.rgb[i].tobytes()},
                 log_time=t + 1000, publish_time=ns)
+            if i % truth_every:
+                continue
             writer.write_message(f'{namespace}/true_cable_length', joint, {
                 'header': header, 'name': [cable_name], 'position': [float(run.length[i])],
                 'velocity': [float(run.velocity[i])], 'effort': [0.0]}, log_time=t + 2000,
                 publish_time=ns)
         writer.finish()
     (path / 'metadata.yaml').write_text(
-        _metadata(path, name, topics, int(stamps[0]), int(stamps[-1]) + RECEIVE_DELAY_NS + 2000))
+        _metadata(name, topics, int(stamps[0]), int(stamps[-1]) + RECEIVE_DELAY_NS + 2000))
     return path

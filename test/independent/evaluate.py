@@ -17,6 +17,7 @@ from independent.bag_writer import EPOCH_NS
 
 WRONG = 0.05        # m: a length further than this from the truth is a wrong length
 SETTLED = 0.005     # m: the 5 mm target
+APPROACH = 1.0      # m: a crossing's errors count from this far before the change
 
 
 def replay_cli(bag: Path, config: Path, params: Path, out: Path) -> dict:
@@ -104,11 +105,17 @@ def score(run, stamps: np.ndarray, lengths: np.ndarray, diagnostics: list,
     figures['gaps'] = [{'t': float(stamps[i]), 'seconds': float(gaps[i])}
                        for i in np.flatnonzero(gaps > 20 * step)]
     # crossings of layer changes
+    # crossings of layer changes: from when the truth came within APPROACH of the change
+    # (a predicted change may be crossed early) to the next crossing, at most 10 s later
     rows = []
     cross = crossings(run, float(stamps[0]))
     for j, c in enumerate(cross):
         end = cross[j + 1]['t'] if j + 1 < len(cross) else run.times[-1]
-        sel = (stamps >= c['t']) & (stamps < min(end, c['t'] + 10.0))
+        before = run.times < c['t']
+        far = np.flatnonzero(before & (np.abs(run.length - c['length']) >= APPROACH))
+        begin = max(run.times[far[-1]] if far.size else 0.0,
+                    cross[j - 1]['t'] if j > 0 else 0.0)
+        sel = (stamps >= begin) & (stamps < min(end, c['t'] + 10.0))
         c['max'] = float(abs_err[sel].max()) if sel.any() else None
         rows.append(c)
     figures['crossings'] = rows

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from independent.winch_model import Drum, Mast, SensorNoise, simulate
+from independent.winch_model import Drum, Mast, SensorNoise, simulate, trapezoid_profile
 
 # The paper29 winch's mast and cable (doc/design_toolkit.md): 29 marks every 2 m, 6 sensors
 # every 2.4 m in a 15 m mast.
@@ -30,6 +30,9 @@ class Variant:
     given: bool = True                  # estimator.coiled_at_zero given
     calibrate: bool = False             # estimator learns sensor offsets / mark errors
     configured_turns: float | None = None   # what the integrator states (None: not stated)
+    # the radius key the integrator writes: bare_radius (with cable_diameter) or
+    # first_layer_radius given the bare drum's measure (the misreading: d/2 off)
+    radius_key: str = 'bare_radius'
     extra: dict = field(default_factory=dict)
 
 
@@ -43,6 +46,7 @@ VARIANTS = {
                                 mark_error_sigma=0.003),
     'tolerances_calibrated': Variant('tolerances_calibrated', sensor_offset_max=0.004,
                                      mark_error_sigma=0.003, calibrate=True),
+    'axis_misread_given': Variant('axis_misread_given', radius_key='first_layer_radius'),
     'flicker_given': Variant('flicker_given', sample_misread=0.10),
     'strain_given': Variant('strain_given', strain=0.003),
 }
@@ -56,6 +60,7 @@ COILED_AT_ZERO = 70.0
 # content to about 10 cm.
 MEASURED_BARE_RADIUS = 0.0983
 MEASURED_COILED = 70.1
+ACCEL = 0.6     # m/s^2, the winch's acceleration
 
 
 def stops_at_marks(mast: Mast) -> list[float]:
@@ -84,12 +89,31 @@ def long_script(change: float) -> list[tuple]:
 
 
 def short_script(change: float) -> list[tuple]:
+    """Identification, then three crossings of the layer change near `change` (the first,
+    and one re-crossing each way), a stop over plain cable (a glint there) and a stop with a
+    mark under sensor 3 (flicker at rest)."""
     c = change
-    return [('move', c - 6.0, 0.4), ('move', c + 5.0, 0.8), ('move', c - 5.0, 0.8),
-            ('move', c + 5.0, 0.8)]
+    return [('move', c - 6.5, 0.4), ('move', c + 4.0, 0.8), ('move', c - 3.5, 0.8),
+            ('move', c + 3.5, 0.8), ('move', PLAIN_STOP, 0.5), ('wait', 3.0),
+            ('move', MARK_STOP, 0.5), ('wait', 4.0)]
 
 
-def build(variant: Variant, seed: int, short: bool = False, rate: float = 500.0):
+# Stops of the short run: sensor 3 faces mark 9 at 44.8 m (eq. 4: (29 - 9) 2 + 2 x 2.4);
+# at 41.1 m every sensor faces plain cable (the nearest mark 0.3 m away).
+MARK_STOP = 44.8
+PLAIN_STOP = 41.1
+GLINT_SENSOR = 2
+
+
+def plain_stop_glint(start: float, script: list[tuple], rate: float) -> tuple:
+    """A 4 ms glint on sensor GLINT_SENSOR in the middle of the stop over plain cable."""
+    _, _, waits = trapezoid_profile(start, script, rate, ACCEL)
+    return tuple((t0 + 1.5, GLINT_SENSOR) for t0, length in waits
+                 if abs(length - PLAIN_STOP) < 1e-9)
+
+
+def build(variant: Variant, seed: int, short: bool = False, rate: float = 500.0,
+          glint: bool = True):
     rng = np.random.default_rng(1000 + seed)
     drum = Drum(bare_radius=BARE_RADIUS, diameter=DIAMETER,
                 pitch=variant.pitch_factor * DIAMETER, turns=variant.turns,
@@ -98,7 +122,6 @@ def build(variant: Variant, seed: int, short: bool = False, rate: float = 500.0)
                 mark_errors=rng.normal(0.0, 1.0, len(SEQUENCE)) * variant.mark_error_sigma)
     mast.mark_errors = np.clip(mast.mark_errors, -3 * variant.mark_error_sigma - 1e-12,
                                3 * variant.mark_error_sigma + 1e-12)
-    noise = SensorNoise(palette=PALETTE, sample_misread=variant.sample_misread)
     change = drum.layer_changes()[0]['length']
     script = short_script(change) if short else long_script(change)
     if not short:
@@ -106,15 +129,18 @@ def build(variant: Variant, seed: int, short: bool = False, rate: float = 500.0)
             script.append(('move', stop, 0.5))
             script.append(('wait', 6.0))
     start = change - 3.0
-    run = simulate(drum, mast, noise, start, script, rate=rate, strain=variant.strain,
-                   seed=seed)
+    glints = plain_stop_glint(start, script, rate) if short and glint else ()
+    noise = SensorNoise(palette=PALETTE, sample_misread=variant.sample_misread,
+                        spurious_rate=0.0 if short else 0.02, glints=glints)
+    run = simulate(drum, mast, noise, start, script, rate=rate, accel=ACCEL,
+                   strain=variant.strain, seed=seed)
     return drum, mast, run
 
 
 def winch_config(variant: Variant) -> dict:
     """The winch YAML an integrator writes from measurements: the drum as a bare radius and
     a cable diameter; turns per layer and the radial step not stated (a plain drum assumed)."""
-    drum = {'bare_radius': MEASURED_BARE_RADIUS, 'cable_diameter': DIAMETER,
+    drum = {variant.radius_key: MEASURED_BARE_RADIUS, 'cable_diameter': DIAMETER,
             'counts_per_rev': 4096, 'width': 0.2}
     if variant.configured_turns is not None:
         drum['turns_per_layer'] = variant.configured_turns

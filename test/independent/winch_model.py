@@ -141,12 +141,14 @@ class SensorNoise:
     passage_misread: float = 0.01       # per passage: the whole mark read as another colour
     spurious_rate: float = 0.02         # per sensor and second: a short glint of a colour
     spurious_duration: float = 0.004    # s
+    glints: tuple = ()                  # (time s, sensor 1-based) of extra glints, green
 
 
 def trapezoid_profile(start: float, script: list[tuple], rate: float, accel: float
-                      ) -> tuple[np.ndarray, np.ndarray]:
+                      ) -> tuple[np.ndarray, np.ndarray, list]:
     """Times and lengths of a scripted run: ('move', target m, speed m/s) with a trapezoidal
-    speed profile of acceleration `accel`, or ('wait', seconds)."""
+    speed profile of acceleration `accel`, or ('wait', seconds); and the (start time, length)
+    of every wait."""
     t, length = 0.0, start
     spec = []
     for step in script:
@@ -170,6 +172,7 @@ def trapezoid_profile(start: float, script: list[tuple], rate: float, accel: flo
         length = target
     times = np.arange(0.0, t, 1.0 / rate)
     lengths = np.full_like(times, length)
+    waits = [(t0, l0) for t0, total, l0, dist, v, ta in spec if dist == 0.0]
     for t0, total, l0, dist, v, ta in spec:
         sel = (times >= t0) & (times < t0 + total)
         tau = times[sel] - t0
@@ -182,7 +185,7 @@ def trapezoid_profile(start: float, script: list[tuple], rate: float, accel: flo
                        np.where(tau < total - ta, 0.5 * v * ta + v * (tau - ta),
                                 d - 0.5 * a * (total - tau) ** 2))
         lengths[sel] = l0 + np.sign(dist) * pos
-    return times, lengths
+    return times, lengths, waits
 
 
 @dataclass
@@ -200,7 +203,7 @@ def simulate(drum: Drum, mast: Mast, noise: SensorNoise, start: float, script: l
              rate: float = 500.0, accel: float = 0.6, counts_per_rev: int = 4096,
              strain: float = 0.0, seed: int = 0) -> Run:
     rng = np.random.default_rng(seed)
-    times, length = trapezoid_profile(start, script, rate, accel)
+    times, length, _ = trapezoid_profile(start, script, rate, accel)
     velocity = np.gradient(length, times)
     # drum angle from the coiled arc length; angle increases when paying out
     phi = drum.wrapped_angle(drum.coiled_at_zero - length)
@@ -264,6 +267,11 @@ def simulate(drum: Drum, mast: Mast, noise: SensorNoise, start: float, script: l
         for g in rng.integers(0, n - width, count):
             glint[g:g + width] = True
             glint_rgb[g:g + width] = palette_rgb[rng.integers(0, palette_ids.size)]
+        for tg, sensor in noise.glints:
+            if sensor == s + 1:
+                g = int(np.searchsorted(times, tg))
+                glint[g:g + width] = True
+                glint_rgb[g:g + width] = palette_rgb[1 % palette_ids.size]
         glint &= ~seen
         value = background + cover[:, None] * (mark_rgb - background)
         value[glint] = glint_rgb[glint]
