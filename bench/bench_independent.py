@@ -32,9 +32,9 @@ def summary(rows: list[dict]) -> dict:
     def worst(key: str):
         values = [r[key] for r in rows if r.get(key) is not None]
         return max(values) if values else None
-    return {key: worst(key) for key in ('max', 'rms', 'first_crossing_max', 'recrossing_max',
-                                        'initialized_at', 'wrong_samples', 'settled_travel',
-                                        'sensor_failures', 'lost')}
+    keys = ('max', 'rms', 'first_crossing_max', 'recrossing_max', 'initialized_at',
+            'init_travel', 'wrong_samples', 'settled_travel', 'sensor_failures', 'lost')
+    return {key: worst(key) for key in keys}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--variants', default=','.join(VARIANTS),
                         help='comma-separated, from: ' + ', '.join(VARIANTS))
     parser.add_argument('--seeds', type=int, default=3)
-    parser.add_argument('--rate', type=float, default=500.0, help='sample rate, Hz')
+    parser.add_argument('--rate', type=float, default=400.0, help='sample rate, Hz')
     parser.add_argument('--keep', default='', help='folder to keep the bags in')
     parser.add_argument('--brief', action='store_true', help='leave out the crossing rows')
     args = parser.parse_args(argv)

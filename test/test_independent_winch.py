@@ -165,3 +165,25 @@ def test_mast_and_marks_off_calibrated(bags):
     mast = figures['mast']
     bound = abs(mast.sensor_offsets).max() + abs(mast.mark_errors).max() + JITTER
     assert figures['max'] <= bound, figures['crossings']
+
+
+def test_the_model_itself():
+    """The model's own physics: a layer holds the arc length of its helix, a nested layer's
+    radius steps by its pitch, and every true event sits where eq. (4) puts it."""
+    import numpy as np
+    from independent.winch_model import Drum
+    drum = Drum(bare_radius=0.098, diameter=0.004, turns=50.0, crossover=0.0,
+                coiled_at_zero=70.0)
+    helix = 2 * np.pi * 50.0 * np.hypot(0.1, 0.004 / (2 * np.pi))
+    first = drum.layer_changes()[0]
+    assert 70.0 - first['length'] == pytest.approx(helix, rel=1e-6)
+    nested = Drum(bare_radius=0.098, diameter=0.004, pitch=0.00348, turns=48.6,
+                  crossover=0.5, coiled_at_zero=70.0)
+    change = nested.layer_changes()[0]
+    assert change['r_outer'] - change['r_inner'] == pytest.approx(0.00348)
+    _, mast, run = build(VARIANTS['plain_given'], SEED, short=True, rate=RATE)
+    k = len(mast.sequence)
+    at = np.interp(run.events[:, 0], run.times, run.length)
+    rho = (k - run.events[:, 2]) * mast.mark_spacing + (run.events[:, 1] - 1) * 2.4
+    assert run.events.shape[0] > 50
+    assert np.abs(at - rho).max() < 2e-4     # linear interpolation between samples

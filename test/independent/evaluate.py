@@ -98,6 +98,7 @@ def score(run, stamps: np.ndarray, lengths: np.ndarray, diagnostics: list,
     travel = np.interp(stamps, run.times, path) - np.interp(stamps[0], run.times, path)
     over = np.flatnonzero(abs_err > SETTLED)
     figures['settled_travel'] = float(travel[over[-1]]) if over.size else 0.0
+    figures['init_travel'] = float(np.interp(stamps[0], run.times, path))
     figures['travel'] = float(travel[-1])
     # gaps in the published lengths (lost, or identification again)
     gaps = np.diff(stamps)
@@ -147,7 +148,7 @@ def score(run, stamps: np.ndarray, lengths: np.ndarray, diagnostics: list,
     return figures
 
 
-def evaluate(variant, seed: int, folder: Path, short: bool = False, rate: float = 500.0
+def evaluate(variant, seed: int, folder: Path, short: bool = False, rate: float = 400.0
              ) -> dict:
     """Simulate, write, replay and score one bag."""
     from independent.bag_writer import write_bag

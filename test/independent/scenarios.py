@@ -112,7 +112,7 @@ def plain_stop_glint(start: float, script: list[tuple], rate: float) -> tuple:
                  if abs(length - PLAIN_STOP) < 1e-9)
 
 
-def build(variant: Variant, seed: int, short: bool = False, rate: float = 500.0,
+def build(variant: Variant, seed: int, short: bool = False, rate: float = 400.0,
           glint: bool = True):
     rng = np.random.default_rng(1000 + seed)
     drum = Drum(bare_radius=BARE_RADIUS, diameter=DIAMETER,
