@@ -37,6 +37,28 @@ def summary(rows: list[dict]) -> dict:
     return {key: worst(key) for key in keys}
 
 
+def mm(value) -> str:
+    return '' if value is None else f'{value * 1e3:.1f}'
+
+
+def markdown(result: dict) -> str:
+    """One row per run: the figures of doc/independent.md."""
+    lines = ['| variant | seed | max mm | RMS mm | init s (m) | first crossings mm (bound) '
+             '| re-crossings max mm | > 5 mm after (m) | sensors reported | lost |',
+             '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
+    for name, block in result['variants'].items():
+        for r in block['runs']:
+            firsts = ', '.join(f'{mm(c["max"])} ({mm(c["bound"])})'
+                               for c in r.get('crossings', []) if c['nth'] == 0)
+            sensors = sorted({f'{k} {v}' for _, k, v in r.get('sensor_reports', [])})
+            lines.append(
+                f'| {name} | {r["seed"]} | {mm(r.get("max"))} | {mm(r.get("rms"))} '
+                f'| {r["initialized_at"]:.1f} ({r.get("init_travel", 0):.1f}) | {firsts} '
+                f'| {mm(r.get("recrossing_max"))} | {r.get("settled_travel", 0):.1f} '
+                f'| {", ".join(sensors) or "none"} | {r.get("lost")} |')
+    return '\n'.join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--variants', default=','.join(VARIANTS),
@@ -45,7 +67,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--rate', type=float, default=400.0, help='sample rate, Hz')
     parser.add_argument('--keep', default='', help='folder to keep the bags in')
     parser.add_argument('--brief', action='store_true', help='leave out the crossing rows')
+    parser.add_argument('--markdown', default='',
+                        help='a JSON output of this bench: print it as a table, run nothing')
     args = parser.parse_args(argv)
+    if args.markdown:
+        print(markdown(json.loads(Path(args.markdown).read_text())))
+        return 0
     names = [n for n in args.variants.split(',') if n]
     unknown = [n for n in names if n not in VARIANTS]
     if unknown:

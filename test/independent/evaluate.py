@@ -76,6 +76,26 @@ def crossings(run, start: float) -> list[dict]:
     return [c for c in found if c['t'] >= start]
 
 
+def episodes(run, reports: list) -> list[dict]:
+    """Each run of non-ok reports of one sensor, with the model's last glint on that sensor
+    before it and whether the drum stood still then (|v| < 1 mm/s)."""
+    found: list[dict] = []
+    for stamp, key, value in reports:
+        sensor = int(key.split('_')[1])
+        same = [e for e in found if e['sensor'] == sensor and e['state'] == value
+                and stamp - e['end'] <= 1.5]
+        if same:
+            same[-1]['end'] = stamp
+            continue
+        before = [t for t, s in run.glints if s == sensor and t <= stamp]
+        glint = before[-1] if before else None
+        still = (glint is not None
+                 and abs(float(np.interp(glint, run.times, run.velocity))) < 1e-3)
+        found.append({'sensor': sensor, 'state': value, 'start': stamp, 'end': stamp,
+                      'last_glint': glint, 'glint_at_rest': still})
+    return found
+
+
 def score(run, stamps: np.ndarray, lengths: np.ndarray, diagnostics: list,
           report: dict) -> dict:
     winch = report['winches'][0]
@@ -132,6 +152,7 @@ def score(run, stamps: np.ndarray, lengths: np.ndarray, diagnostics: list,
                 bad.append((round(stamp, 1), key, value))
     last = diagnostics[-1][1] if diagnostics else {}
     figures['sensor_reports'] = bad
+    figures['sensor_episodes'] = episodes(run, bad)
     figures['sensor_failures'] = int(last.get('estimator.sensor_failures', 0))
     figures['lost'] = int(last.get('estimator.lost', 0))
     figures['init_restarts'] = int(last.get('estimator.init_restarts', 0))

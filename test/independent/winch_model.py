@@ -197,6 +197,7 @@ class Run:
     rgb: np.ndarray          # (samples, sensors, 3) uint8
     events: np.ndarray       # true (time, sensor, mark) of every mark centre at a sensor
     changes: list[dict]
+    glints: list = field(default_factory=list)   # (time, sensor) of every glint shown
 
 
 def simulate(drum: Drum, mast: Mast, noise: SensorNoise, start: float, script: list[tuple],
@@ -221,6 +222,7 @@ def simulate(drum: Drum, mast: Mast, noise: SensorNoise, start: float, script: l
     background = np.array(noise.background, dtype=float)
     rgb = np.empty((n, kmax, 3))
     true_events = []
+    glints = []
     order = np.argsort(marks)
     sorted_marks = marks[order]
     half_w, half_s = mast.mark_width / 2.0, mast.spot / 2.0
@@ -273,9 +275,12 @@ def simulate(drum: Drum, mast: Mast, noise: SensorNoise, start: float, script: l
                 glint[g:g + width] = True
                 glint_rgb[g:g + width] = palette_rgb[1 % palette_ids.size]
         glint &= ~seen
+        onsets = glint & ~np.concatenate([[False], glint[:-1]])
+        glints += [(float(times[i]), s + 1) for i in np.flatnonzero(onsets)]
         value = background + cover[:, None] * (mark_rgb - background)
         value[glint] = glint_rgb[glint]
         rgb[:, s] = value + rng.normal(0.0, noise.rgb_sigma, (n, 3))
     events = np.array(sorted(true_events)) if true_events else np.zeros((0, 3))
     return Run(times, length, velocity, angle,
-               np.clip(np.rint(rgb), 0, 255).astype(np.uint8), events, drum.layer_changes())
+               np.clip(np.rint(rgb), 0, 255).astype(np.uint8), events, drum.layer_changes(),
+               sorted(glints))
