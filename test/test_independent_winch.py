@@ -137,10 +137,6 @@ def test_no_false_fault_on_flicker_at_a_mark(plain_given):
     assert stops(plain_given, MARK_STOP) == []
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    'a 4 ms glint (2 samples of green) on sensor 2 while the drum stands over plain cable '
-    'makes it "stuck: mark appeared without drum motion" until the drum moves (diagnostics '
-    't 49-53 s, sensor_failures 1)'))
 def test_no_false_fault_on_a_glint_at_rest(plain_given):
     assert stops(plain_given, PLAIN_STOP) == []
 

@@ -242,9 +242,12 @@ def test_warm_start_after_a_restart(tmp_path):
         assert probe.spin(lambda: mover.publish(Float64(data=3.0)) or
                           sim.sample.true_length > 30.3)
         assert probe.spin(lambda: abs(sim.sim.omega) < 1e-9, 10.0)
-        # Every length the node published has arrived (a busy machine delivers late).
+        # The node has every sample of the stopped drum, and every length it published has
+        # arrived (a busy machine delivers late).
+        assert probe.spin(lambda: est.pipeline.last_angle == sim.sample.angle, 10.0)
         assert probe.spin(lambda: probe.lengths and probe.lengths[-1].position[0] ==
                           est.estimator.length, 10.0)
+        last = stamp_ns(probe.lengths[-1])
         ros.executor.remove_node(est)
         est.destroy_node()                      # saves the state on the way out
         saved = json.loads(state.read_text())
@@ -262,7 +265,8 @@ def test_warm_start_after_a_restart(tmp_path):
         assert est2.known_length() is None
         assert est2.estimator.layers.export() == saved['drum']
         ros.executor.add_node(est2)
-        assert not probe.spin(lambda: probe.lengths, 0.5)
+        # Nothing from the new node (a length of the old one may still be on its way).
+        assert not probe.spin(lambda: [m for m in probe.lengths if stamp_ns(m) > last], 0.5)
         assert probe.spin(lambda: mover.publish(Float64(data=-8.0)) or
                           len(probe.lengths) > 20, 30.0)
         assert max(probe.errors()) < 0.05

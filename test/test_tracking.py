@@ -561,7 +561,9 @@ def test_a_mark_appearing_while_the_drum_stands_still_flags_the_sensor_stuck():
     assert stuck, 'never flagged'
     t_stuck, angle = stuck[0]
     still = [a for t, a, _ in seen if 2.9 <= t <= 3.5]
-    assert 3.0 <= t_stuck < 3.1 and max(still) - min(still) < 1e-9   # the drum stood still
+    # Flagged once the colour outlasted a glint (glint_time), the drum still standing.
+    glint = EstimatorParams().glint_time
+    assert 3.0 + glint <= t_stuck < 3.05 + glint and max(still) - min(still) < 1e-9
     assert seen[-1][2] == 'ok'
     assert est.counters['events_rejected'] == 0
     assert est.counters['pulses_discarded'] >= 1

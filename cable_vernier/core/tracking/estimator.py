@@ -90,7 +90,7 @@ class LengthEstimator(Readout):
         self.counters: dict[str, int] = {}
         # coiled_at_zero given but contradicted by the events (kept across resets)
         self.pulses = PulseDetector(self.sensors, self.mark_width, self.nominal_radius,
-                                    config.drum.counts_per_rev)
+                                    config.drum.counts_per_rev, p.glint_time)
         self.geometry_dropped = False
         self.identify = self.identification_type(config, p, self.index, self.layers)
         self.gate = Gate(p, self.index, self.layers)
@@ -401,8 +401,6 @@ class LengthEstimator(Readout):
             self.health.saw_mark(k, self._travel)
         if end.void:
             self.counters['pulses_discarded'] += 1
-            if end.void == 'no motion':
-                self.health.set(k, 'stuck', 'mark appeared without drum motion')
             return
         self._on_event(end.stamp, k + 1, end.colour, end.theta)
 

@@ -7,8 +7,9 @@ strain e, the event is at rho + e L) and the sensor saw no mark over
     window = 2 health_margin + mark_width + 0.05 m  of cable travel.
 
 ``dead_after`` misses in a row make it 'dead'; a mark seen over more than ``stuck_travel``,
-or appearing while the drum stands still, makes it 'stuck' (set by the pulse detector's
-findings). Either way its events are ignored until one of them fits again ('ok').
+or a colour that appeared while the drum stood still and outlasted ``glint_time``, makes it
+'stuck' (set by the pulse detector's findings; a shorter one is a glint, discarded). Either
+way its events are ignored until one of them fits again ('ok').
 """
 from __future__ import annotations
 

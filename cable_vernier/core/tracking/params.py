@@ -121,6 +121,10 @@ class EstimatorParams:
                               'missed')
     stuck_travel: float = _p(0.15, 'm', 'cable travel with a mark seen continuously that '
                              'calls the sensor stuck')
+    # A glint (a reflection, a mark's edge in the noise) lasts milliseconds; a sensor that
+    # reads a colour at rest for longer than this is stuck.
+    glint_time: float = _p(0.1, 's', 'longest a colour appearing while the drum stands still '
+                           'is taken as a glint (discarded); longer, the sensor is stuck')
     max_velocity: float = _p(60.0, 'rad/s', 'fastest drum; a faster encoder step is a jump '
                              '(length lost)')
     jump_tolerance: float = _p(0.5, 'rad', 'encoder step allowed beyond max_velocity * dt')

@@ -136,8 +136,9 @@ class PulseDetector:
     """Open pulses of every sensor; ``on`` counts them."""
 
     def __init__(self, sensors: int, mark_width: float, nominal_radius: float,
-                 counts_per_rev: int) -> None:
+                 counts_per_rev: int, glint_time: float) -> None:
         self.sensors = sensors
+        self.glint_time = glint_time
         self.mark_width = mark_width
         self.nominal_radius = nominal_radius
         # More than encoder quantization: the drum turned.
@@ -161,7 +162,7 @@ class PulseDetector:
                 if colour != pulse.colour:
                     # Flicker (misreads drawn per sample): the mark under the sensor cannot
                     # change colour, nor leave the sensor while the drum stands still.
-                    if not held:
+                    if not held and pulse.void != 'no motion':   # a glint is not a mark
                         held = not moving(times, angles, t, theta, self.still)
                     if held:
                         self.flicker += 1
@@ -174,9 +175,14 @@ class PulseDetector:
                         pulse.theta_min = theta
                     elif theta > pulse.theta_max:
                         pulse.theta_max = theta
-                    if not pulse.void and pulse.theta_max - pulse.theta_min > max_angle:
-                        pulse.void = 'stuck'
-                        found.append(Stuck(k, 'mark seen over too long a travel'))
+                    if pulse.void != 'stuck':
+                        if pulse.theta_max - pulse.theta_min > max_angle:
+                            pulse.void = 'stuck'
+                            found.append(Stuck(k, 'mark seen over too long a travel'))
+                        elif pulse.void and t - pulse.t_rise > self.glint_time:
+                            pulse.void = 'stuck'
+                            found.append(Stuck(k, 'colour appeared without drum motion and '
+                                                  'stayed longer than a glint'))
                     continue
                 found.append(self._end(k, pulse))
             if colour:
@@ -186,9 +192,10 @@ class PulseDetector:
                 pulse.votes = {colour: 1}
                 pulse.theta_rise = pulse.theta_last = pulse.theta_min = pulse.theta_max = theta
                 pulse.t_rise = pulse.t_last = t
+                # A colour that appears at rest is a glint or a mark's edge in the noise, not a
+                # fault: its rise is not a mark's edge, so it gives no event; a sensor really
+                # stuck on it is found once the drum has moved stuck_travel.
                 pulse.void = '' if moving(times, angles, t, theta, self.still) else 'no motion'
-                if pulse.void:
-                    found.append(Stuck(k, 'mark appeared without drum motion'))
         return found
 
     def _end(self, k: int, pulse: Pulse) -> PulseEnd:
