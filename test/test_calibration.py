@@ -134,7 +134,8 @@ def test_tolerances_are_validated():
 # The tolerances: sensors up to 4 mm from k dm, marks up to 3 mm from their places.
 OFFSETS = [0.004, -0.0035, 0.001, -0.004, 0.0025, -0.001]
 MARK_ERRORS = [float(v) for v in np.random.default_rng(5).uniform(-0.003, 0.003, 29)]
-LEARN = {'sensor_offset_sigma': 0.0025, 'mark_error_sigma': 0.002}
+# Learned with the default priors (2 mm, 1.5 mm); 'fixed': the nominal mast and cable.
+FIXED = {'sensor_offset_sigma': 0.0, 'mark_error_sigma': 0.0}
 
 
 def built_scenario() -> SimScenario:
@@ -154,7 +155,7 @@ def built_runs():
     sc = built_scenario()
     base = {'coiled_at_zero': 62.0, 'path_length': 16.0}
     return {name: run(sc, EstimatorParams.from_mapping({**base, **extra}), known=False)
-            for name, extra in (('fixed', {}), ('learned', LEARN))}
+            for name, extra in (('fixed', FIXED), ('learned', {}))}
 
 
 def test_without_calibration_the_offsets_bias_the_length_beyond_its_sigma(built_runs):

@@ -447,12 +447,19 @@ def test_colour_readings_are_aligned_by_stamp_not_arrival_order():
             while delivered < n - 1 and delivered + 1 <= i - lag:
                 delivered += 1
                 est.on_colours(samples[delivered][0], samples[delivered][2])
-        events = [(e.sensor, e.mark, round(e.rho, 9), e.accepted) for e in est.pop_events()]
+        events = [(e.sensor, e.mark, e.rho, e.accepted) for e in est.pop_events()]
         outcomes.append((events, est.length))
     assert len(outcomes[0][0]) > 5
     # Every event fits the track it corrects (a 1 % radius error is within its prior).
     assert all(accepted for *_, accepted in outcomes[0][0])
-    assert outcomes[1][0] == outcomes[0][0] == outcomes[2][0]
+    # The same events, at the same lengths to the micrometre (the learned mast and cable
+    # corrections on them are learned with the travel at processing time, which the
+    # arrival order moves by a few samples).
+    keys = [[(s, m, a) for s, m, _, a in events] for events, _ in outcomes]
+    assert keys[1] == keys[0] == keys[2]
+    for events, _ in outcomes[1:]:
+        assert [r for _, _, r, _ in events] == pytest.approx(
+            [r for _, _, r, _ in outcomes[0][0]], abs=1e-6)
     assert outcomes[1][1] == pytest.approx(outcomes[0][1], abs=2e-4)
     assert outcomes[2][1] == pytest.approx(outcomes[0][1], abs=2e-4)
     assert abs(outcomes[0][1] - samples[-1][3]) < 0.005
@@ -593,7 +600,10 @@ def test_helical_single_layer_drum_and_sigma_growing_between_events():
     # One radius everywhere: the effective one of the helix.
     assert sim.coiled(20.0) - sim.coiled(10.0) == pytest.approx(
         10.0 * math.hypot(CONFIG.drum.radius, 0.005 / (2 * math.pi)))
-    est = LengthEstimator(CONFIG, EstimatorParams())
+    # The mast and the cable known exactly (calibrated): with offsets still unknown an event
+    # (2 mm + their ~2.3 mm) may tell less than the 1 mm set by hand (test_calibration).
+    est = LengthEstimator(CONFIG, EstimatorParams(sensor_offset_sigma=0.0,
+                                                  mark_error_sigma=0.0))
     sigmas = []
     first = True
     used = False

@@ -24,12 +24,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_input_arguments(parser)
     parser.add_argument('--out', '-o', default='calibration.yaml', metavar='FILE',
                         help='calibration file to write (default calibration.yaml)')
-    parser.add_argument('--sensor-offset-sigma', type=float, default=0.002, metavar='M',
+    parser.add_argument('--sensor-offset-sigma', type=float,
+                        default=DEFAULTS.sensor_offset_sigma, metavar='M',
                         help='prior standard deviation of each sensor offset when the '
-                        'parameters do not give estimator.sensor_offset_sigma (default 0.002)')
-    parser.add_argument('--mark-error-sigma', type=float, default=0.002, metavar='M',
-                        help='prior standard deviation of each mark error when the '
-                        'parameters do not give estimator.mark_error_sigma (default 0.002)')
+                        'parameters turn learning off (default '
+                        f'{DEFAULTS.sensor_offset_sigma})')
+    parser.add_argument('--mark-error-sigma', type=float, default=DEFAULTS.mark_error_sigma,
+                        metavar='M', help='prior standard deviation of each mark error when '
+                        f'the parameters turn learning off (default {DEFAULTS.mark_error_sigma})')
     parser.add_argument('--json', action='store_true', help='machine-readable output')
 
 

@@ -98,10 +98,9 @@ trajectory:
   - {length: 35.0, speed: 0.6}
 
 # What the integrator tells the estimator (EstimatorParams): the drum is right here; the
-# mast and cable tolerances are learned, from priors of 2.5 mm (sensors) and 2 mm (marks).
+# mast and cable tolerances are learned from the default priors (estimator.sensor_offset_sigma
+# 2 mm, estimator.mark_error_sigma 1.5 mm).
 estimator:
-  sensor_offset_sigma: 0.0025
-  mark_error_sigma: 0.002
   coiled_at_zero: 62.0
   path_length: 16.0
   colour_latency: 0.002

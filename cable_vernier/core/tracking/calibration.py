@@ -29,6 +29,15 @@ common shift of every c (an error of h or b) keeps its prior, var_common = w' P 
 the mean over sensors plus the mean over marks. The tracker then uses each event at
 rho + c with R = sigma_event^2 + (var c - var_common), and the published length variance
 gets var_common on top: until an offset is known, the length's sigma says so.
+
+Confirming: while an identified length waits for its confirmation (``evidence``), its events
+keep the method's own noise R = sigma_event^2. The confirmation refutes whole Vernier steps
+(>= 0.1 m) and a strain of centimetres, which offsets of millimetres do not make; widened by
+the unknown offsets, the strain model took more events to know the length to declare_sigma
+(the first length published 2 s later on paper29_60m, 16 s runs never published). Once
+published, the widened R applies (the sigma at publication was 3.7 mm, median, on
+paper29_60m_tolerances). Learned by default: the priors are the mast's and the cable's
+build tolerances (``estimator.sensor_offset_sigma`` 2 mm, ``mark_error_sigma`` 1.5 mm).
 """
 from __future__ import annotations
 

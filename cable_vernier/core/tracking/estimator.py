@@ -453,11 +453,13 @@ class LengthEstimator(Readout):
         kf = self._kf
         nominal = rhos
         if calibration.enabled:
-            # The events where the learned offsets put them, with what is left unknown.
+            # The events where the learned offsets put them; what is left unknown widens
+            # their noise once the length is published (``calibration``: confirming).
             rhos = calibration.corrected(sensor, rhos, marks)
-            near, _ = self.index.nearest(rhos, marks, self._active.e,
-                                         self._active.predict(theta))
-            kf = calibration.noise(kf, marks[near], sensor)
+            if not self.evidence.left:
+                near, _ = self.index.nearest(rhos, marks, self._active.e,
+                                             self._active.predict(theta))
+                kf = calibration.noise(kf, marks[near], sensor)
         gated = self.gate.gate_tracks(self._tracks, self._active, sensor, theta, t, rhos,
                                       marks, self._travel, kf, healthy, self._theta_now())
         results = gated.results

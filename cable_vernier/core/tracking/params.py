@@ -145,12 +145,15 @@ class EstimatorParams:
     strain_switch: float = _p(6.0, 'nat', 'log-likelihood by which the strain model must win '
                               'to give the length')
     # Mast and cable tolerances learned from the events (tracking.calibration): the prior
-    # spread of each sensor's mounting offset and each mark's print error; 0: not learned.
-    sensor_offset_sigma: float = _p(0.0, 'm', 'prior standard deviation of each sensor\'s '
-                                    'mounting offset from k dm, learned from the events; 0: '
-                                    'not learned', 0.0, 0.1)
-    mark_error_sigma: float = _p(0.0, 'm', 'prior standard deviation of each mark\'s print '
-                                 'error, learned from the events; 0: not learned', 0.0, 0.1)
+    # spread of each sensor's mounting offset and each mark's print error, as built (a 15 m
+    # mast and an 80 m cable to a few mm: +-4 mm uniform is 2.3 mm, +-3 mm 1.7 mm). Learned
+    # by default; 0 (both) states a mast and cable known exactly (not learned).
+    sensor_offset_sigma: float = _p(0.002, 'm', 'mounting tolerance of each sensor (standard '
+                                    'deviation of its offset from k dm), learned from the '
+                                    'events; 0: known exactly', 0.0, 0.1)
+    mark_error_sigma: float = _p(0.0015, 'm', 'print tolerance of each mark (standard '
+                                 'deviation of its error from (K - k1) dc + b), learned from '
+                                 'the events; 0: known exactly', 0.0, 0.1)
     calibration_travel: float = _p(5.0, 'm', 'longest cable travel between two events that '
                                    'calibrate the offsets against each other', 0.01, 1000.0)
 
