@@ -4,9 +4,9 @@ For config/scenarios/paper29_60m_tolerances.yaml (sensors up to 4 mm off k dm, m
 3 mm off, 5 % per-sample colour flicker, the drum as configured) and
 config/scenarios/paper29_60m_flicker.yaml (10 % flicker, stops with marks under sensors),
 each seed draws a new mast and cable (``tolerances`` draws from the scenario seed) and new
-noise. Side by side on the same samples: the estimator learning the offsets (the scenario's
-``estimator.sensor_offset_sigma`` / ``mark_error_sigma``) and the same estimator with them
-fixed at nominal (both 0). Per run: RMS / max error against the simulator's truth; the
+noise. Side by side on the same samples: the estimator learning the offsets (its defaults,
+``estimator.sensor_offset_sigma`` 2 mm / ``mark_error_sigma`` 1.5 mm, unless the scenario
+gives them) and the same estimator with them fixed at nominal (both 0). Per run: RMS / max error against the simulator's truth; the
 max after each travel mark (m of cable moved since the first published length) and the
 travel after which every error stays <= 5 mm; the offsets' common shift (mean o_k + mean
 m_k1: not observable from the events, so a bias of -common that no calibration can remove)
