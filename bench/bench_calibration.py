@@ -2,12 +2,13 @@
 
 For config/scenarios/paper29_60m_tolerances.yaml (sensors up to 4 mm off k dm, marks up to
 3 mm off, 5 % per-sample colour flicker, the drum as configured) and
-config/scenarios/paper29_60m_flicker.yaml (10 % flicker, stops with marks under sensors),
-each seed draws a new mast and cable (``tolerances`` draws from the scenario seed) and new
-noise. Side by side on the same samples: the estimator learning the offsets (its defaults,
-``estimator.sensor_offset_sigma`` 2 mm / ``mark_error_sigma`` 1.5 mm, unless the scenario
-gives them) and the same estimator with them fixed at nominal (both 0). Per run: RMS / max error against the simulator's truth; the
-max after each travel mark (m of cable moved since the first published length) and the
+config/scenarios/paper29_60m_flicker.yaml (10 % flicker, stops with marks under sensors, the
+mast and the cable exact, learned as by default), each seed draws a new mast and cable
+(``tolerances`` draws from the scenario seed) and new noise. Side by side on the same
+samples: the estimator learning the offsets (its defaults, ``estimator.sensor_offset_sigma``
+2 mm / ``mark_error_sigma`` 1.5 mm, unless the scenario gives them) and the same estimator
+with them fixed at nominal (both 0). Per run: RMS / max error against the simulator's
+truth; the max after each travel mark (m of cable moved since the first published length) and the
 travel after which every error stays <= 5 mm; the offsets' common shift (mean o_k + mean
 m_k1: not observable from the events, so a bias of -common that no calibration can remove)
 and the RMS with it taken out; the fraction of samples beyond 3 sigma; sensors flagged,
@@ -119,12 +120,12 @@ def main() -> None:
     args = parser.parse_args()
     jobs = [('paper29_60m_tolerances', seed, learn) for seed in args.seeds
             for learn in (True, False)]
-    jobs += [('paper29_60m_flicker', seed, False) for seed in args.seeds]
+    jobs += [('paper29_60m_flicker', seed, True) for seed in args.seeds]
     with ProcessPoolExecutor(args.jobs) as pool:
         runs = list(pool.map(one, jobs))
     summary = {}
     for name, learn in (('paper29_60m_tolerances', True), ('paper29_60m_tolerances', False),
-                        ('paper29_60m_flicker', False)):
+                        ('paper29_60m_flicker', True)):
         sel = [r for r in runs if r['scenario'] == name and r['learned'] == learn]
         summary[f'{name}{" learned" if learn else ""}'] = {
             'seeds': [r['seed'] for r in sel],
