@@ -13,7 +13,7 @@ length at its stamp. Wrong: |error| > max(5 sigma, 0.05 m), or |error| > 0.1 m. 
 declaration is the first published length after the estimator was not publishing
 (identification, or re-identification after a loss); it is wrong when that sample is.
 
-    .venv/bin/python bench/bench_safety.py [--quick] [--seeds N] [--jobs N]
+    .venv/bin/python bench/bench_safety.py [--quick | --reduced] [--seeds N] [--jobs N]
 
 prints one JSON object: the grid, the totals and one row per configuration (progress on
 stderr). ``grid(quick=True)`` is the smaller grid of test/test_estimator_safety.py.
@@ -289,6 +289,17 @@ def grid(quick: bool = False, seeds: int = 2) -> list[dict[str, Any]]:
     return cases
 
 
+def reduced(cases: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """A shorter sweep for a busy machine: no 1 kHz, every case beyond the node's defaults
+    (strain, stale prior, deeper drum, wrong coiled_at_zero, oscillation), a third of the
+    others."""
+    cases = [c for c in cases if c['rate'] != 1000.0]
+    beyond = ('strain', 'prior', 'drum_overrides', 'coiled_error', 'motion')
+    special = [c for c in cases if any(k in c for k in beyond)]
+    plain = [c for c in cases if not any(k in c for k in beyond)]
+    return special + plain[::3]
+
+
 def _run(case: dict[str, Any]) -> dict[str, Any]:
     return run_case(**case)
 
@@ -329,8 +340,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--quick', action='store_true', help="the test's smaller grid")
     parser.add_argument('--seeds', type=int, default=2, help='seeds per configuration')
     parser.add_argument('--jobs', type=int, default=1, help='worker processes')
+    parser.add_argument('--reduced', action='store_true', help='no 1 kHz, every case beyond '
+                        "the node's defaults and a third of the others")
     args = parser.parse_args(argv)
     cases = grid(args.quick, args.seeds)
+    if args.reduced:
+        cases = reduced(cases)
     start = time.perf_counter()
     rows = []
     if args.jobs > 1:
