@@ -208,3 +208,19 @@ def test_a_stored_calibration_gives_the_same_corrections():
         assert other.variance(mark, sensor) == pytest.approx(cal.variance(mark, sensor))
     with pytest.raises(ValueError, match='6 sensors and 29 marks'):
         Calibration(5, 29, 0.002, 0.002, 0.002, 5.0, [0.0] * 29).load(cal.to_dict())
+
+
+def test_unknown_offsets_do_not_delay_the_first_length():
+    # Learning is on by default. The offsets' unknown part widens the events' noise only
+    # once a length is published: widened while confirming, the strain model took more
+    # events to know the length to declare_sigma (the first length 1.3 s later here, 2 s
+    # on paper29_60m), and a slow 16 s run never published one.
+    sc = scenario(initial_length=30.0, seed=29, sensors={'jitter': 0.002, 'misread': 0.02},
+                  trajectory=[{'length': 22.0, 'speed': 0.3}])
+    base = {'coiled_at_zero': 62.0, 'path_length': 16.0}
+    learned, est = run(sc, EstimatorParams.from_mapping(base), known=False)
+    fixed, _ = run(sc, EstimatorParams.from_mapping({**base, **FIXED}), known=False)
+    assert est.calibration.enabled and len(fixed) > 0
+    assert learned[0, 0] == fixed[0, 0]
+    # Published, the sigma knows the offsets are unknown (their common shift at least).
+    assert np.all(learned[:, 3] ** 2 >= est.calibration.common_variance)
