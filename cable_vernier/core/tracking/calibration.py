@@ -36,8 +36,9 @@ keep the method's own noise R = sigma_event^2. The confirmation refutes whole Ve
 the unknown offsets, the strain model took more events to know the length to declare_sigma
 (the first length published 2 s later on paper29_60m, a slow 16 s run never published).
 Once published, the widened R applies (on paper29_60m_tolerances the published sigma was
-1.8-3.7 mm, median over the first 2 m of travel). Learned by default: the priors are the mast's and the cable's
-build tolerances (``estimator.sensor_offset_sigma`` 2 mm, ``mark_error_sigma`` 1.5 mm).
+1.8-3.7 mm, median over the first 2 m of travel). Learned by default: the priors are the
+mast's and the cable's build tolerances (``estimator.sensor_offset_sigma`` 2 mm,
+``mark_error_sigma`` 1.5 mm).
 """
 from __future__ import annotations
 
