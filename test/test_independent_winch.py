@@ -143,7 +143,7 @@ def test_no_false_fault_on_a_glint_at_rest(plain_given):
 
 @pytest.mark.xfail(strict=True, reason=(
     'sensors up to 2.5 mm off and marks with 3 mm print errors (4.8 mm max), drum right, '
-    'offsets not learned: the strain model takes the length at t 26 s with a strain of '
+    'offsets stated as known exactly (0): the strain model takes the length at t 26 s with a strain of '
     '-4.1e-4 (compression) fitted to the print errors, and the length stays about 20 mm '
     'short to the end (max 21.4 mm, RMS 16.9 mm; bound 9.3 mm)'))
 def test_mast_and_marks_off_without_calibration(bags):
@@ -155,8 +155,9 @@ def test_mast_and_marks_off_without_calibration(bags):
     assert figures['max'] <= bound, figures['crossings']
 
 
-def test_mast_and_marks_off_calibrated(bags):
-    figures = replay(bags, 'tolerances_calibrated', 'tolerances')
+@pytest.mark.parametrize('variant', ['tolerances_default', 'tolerances_calibrated'])
+def test_mast_and_marks_off_calibrated(bags, variant):
+    figures = replay(bags, variant, 'tolerances')
     never_wrong(figures)
     mast = figures['mast']
     bound = abs(mast.sensor_offsets).max() + abs(mast.mark_errors).max() + JITTER

@@ -28,7 +28,9 @@ class Variant:
     strain: float = 0.0
     sample_misread: float = 0.02
     given: bool = True                  # estimator.coiled_at_zero given
-    calibrate: bool = False             # estimator learns sensor offsets / mark errors
+    # sensor offsets / mark errors: None the package's defaults (learned, 2 / 1.5 mm priors),
+    # False stated as known exactly (0), True learned with the 4 / 3 mm tolerances stated
+    calibrate: bool | None = None
     configured_turns: float | None = None   # what the integrator states (None: not stated)
     # the radius key the integrator writes: bare_radius (with cable_diameter) or
     # first_layer_radius given the bare drum's measure (the misreading: d/2 off)
@@ -43,7 +45,9 @@ VARIANTS = {
     'nested_learned': Variant('nested_learned', pitch_factor=0.87, turns=48.6, crossover=0.5,
                               given=False),
     'tolerances_given': Variant('tolerances_given', sensor_offset_max=0.004,
-                                mark_error_sigma=0.003),
+                                mark_error_sigma=0.003, calibrate=False),
+    'tolerances_default': Variant('tolerances_default', sensor_offset_max=0.004,
+                                  mark_error_sigma=0.003),
     'tolerances_calibrated': Variant('tolerances_calibrated', sensor_offset_max=0.004,
                                      mark_error_sigma=0.003, calibrate=True),
     'axis_misread_given': Variant('axis_misread_given', radius_key='first_layer_radius'),
@@ -159,9 +163,9 @@ def estimator_params(variant: Variant) -> dict:
     est: dict = {'path_length': 16.0, 'misread': 0.02, 'miss': 0.02, 'spurious': 0.01}
     if variant.given:
         est['coiled_at_zero'] = MEASURED_COILED
-    if variant.calibrate:
-        est['sensor_offset_sigma'] = 0.004
-        est['mark_error_sigma'] = 0.003
+    if variant.calibrate is not None:
+        est['sensor_offset_sigma'] = 0.004 if variant.calibrate else 0.0
+        est['mark_error_sigma'] = 0.003 if variant.calibrate else 0.0
     est.update(variant.extra)
     return {'/**': {'ros__parameters': {'estimator': est}}}
 
