@@ -4,11 +4,22 @@ rclpy node that only counts the same messages; and the core monitor's cost per s
 A publisher in a separate process sends, for each of the 8 winches of
 config/robots/cdpr8_6dof.yaml, ``cable_length`` at R Hz (the lengths of a platform on the
 demo path, the winches' stamps 0.1 ms apart) and ``cable_length_sigma`` at 10 Hz (as the
-estimator does), for DURATION s paced on the wall clock. The receiver in this process is
-either the monitor node (default parameters: at most one solve per 10 ms of stamps) or a
-bare node with the same 16 subscriptions (same QoS depth) counting. For each R both
-receivers run on the same publisher; reported: the fraction of the lengths received, the
-monitor's solves and poses, and the receiver's CPU time. Side by side, no pass/fail.
+estimator does), for DURATION s paced on the wall clock. Receivers in this process, each
+with its own publisher run, interleaved (REPEATS rounds, so a change in the machine's load
+hits them all):
+
+- ``bare``: a node with the same 16 subscriptions (same QoS depth) that only counts, in
+  rclpy's SingleThreadedExecutor (what ``rclpy.spin`` uses): the baseline;
+- ``bare_events``: the same in rclpy's EventsExecutor;
+- ``monitor``: the monitor node as ``cdpr_monitor`` runs it (its ``make_executor``, default
+  parameters: at most one solve per 10 ms of stamps);
+- ``monitor_single``: the monitor node in a SingleThreadedExecutor (as in a bring-up
+  process, which spins every node of the file in one).
+
+Reported per run: the fraction of the lengths received, the receiver's CPU time (every
+thread of the process, DDS's included) and per message, the monitor's solves and poses; per
+rate, the median fractions and the ratio of each monitor to the bare baseline. Side by side,
+no pass/fail.
 
 Prints one JSON object.
 """
@@ -33,8 +44,10 @@ from cable_vernier.core.kinematics import Trajectory  # noqa: E402
 from cable_vernier.core.robot import kinematics as K  # noqa: E402
 from cable_vernier.core.robot.monitor import MonitorParams, RobotMonitor  # noqa: E402
 
-RATES = [250, 500, 1000]
+RATES = [1000, 2000]
 DURATION = 3.0
+REPEATS = 2
+KINDS = ('bare', 'bare_events', 'monitor', 'monitor_single')
 ROBOT = 'cdpr8_6dof'
 
 
@@ -92,13 +105,24 @@ class Bare:
         self.lengths += 1
 
 
+def make_executor(kind: str, context):
+    if kind == 'monitor':
+        from cable_vernier.ros import monitor_node
+        if hasattr(monitor_node, 'make_executor'):     # (before it had one: the default)
+            return monitor_node.make_executor(context)
+    if kind == 'bare_events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
 def run_one(kind: str, rate: float) -> dict:
     robot = load_robot(ROBOT)
     context = rclpy.Context()
     rclpy.init(context=context)
-    executor = SingleThreadedExecutor(context=context)
+    executor = make_executor(kind, context)
     try:
-        if kind == 'monitor':
+        if kind.startswith('monitor'):
             from cable_vernier.ros.monitor_node import MonitorNode
             node = MonitorNode(context=context, parameter_overrides=[
                 Parameter('robot', value=ROBOT)])
@@ -128,12 +152,15 @@ def run_one(kind: str, rate: float) -> dict:
         result = {'rate_per_winch': rate, 'sent': sent['sent'], 'received': received(),
                   'fraction': round(received() / sent['sent'], 4),
                   'publish_time': round(sent['publish_time'], 2),
-                  'receiver_cpu_s': round(cpu, 2)}
-        if kind == 'monitor':
+                  'receiver_cpu_s': round(cpu, 2),
+                  'cpu_us_per_message': round(cpu / max(1, received()) * 1e6, 1),
+                  'load_average_1min': round(os.getloadavg()[0], 2)}
+        if kind.startswith('monitor'):
             result.update({'solves': node.monitor.counters['solves'],
                            'poses': node.counters['poses'],
                            'undetermined': node.monitor.counters['undetermined'],
                            'flags': node.monitor.counters['flags']})
+        executor.remove_node(node)
         node.destroy_node()
         return result
     finally:
@@ -154,11 +181,27 @@ def core_cost(period: float, rate: float = 1000.0, seconds: float = 1.0) -> floa
 
 
 def main() -> None:
-    results = {'bare': [run_one('bare', r) for r in RATES],
-               'monitor': [run_one('monitor', r) for r in RATES]}
+    load0 = os.getloadavg()
+    runs: dict = {kind: [] for kind in KINDS}
+    for _ in range(REPEATS):
+        for rate in RATES:
+            for kind in KINDS:
+                runs[kind].append(run_one(kind, rate))
+    results: dict = dict(runs)
+    summary = {}
+    for rate in RATES:
+        median = {kind: float(np.median([r['fraction'] for r in runs[kind]
+                                         if r['rate_per_winch'] == rate])) for kind in KINDS}
+        summary[str(rate)] = {
+            'median_fraction': median,
+            'monitor_to_bare': round(median['monitor'] / median['bare'], 3),
+            'monitor_to_bare_events': round(median['monitor'] / median['bare_events'], 3),
+            'monitor_single_to_bare': round(median['monitor_single'] / median['bare'], 3)}
+    results['summary'] = summary
     results['core_us_per_sample'] = {'period_0.01': round(core_cost(0.01), 1),
                                      'period_0 (a solve per sample)': round(core_cost(0.0), 1)}
     results['machine'] = {'python': platform.python_version(), 'cpus': os.cpu_count(),
+                          'load_average_before': [round(v, 2) for v in load0],
                           'load_average': [round(v, 2) for v in os.getloadavg()]}
     print(json.dumps(results, indent=1))
 

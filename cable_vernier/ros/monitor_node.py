@@ -25,11 +25,14 @@ different winches are matched by stamp, not by arrival (``core.robot.monitor``).
 """
 from __future__ import annotations
 
+from array import array
 from collections import deque
+import struct
 import sys
 from typing import Any
 
 import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
+from cable_vernier.bag.fast_cdr import parse_joint_state
 from cable_vernier.config_file import load_robot
 from cable_vernier.core.robot.description import RobotDescription
 from cable_vernier.core.robot.kinematics import quaternion
@@ -40,7 +43,9 @@ from cable_vernier.ros.params import declare_all
 from cable_vernier.ros.runner import run_nodes
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseWithCovarianceStamped
+import numpy as np
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 DEFAULTS = MonitorParams()
@@ -76,6 +81,28 @@ NODE_SPECS = [
 ]
 
 
+_DOUBLE = struct.Struct('<d')
+
+
+def stamp_and_first(raw: bytes) -> tuple[int, float] | None:
+    """(header stamp in ns, position[0]) of a sensor_msgs/JointState's serialized bytes;
+    None when it has no position. Parsed in place (fast_cdr, a few microseconds) instead of
+    building the message object (rclpy: about 16 us); bytes fast_cdr does not recognise
+    exactly go through rclpy's deserializer, so the value is the same either way."""
+    parsed = parse_joint_state(raw)
+    if parsed is not None:
+        sec, nanosec, _, _, arrays = parsed
+        offset, count = arrays[0]
+        if not count:
+            return None
+        return sec * 1_000_000_000 + nanosec, _DOUBLE.unpack_from(raw, offset)[0]
+    msg = deserialize_message(raw, JointState)
+    if not len(msg.position):
+        return None
+    stamp = msg.header.stamp
+    return stamp.sec * 1_000_000_000 + stamp.nanosec, float(msg.position[0])
+
+
 class MonitorNode(Node):
     """``robot_description`` (in-process users): the robot itself instead of the file the
     ``robot`` parameter names; ``record``: keep every pose and normalized residual (the
@@ -100,7 +127,7 @@ class MonitorNode(Node):
             period=self.p['period'], strain_period=self.p['strain_period'],
             strain_residual=self.p['strain_residual']))
         self.counters = {'lengths': 0, 'sigmas': 0, 'without_sigma': 0, 'poses': 0,
-                         'length_priors': 0}
+                         'length_priors': 0, 'undecodable': 0}
         self.sigmas: list[float | None] = [None for _ in self.robot.cables]
         self.winch_status: dict[str, tuple[int, str]] = {}
         self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, 'platform_pose', 100)
@@ -110,11 +137,13 @@ class MonitorNode(Node):
         self.prior_pubs = []
         self.prior_sent: dict[int, float] = {}     # winch -> stamp of its last length prior
         depth = self.p['queue_depth']
+        # Serialized messages (raw): 8 winches at 1 kHz are 8000 callbacks/s, and building
+        # each JointState would cost more than everything the monitor does with it.
         for i, name in enumerate(self.robot.names):
             self.create_subscription(JointState, f'/{name}/cable_length_sigma',
-                                     self.on_sigma(i), depth)
+                                     self.on_sigma(i), depth, raw=True)
             self.create_subscription(JointState, f'/{name}/cable_length',
-                                     self.on_length(i), depth)
+                                     self.on_length(i), depth, raw=True)
             self.strain_pubs.append(self.create_publisher(JointState, f'/{name}/strain_prior',
                                                           10))
             self.prior_pubs.append(self.create_publisher(JointState, f'/{name}/length_prior',
@@ -124,24 +153,35 @@ class MonitorNode(Node):
 
     # The estimator publishes its sigma only when it changed by 5 % or every 0.1 s: a
     # length goes with the latest sigma received.
+    def decode(self, raw: bytes) -> tuple[int, float] | None:
+        try:
+            return stamp_and_first(raw)
+        except Exception:  # noqa: BLE001 - bytes that are no JointState: counted
+            self.counters['undecodable'] += 1
+            return None
+
     def on_sigma(self, i: int):
-        def callback(msg: JointState) -> None:
-            if msg.position:
+        def callback(raw: bytes) -> None:
+            sample = self.decode(raw)
+            if sample is not None:
                 self.counters['sigmas'] += 1
-                self.sigmas[i] = float(msg.position[0])
+                self.sigmas[i] = sample[1]
         return callback
 
     def on_length(self, i: int):
-        def callback(msg: JointState) -> None:
-            if not msg.position:
+        counters = self.counters
+        sigmas = self.sigmas
+
+        def callback(raw: bytes) -> None:
+            sample = self.decode(raw)
+            if sample is None:
                 return
-            self.counters['lengths'] += 1
-            sigma = self.sigmas[i]
+            counters['lengths'] += 1
+            sigma = sigmas[i]
             if sigma is None:
-                self.counters['without_sigma'] += 1
+                counters['without_sigma'] += 1
                 return
-            ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            self.feed(i, ns, float(msg.position[0]), sigma)
+            self.feed(i, sample[0], sample[1], sigma)
         return callback
 
     def feed(self, i: int, ns: int, length: float, sigma: float) -> None:
@@ -178,22 +218,21 @@ class MonitorNode(Node):
         q = quaternion(s.fk.pose.orientation)
         o = msg.pose.pose.orientation
         o.x, o.y, o.z, o.w = (float(v) for v in q)
-        cov = [0.0] * 36
         c = s.fk.covariance
         n = c.shape[0]
-        for r in range(n):
-            for k in range(n):
-                cov[6 * r + k] = float(c[r, k])
-        msg.pose.covariance = cov
+        cov = np.zeros((6, 6))
+        cov[:n, :n] = c
+        msg.pose.covariance = cov.ravel()
         self.pose_pub.publish(msg)
         self.counters['poses'] += 1
         res = JointState()
         res.header = msg.header
         names = self.robot.names
         res.name = [names[i] for i in s.fk.used]
-        res.position = [float(v) for v in s.fk.residuals]
-        res.velocity = [float(s.test.normalized.get(i, 0.0)) for i in s.fk.used]
-        res.effort = [float(v) for v in s.fk.sigmas]
+        # (array('d') is taken as is; a list is checked element by element)
+        res.position = array('d', s.fk.residuals.tolist())
+        res.velocity = array('d', [s.test.normalized.get(i, 0.0) for i in s.fk.used])
+        res.effort = array('d', s.fk.sigmas.tolist())
         self.residual_pub.publish(res)
         if self.p['publish_length_prior']:
             for i, (length, sigma) in s.predicted.items():
@@ -270,8 +309,17 @@ class MonitorNode(Node):
         self.diag_pub.publish(msg)
 
 
+def make_executor(context: Any = None) -> Any:
+    """The executor cdpr_monitor spins in: rclpy's EventsExecutor (its C++ event queue costs
+    a fraction of the SingleThreadedExecutor's per-message wait-set rebuild, which alone
+    could not take 8 winches at 1 kHz on a loaded machine: bench/bench_monitor.py)."""
+    from rclpy.experimental import EventsExecutor
+    return EventsExecutor(context=context)
+
+
 def main(args: list[str] | None = None) -> int:
-    return run_nodes('cdpr_monitor', lambda: [MonitorNode()], args=args)
+    return run_nodes('cdpr_monitor', lambda: [MonitorNode()], args=args,
+                     executor_factory=make_executor)
 
 
 if __name__ == '__main__':

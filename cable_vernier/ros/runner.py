@@ -10,7 +10,7 @@ from __future__ import annotations
 import signal
 import sys
 import time
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
 from cable_vernier.core.errors import VernierError
@@ -45,7 +45,8 @@ def deliver_answers(executor, seconds: float = 0.3) -> None:
 
 
 def run_nodes(program: str, build: Callable[[], list], args: Sequence[str] | None = None,
-              duration: float | None = None) -> int:
+              duration: float | None = None,
+              executor_factory: Callable[[], Any] = SingleThreadedExecutor) -> int:
     """``build()`` the nodes, spin them in one executor until interrupted (or ``duration`` s).
 
     A VernierError (ConfigError...) raised while building is one line on stderr, exit 2.
@@ -68,7 +69,7 @@ def run_nodes(program: str, build: Callable[[], list], args: Sequence[str] | Non
             print(f'{program}: error: {exc}', file=sys.stderr)
             return 2
         nodes.extend(built)
-        executor = SingleThreadedExecutor()
+        executor = executor_factory()
         for node in nodes:
             executor.add_node(node)
         clock = nodes[0].get_clock() if nodes else None
