@@ -7,8 +7,9 @@ same parser; each winch gets a winch_estimator (and a winch_sim unless ``sim: fa
 namespace. With ``can: {mode: real, ...}`` (config/bringup_cdpr4_can.yaml) the estimators
 and one can_bridge with the parameters ``cable-vernier bringup`` gives it. ``mode:
 simulated`` is for ``cable-vernier bringup`` only: the simulated devices and the bridge
-share an in-process virtual bus. ``robot:=cdpr4`` (a robot description, doc/robot.md) adds
-the cdpr_monitor of those winches.
+share an in-process virtual bus. The file's ``monitor`` section starts cdpr_monitor with its
+parameters; ``robot:=cdpr4`` (a robot description, doc/robot.md) starts it too, or replaces
+the section's robot.
 """
 from cable_vernier.core.errors import ConfigError
 from cable_vernier.app.bringup import bridge_parameters, load_bringup
@@ -37,10 +38,13 @@ def nodes_of(context):
     if spec.can is not None:
         actions.append(Node(package='cable_vernier', executable='can_bridge', namespace='/',
                             output='screen', parameters=[bridge_parameters(spec)]))
+    monitor = dict(spec.monitor or {})     # the file's `monitor` section
     robot = LaunchConfiguration('robot').perform(context)
     if robot:
+        monitor['robot'] = robot
+    if monitor:
         actions.append(Node(package='cable_vernier', executable='cdpr_monitor', namespace='/',
-                            output='screen', parameters=[{'robot': robot}]))
+                            output='screen', parameters=[monitor]))
     return actions
 
 
@@ -50,6 +54,7 @@ def generate_launch_description():
                               description='bring-up file: a path or a name in config/'),
         DeclareLaunchArgument('robot', default_value='',
                               description='robot description (config/robots/): also start '
-                              'cdpr_monitor; empty: none'),
+                              'cdpr_monitor (or replace the robot of the file\'s monitor '
+                              'section); empty: as the file says'),
         OpaqueFunction(function=nodes_of),
     ])

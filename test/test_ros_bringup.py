@@ -69,8 +69,8 @@ def test_nodes_of_every_winch_run_in_their_namespaces():
         for node in nodes:
             ros.executor.add_node(node)
         names = sorted(n.get_fully_qualified_name() for n in nodes)
-        assert names == sorted(f'/winch{i}/winch_{k}' for i in range(1, 5)
-                               for k in ('estimator', 'sim'))
+        assert names == sorted([f'/winch{i}/winch_{k}' for i in range(1, 5)
+                                for k in ('estimator', 'sim')] + ['/cdpr_monitor'])
         estimator3 = next(n for n in nodes if n.get_fully_qualified_name() ==
                           '/winch3/winch_estimator')
         assert estimator3.p['cable_name'] == 'cable3'
@@ -81,6 +81,75 @@ def test_nodes_of_every_winch_run_in_their_namespaces():
         assert spin_until(ros.executor, lambda: len(lengths) > 5)
         assert lengths[-1].name == ['cable3']
         assert abs(lengths[-1].position[0] - 19.819) < 1e-3
+
+
+def test_sample_file_starts_the_monitor_of_its_robot_and_it_publishes_the_pose():
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+    spec = load_bringup(str(SAMPLE))
+    assert spec.monitor == {'robot': 'cdpr4', 'period': 0.01, 'publish_strain_prior': False,
+                            'publish_length_prior': False}
+    # Lengths set by hand (the simulators' initial lengths: one platform at (7, 8.5, 4.25)),
+    # so the estimators publish at once and the monitor has every cable.
+    spec = dataclasses.replace(spec, winches=[dataclasses.replace(
+        w, estimator={**w.estimator, 'initial_length': w.sim['sim.initial_length']})
+        for w in spec.winches])
+    with RosContext() as ros:
+        nodes = create_nodes(spec, context=ros.context)
+        for node in nodes:
+            ros.executor.add_node(node)
+        [monitor] = [n for n in nodes if n.get_fully_qualified_name() == '/cdpr_monitor']
+        assert monitor.robot.names == ['winch1', 'winch2', 'winch3', 'winch4']
+        assert monitor.p['period'] == 0.01 and monitor.p['publish_strain_prior'] is False
+        assert monitor.get_parameter('publish_length_prior').value is False
+        probe = ros.node('probe')
+        poses, statuses = [], []
+        probe.create_subscription(PoseWithCovarianceStamped, '/platform_pose', poses.append,
+                                  100)
+        probe.create_subscription(DiagnosticArray, '/diagnostics', lambda m: statuses.extend(
+            s for s in m.status if s.name == '/cdpr_monitor: consistency'), 100)
+        assert spin_until(ros.executor, lambda: len(poses) > 20 and statuses, 30.0), \
+            (len(poses), monitor.counters, monitor.monitor.counters)
+        p = poses[-1].pose.pose.position
+        assert abs(p.x - 7.0) < 0.01 and abs(p.y - 8.5) < 0.01 and abs(p.z - 4.25) < 0.01
+        assert spin_until(ros.executor, lambda: statuses[-1].level == b'\x00', 10.0), \
+            statuses[-1].message
+        assert 'consistent' in statuses[-1].message
+
+
+@pytest.mark.parametrize('monitor, key', [
+    (3, 'monitor'),
+    ({}, 'monitor.robot'),
+    ({'robot': 'cdpr8_6dof'}, 'monitor.robot'),       # winch5..8 are not in the file
+])
+def test_bad_monitor_sections_name_the_key(monitor, key):
+    winches = [{'name': f'winch{i}'} for i in range(1, 5)]
+    with pytest.raises(ConfigError) as info:
+        parse_bringup({'winches': winches, 'monitor': monitor})
+    assert info.value.key == key
+    if monitor == {'robot': 'cdpr8_6dof'}:
+        assert 'winch winch5 is not a winch of this file' in info.value.message
+
+
+def test_a_missing_robot_file_names_the_monitor_key(tmp_path):
+    with pytest.raises(ConfigError) as info:
+        parse_bringup({'winches': [{'name': 'winch1'}],
+                       'monitor': {'robot': str(tmp_path / 'none.yaml')}})
+    assert info.value.key.startswith('monitor.robot'), info.value.key
+
+
+@pytest.mark.parametrize('params, key', [
+    ({'perod': 0.01}, 'monitor.perod'),
+    ({'period': -1.0}, 'monitor.period'),
+])
+def test_monitor_parameters_the_node_rejects_name_the_key(params, key):
+    winches = [{'name': f'winch{i}', 'sim': False} for i in range(1, 5)]
+    with RosContext() as ros:
+        with pytest.raises(ConfigError) as info:
+            create_nodes(parse_bringup({'winches': winches,
+                                        'monitor': {'robot': 'cdpr4', **params}}),
+                         context=ros.context)
+        assert info.value.key == key, str(info.value)
 
 
 def test_ros2_control_sample_remaps_the_inputs_and_commands_the_controller():
@@ -131,6 +200,13 @@ def test_bringup_command_runs_the_winches_in_another_process():
                                           10)
             assert spin_until(ros.executor, lambda: len(seen) == 2, 15.0), 'no data'
             assert abs(seen[1] - 14.893) < 1e-6 and abs(seen[4] - 16.698) < 1e-6
+            # the file's monitor section: /cdpr_monitor runs too (no lengths yet: WARN)
+            from diagnostic_msgs.msg import DiagnosticArray
+            monitor = []
+            probe.create_subscription(DiagnosticArray, '/diagnostics', lambda m: monitor.extend(
+                s for s in m.status if s.name == '/cdpr_monitor: consistency'), 10)
+            assert spin_until(ros.executor, lambda: monitor, 15.0), 'no cdpr_monitor'
+            assert monitor[-1].message == 'no lengths yet'
         process.terminate()
         code = process.wait(timeout=15)
         assert code == 0, process.stderr.read()[-3000:]
@@ -223,7 +299,7 @@ def test_launch_file_matches_the_entry_points_and_the_bringup_statically():
     assert nodes['can_bridge']['namespace'] == "'/'"
     assert nodes['can_bridge']['parameters'] == '[bridge_parameters(spec)]'
     assert nodes['cdpr_monitor']['namespace'] == "'/'"
-    assert nodes['cdpr_monitor']['parameters'] == "[{'robot': robot}]"
+    assert nodes['cdpr_monitor']['parameters'] == '[monitor]'
     # Its arguments are the bring-up file (the default one loads) and the robot.
     declared = [c for c in ast.walk(tree) if isinstance(c, ast.Call)
                 and getattr(c.func, 'id', '') == 'DeclareLaunchArgument']

@@ -21,6 +21,9 @@ Bring-up file (YAML)::
           sim.initial_length: 14.9
         remap:               # optional: topic remappings of this winch's estimator
           joint_states: /joint_states     # e.g. ros2_control's joint_state_broadcaster
+    monitor:                 # optional: a cdpr_monitor over these winches (/cdpr_monitor)
+      robot: cdpr4           # required: the robot description (config/robots/), whose
+      period: 0.01           # winches are winches of this file; other cdpr_monitor parameters
 
 Every key is checked: an unknown top-level key, winch key or parameter name is a ConfigError
 naming it (``winches[0].estimator.auto_init.velocty: unknown parameter``).
@@ -36,10 +39,11 @@ import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
 from cable_vernier.can.bridge_node import CanBridgeNode
 from cable_vernier.can.codec import WINCH_ID_SPAN
 from cable_vernier.can.sim_node import CanSimNode
-from cable_vernier.config_file import load_config, read_yaml
+from cable_vernier.config_file import load_config, load_robot, read_yaml
 from cable_vernier.core.errors import ConfigError
 from cable_vernier.pipeline.node_parameters import known_to_the_node
 from cable_vernier.ros.estimator_node import EstimatorNode
+from cable_vernier.ros.monitor_node import MonitorNode
 from cable_vernier.ros.runner import run_nodes
 from cable_vernier.ros.sim_node import SimNode
 from rclpy.node import Node
@@ -93,6 +97,7 @@ class BringupSpec:
     winches: list[WinchSpec]
     common: dict[str, Any] = field(default_factory=dict)
     can: CanSpec | None = None
+    monitor: dict[str, Any] | None = None    # cdpr_monitor parameters ('robot' among them)
 
 
 def flatten(data: Mapping[str, Any], key: str, prefix: str = '') -> dict[str, Any]:
@@ -173,8 +178,8 @@ def parse_bringup(data: Any) -> BringupSpec:
     if not isinstance(data, Mapping):
         raise ConfigError('<root>', 'a bring-up file is a mapping with `winches`')
     for key in data:
-        if key not in ('common', 'can', 'winches'):
-            raise ConfigError(str(key), 'unknown key (expected common, can, winches)')
+        if key not in ('common', 'can', 'winches', 'monitor'):
+            raise ConfigError(str(key), 'unknown key (expected common, can, winches, monitor)')
     common_raw = data.get('common') or {}
     if not isinstance(common_raw, Mapping):
         raise ConfigError('common', 'must be a mapping of parameters')
@@ -230,7 +235,31 @@ def parse_bringup(data: Any) -> BringupSpec:
                                   'the bus (false is for can.mode real)')
         winches.append(WinchSpec(name, flatten(est, f'{key}.estimator'), sim, winch_id,
                                  parse_remap(w.get('remap', {}), f'{key}.remap')))
-    return BringupSpec(winches, common, can_spec)
+    monitor = parse_monitor(data['monitor'], [w.name for w in winches]) \
+        if 'monitor' in data else None
+    return BringupSpec(winches, common, can_spec, monitor)
+
+
+def parse_monitor(data: Any, winches: list[str]) -> dict[str, Any]:
+    """The `monitor` section: cdpr_monitor's parameters, with a robot description whose
+    every winch is a winch of the file (the monitor would wait for it forever otherwise)."""
+    if not isinstance(data, Mapping):
+        raise ConfigError('monitor', 'must be a mapping of cdpr_monitor parameters, with '
+                          'robot (a robot description: a path or a name in config/robots/)')
+    params = flatten(data, 'monitor')
+    robot = params.get('robot')
+    if not isinstance(robot, str) or not robot:
+        raise ConfigError('monitor.robot', 'required: the robot description (a path or a '
+                          f'name in config/robots/) (got {robot!r})')
+    try:
+        names = load_robot(robot).names
+    except ConfigError as exc:
+        raise ConfigError(f'monitor.robot: {exc.key}', exc.message) from None
+    missing = [n for n in names if n not in winches]
+    if missing:
+        raise ConfigError('monitor.robot', f'{robot}: winch {missing[0]} is not a winch of '
+                          f'this file ({", ".join(winches)})')
+    return params
 
 
 def parse_remap(raw: Any, key: str) -> dict[str, str]:
@@ -274,10 +303,14 @@ def make_node(kind: str, namespace: str, common: dict[str, Any], own: dict[str, 
               where: str, extra: dict[str, Any] | None = None, **kwargs: Any) -> Node:
     """One node with the common and its own parameters; own parameters it lacks are errors.
 
-    ``kind``: estimator, sim or can_sim; ``extra`` parameters (set by the bring-up) win."""
-    factory = {'can_sim': CanSimNode, 'estimator': EstimatorNode, 'sim': SimNode}[kind]
+    ``kind``: estimator, sim, can_sim or monitor; ``extra`` parameters (set by the bring-up)
+    win."""
+    factory = {'can_sim': CanSimNode, 'estimator': EstimatorNode, 'sim': SimNode,
+               'monitor': MonitorNode}[kind]
     if kind == 'estimator':   # `common` serves the simulators too: give the estimator its own
         common = {k: v for k, v in common.items() if known_to_the_node(k)}
+    elif kind == 'monitor':   # the winches' parameters are not the monitor's (but use_sim_time)
+        common = {k: v for k, v in common.items() if k in ALWAYS_DECLARED}
     overrides = [Parameter(k, value=v) for k, v in {**common, **own, **(extra or {})}.items()]
     try:
         node = factory(namespace=namespace, parameter_overrides=overrides, **kwargs)
@@ -449,8 +482,8 @@ def create_can_nodes(spec: BringupSpec, nodes: list[Node], **kwargs: Any) -> Non
 
 
 def create_nodes(spec: BringupSpec, **kwargs: Any) -> list[Node]:
-    """Estimator (and simulator) nodes of every winch, and the can_bridge when the winches
-    are on CAN; destroys them all on an error."""
+    """Estimator (and simulator) nodes of every winch, the can_bridge when the winches are
+    on CAN, and the cdpr_monitor of a `monitor` section; destroys them all on an error."""
     nodes: list[Node] = []
     try:
         if spec.can is not None:
@@ -465,6 +498,9 @@ def create_nodes(spec: BringupSpec, **kwargs: Any) -> list[Node]:
                     nodes.append(make_node('sim', f'/{winch.name}', spec.common, winch.sim,
                                            f'{where}.sim', **kwargs))
         winch_nodes = [n for n in nodes if n.get_name() != 'can_bridge']
+        if spec.monitor is not None:
+            nodes.append(make_node('monitor', '/', spec.common, spec.monitor, 'monitor',
+                                   **kwargs))
         declared = set().union(*(node._parameters for node in winch_nodes))
         unknown = sorted(set(spec.common) - declared)
         if unknown:
