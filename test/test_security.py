@@ -129,6 +129,7 @@ def make_nodes(context, profiles):
     from cable_vernier.app.bringup import bridge_parameters, load_bringup
     from cable_vernier.can.bridge_node import CanBridgeNode
     from cable_vernier.ros.estimator_node import EstimatorNode
+    from cable_vernier.ros.monitor_node import MonitorNode
     from cable_vernier.ros.sim_node import SimNode
     sim_time = [Parameter('use_sim_time', value=True)]
     made = []
@@ -143,6 +144,11 @@ def make_nodes(context, profiles):
                           bitrate=0)
             node = CanBridgeNode(context=context, namespace=ns, parameter_overrides=[
                 *sim_time, *[Parameter(k, value=v) for k, v in values.items()]])
+        elif name == 'cdpr_monitor':
+            # the robot of the bring-up file's monitor section, which the policy serves
+            robot = load_bringup('config/bringup_cdpr4.yaml').monitor['robot']
+            node = MonitorNode(context=context, namespace=ns, parameter_overrides=[
+                *sim_time, Parameter('robot', value=robot)])
         else:
             raise AssertionError(f'no node kind for profile {ns} {name}')
         made.append((ns, name, node))
@@ -232,13 +238,40 @@ def test_each_process_enclave_holds_the_profiles_of_its_nodes():
     winches = [f'/winch{i}' for i in range(1, 5)]
     expected = {
         '/cable_vernier/bringup': {(ns, n) for ns in winches
-                                   for n in ('winch_estimator', 'winch_sim')},
+                                   for n in ('winch_estimator', 'winch_sim')}
+        | {('/', 'cdpr_monitor')},
         '/cable_vernier/bringup_can': {(ns, 'winch_estimator') for ns in winches}
         | {('/', 'can_bridge')}}
     for enclave, keys in expected.items():
         assert set(policy[enclave]) == keys, enclave
         for key in keys:
             assert policy[enclave][key] == single[key], (enclave, key)
+
+
+def test_the_monitor_enclave_meets_the_estimators_and_cannot_move_a_drum():
+    # Statically, across profiles: cdpr_monitor reads what every winch_estimator of the
+    # robot publishes and publishes only priors the estimators may read; it has no drum
+    # command and no service call (it may not move a drum), for exactly the robot's winches.
+    from cable_vernier.app.bringup import load_bringup
+    from cable_vernier.config_file import load_robot
+    policy = read_policy()
+    monitor = policy['/cable_vernier/cdpr_monitor'][('/', 'cdpr_monitor')]
+    robot = load_robot(load_bringup(str(ROOT / 'config' / 'bringup_cdpr4.yaml')).monitor['robot'])
+    winches = {f'/{n}' for n in robot.names}
+    for topic in monitor['subscribe'] | monitor['publish']:
+        ns = topic.rsplit('/', 1)[0]
+        assert ns in winches or ns == '', f'{topic}: not a winch of {robot.name}'
+    assert not monitor['request'] and not any('drum_velocity_command' in t
+                                              for t in monitor['publish'])
+    for ns in sorted(winches):
+        estimator = policy[f'/cable_vernier{ns}/winch_estimator'][(ns, 'winch_estimator')]
+        read = {t for t in monitor['subscribe'] if t.startswith(ns + '/')}
+        assert read == {f'{ns}/cable_length', f'{ns}/cable_length_sigma'}, read
+        assert read <= estimator['publish']
+        given = {t for t in monitor['publish'] if t.startswith(ns + '/')}
+        assert given == {f'{ns}/strain_prior', f'{ns}/length_prior'}, given
+        assert given <= estimator['subscribe']
+    assert {'/platform_pose', '/platform_residuals', '/diagnostics'} <= monitor['publish']
 
 
 def test_a_policy_that_names_a_topic_the_node_lacks_is_caught(tmp_path):
@@ -400,6 +433,7 @@ if __name__ == '__main__':
         for n in ('winch_estimator', 'winch_sim'):
             wanted[w, n] = None
     wanted['/', 'can_bridge'] = None
+    wanted['/', 'cdpr_monitor'] = None
     fake = {'/x': wanted}
     for key, names in node_entities(fake).items():
         print(key)

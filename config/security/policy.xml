@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<!-- SROS2 policy of cable_vernier for the robot of config/bringup_cdpr4.yaml (winch1..winch4)
-     and config/bringup_cdpr4_can.yaml. One enclave (one security identity: certificate and
+<!-- SROS2 policy of cable_vernier for the robot of config/bringup_cdpr4.yaml (winch1..winch4,
+     its cdpr_monitor of config/robots/cdpr4.yaml) and config/bringup_cdpr4_can.yaml. One enclave (one security identity: certificate and
      permissions) per process; each node's rights are its profile in nodes/, with names
      relative to the profile's namespace, so another robot changes the ns attributes and the
      winch list, not the node profiles. Grants exactly what each node creates (checked by
@@ -74,7 +74,16 @@
         </profile>
       </profiles>
     </enclave>
-    <!-- cable-vernier bringup config/bringup_cdpr4.yaml: every node in one process -->
+    <!-- cdpr_monitor of config/robots/cdpr4.yaml as a process of its own -->
+    <enclave path="/cable_vernier/cdpr_monitor">
+      <profiles>
+        <profile ns="/" node="cdpr_monitor">
+          <xi:include href="nodes/cdpr_monitor.xml" xpointer="xpointer(/profile/*)"/>
+        </profile>
+      </profiles>
+    </enclave>
+    <!-- cable-vernier bringup config/bringup_cdpr4.yaml: every node in one process (the
+         winches and the cdpr_monitor of its monitor section) -->
     <enclave path="/cable_vernier/bringup">
       <profiles>
         <profile ns="/winch1" node="winch_estimator">
@@ -100,6 +109,9 @@
         </profile>
         <profile ns="/winch4" node="winch_sim">
           <xi:include href="nodes/winch_sim.xml" xpointer="xpointer(/profile/*)"/>
+        </profile>
+        <profile ns="/" node="cdpr_monitor">
+          <xi:include href="nodes/cdpr_monitor.xml" xpointer="xpointer(/profile/*)"/>
         </profile>
       </profiles>
     </enclave>
