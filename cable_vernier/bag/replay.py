@@ -33,6 +33,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from cable_vernier.bag.errors import MissingTopicError
+from cable_vernier.bag import strain_priors
 from cable_vernier.bag.fast_cdr import JointStateEncoder
 from cable_vernier.bag.io import BagReader, BagWriter, message_class
 from cable_vernier.bag.replay_blocks import Converted, OK, TopicBlock, UNDECODABLE
@@ -345,6 +346,7 @@ class Replay:
                 self.routes.setdefault(w.truth_topic, []).append((w, 'truth'))
             if w.recorded_topic:
                 self.routes.setdefault(w.recorded_topic, []).append((w, 'recorded'))
+        strain_priors.attach(self)     # NS/strain_prior, when the bag holds it
         if writer is not None:
             for w in self.winches:
                 writer.add_topic(topic_in(w.namespace, 'cable_length'), JOINT_STATE)
@@ -375,7 +377,8 @@ class Replay:
         last_time = None
         read = dict.fromkeys(routes, 0)
         handlers = {'joint': self.on_joint, 'colour': self.on_colour, 'truth': self.on_truth,
-                    'recorded': self.on_recorded}
+                    'recorded': self.on_recorded,
+                    strain_priors.USE: lambda *a: strain_priors.feed(self, *a)}
         for conns, times, data in bag.raw_columns(list(routes), self.block):
             # Per topic: the positions of its messages in the block, then their conversions.
             where: dict[str, list[int]] = {}
@@ -437,6 +440,8 @@ class Replay:
             return block.readings(w.setup.config.mast.sensors)
         if what == 'truth':   # a message with one joint is the truth, whatever its name
             return block.angles(w.setup.cable_name, single_name=True)
+        if what == strain_priors.USE:
+            return strain_priors.convert(block)
         return block.first_positions()
 
     # One message of the bag for one winch, received at ``timestamp`` (ns), by its use.

@@ -14,6 +14,7 @@ from cable_vernier.core.estimator import (EstimatorParams, LengthEstimator, Leng
 from cable_vernier.core.input_order import COLOURS, ENCODER, StampOrder
 from cable_vernier.pipeline.conversions import image_to_readings, joint_state_to_angle
 from cable_vernier.pipeline.diagnostics import ERROR, OK, WARN
+from cable_vernier.pipeline.strain_prior import StrainPriorGate
 
 # s: an input stamped further than this from the receiver's clock is refused (node default)
 DEFAULT_STAMP_TOLERANCE = 5.0
@@ -76,6 +77,8 @@ class WinchPipeline:
         self.last_reason = ''
         self.last_angle: float | None = None      # latest angle given to the estimator
         self.last_stamp: float | None = None
+        # strain_prior, given by stamp (live and in replay alike: pipeline.strain_prior)
+        self.strain_gate = StrainPriorGate(self.estimator, self.counters)
 
     def bad(self, counter: str, reason: str) -> Output:
         self.counters[counter] += 1
@@ -134,7 +137,10 @@ class WinchPipeline:
         lengths: list[tuple[LengthSample, Any]] = []
         events: list[VernierEvent] = []
         used = 0
+        gate = self.strain_gate
         for stamp, stream, _, value, extra in items:
+            if gate.due < stamp:
+                gate.release(stamp)
             if stream == ENCODER:
                 sample = on_encoder(stamp, value)
                 used += 1

@@ -40,6 +40,7 @@ from cable_vernier.pipeline.node_parameters import (ALL_NODE_SPECS, CONFIG_FILE,
 from cable_vernier.ros.params import declare_all, load_winch_config, validate_change
 from cable_vernier.pipeline.diagnostics import diagnostic_status, ERROR, WARN
 from cable_vernier.pipeline.state_file import read_state, StateFileError, StateWriter
+from cable_vernier.pipeline.strain_prior import strain_prior_of
 from cable_vernier.pipeline.winch import EVENT_FIELDS, event_rows, Output, WinchPipeline
 from cable_vernier.ros.runner import run_nodes
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -191,14 +192,7 @@ class EstimatorNode(Node):
             self.internal_error(exc)
 
     def on_strain_prior(self, msg: JointState) -> None:
-        if not msg.position or not msg.effort:
-            self.counters['bad_strain_priors'] += 1
-            return
-        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        if self.estimator.set_strain_prior(stamp, msg.position[0], msg.effort[0]):
-            self.counters['strain_priors'] += 1
-        else:
-            self.counters['bad_strain_priors'] += 1
+        self.pipeline.strain_gate.add(strain_prior_of(msg), self.pipeline.last_stamp)
 
     def on_length_prior(self, msg: JointState) -> None:
         """One prior per identification: a wrong one costs one confirmation, not a loop."""
