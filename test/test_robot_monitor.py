@@ -163,3 +163,57 @@ def test_monitor_node_on_a_real_graph():
         assert 'cannot be located' in error.message
         flagged = monitor.monitor.watch
         assert flagged.flags == 1
+
+
+def test_cdpr_monitor_program_takes_serialized_lengths_from_another_process():
+    # The console script as deployed: its own process, rclpy's EventsExecutor, lengths
+    # taken serialized (parsed in place); a clean exit on SIGTERM.
+    import os
+    import subprocess
+    import sys
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+    from ros_helpers import RosContext, spin_until
+    from sensor_msgs.msg import JointState
+
+    process = subprocess.Popen(
+        [sys.executable, '-m', 'cable_vernier.ros.monitor_node', '--ros-args', '-p',
+         'robot:=cdpr4', '-p', 'period:=0.0'], env=dict(os.environ),
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        with RosContext() as ros:
+            driver = ros.node('program_winches')
+            poses = []
+            driver.create_subscription(PoseWithCovarianceStamped, '/platform_pose',
+                                       poses.append, 1000)
+            lengths = [driver.create_publisher(JointState, f'/winch{i + 1}/cable_length', 1000)
+                       for i in range(4)]
+            sigmas = [driver.create_publisher(JointState, f'/winch{i + 1}/cable_length_sigma',
+                                              100) for i in range(4)]
+            assert spin_until(ros.executor, lambda: all(
+                p.get_subscription_count() > 0 for p in lengths + sigmas), 20.0)
+            assert spin_until(ros.executor, lambda: driver.count_subscribers(
+                '/platform_pose') >= 1 and driver.count_publishers('/platform_pose') >= 1,
+                10.0)
+            t0 = 2000.0
+            for k in range(100):
+                for i in range(4):
+                    t = t0 + k * 0.01 + 0.001 * i
+                    m = JointState(name=[f'cable{i + 1}'], position=[
+                        K.lengths(CDPR4, K.Pose(PATH.position(t - t0)))[i]])
+                    m.header.stamp.sec = int(t)
+                    m.header.stamp.nanosec = int(round((t - int(t)) * 1e9))
+                    if k == 0:
+                        sigmas[i].publish(JointState(header=m.header, position=[1e-4]))
+                    lengths[i].publish(m)
+                ros.executor.spin_once(timeout_sec=0.0)
+            assert spin_until(ros.executor, lambda: len(poses) >= 90, 20.0), len(poses)
+            last = poses[-1]
+            t = last.header.stamp.sec + last.header.stamp.nanosec * 1e-9 - t0
+            got = last.pose.pose.position
+            assert np.linalg.norm(np.array([got.x, got.y, got.z]) - PATH.position(t)) < 1e-3
+        process.terminate()
+        assert process.wait(timeout=20) == 0, process.stderr.read()[-2000:]
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()

@@ -22,6 +22,13 @@ different winches are matched by stamp, not by arrival (``core.robot.monitor``).
 - ``/diagnostics``: status ``cdpr_monitor: consistency``, ERROR while the cables are flagged
   inconsistent (the message names the winch where the redundancy allows it), WARN when the
   pose is not determined or cannot be tested, OK otherwise.
+
+Throughput (8 winches at 1 kHz are 8000 lengths/s): the lengths and sigmas are taken as
+serialized messages and parsed in place (``stamp_and_first``), every sample is buffered
+(``core.robot.monitor``: a few microseconds) and the pose is solved at most once per
+``period`` s of stamps (default 0.01: 100 solves/s whatever the winches' rate); the
+program spins in rclpy's EventsExecutor (``make_executor``). Measured side by side with a
+bare subscriber: bench/bench_monitor.py.
 """
 from __future__ import annotations
 
@@ -64,7 +71,9 @@ NODE_SPECS = [
     ParamSpec('max_gap', DEFAULTS.max_gap, 's', 'no interpolation across samples further '
               'apart', 0.0001, 60.0, True),
     ParamSpec('period', DEFAULTS.period, 's', 'least stamp interval between two solves '
-              '(0: at every matched stamp)', 0.0, 60.0, True),
+              '(0: at every matched stamp); every solve runs the consistency test, so a '
+              'fault is tested at most this long of stamps after every winch has a sample '
+              'carrying it, and flagged persistence later', 0.0, 60.0, True),
     ParamSpec('strain_period', DEFAULTS.strain_period, 's', 'stamp interval between two '
               'strain predictions', 0.0, 60.0, True),
     ParamSpec('strain_residual', DEFAULTS.strain_residual, 'm', 'strains are predicted only '
