@@ -184,3 +184,6 @@ def test_a_prediction_reaches_the_estimator_by_stamp_not_by_arrival():
     assert list(given)[1:] == [1001.0, 1001.05] and gate.due == math.inf
     assert (pipeline.counters['strain_priors'], pipeline.counters['bad_strain_priors']) == \
         (3, 1)
+    gate.add(strain_prior_values(1003, 0, [1e-3], [1e-5]), 1001.2)
+    pipeline.clock_jumped_back()            # a bag played again: its predictions are gone
+    assert not gate.held and gate.due == math.inf

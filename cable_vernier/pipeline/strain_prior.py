@@ -84,6 +84,11 @@ class StrainPriorGate:
             self.held.append(values)
             self.due = self.held[0][0] + self.delay
 
+    def clear(self) -> None:
+        """Forget the held predictions (the clock went back: they belong to another run)."""
+        self.held.clear()
+        self.due = math.inf
+
     def release(self, stamp: float) -> None:
         """Before the input stamped ``stamp``: every prediction it is more than ``delay``
         after."""

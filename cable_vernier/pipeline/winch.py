@@ -167,6 +167,7 @@ class WinchPipeline:
         self.counters['clock_jumps'] += 1
         self.last_angle = None
         self.last_stamp = None
+        self.strain_gate.clear()
         self.reset()
 
     def diagnostic(self, counters: dict[str, int] | None = None
