@@ -107,7 +107,7 @@ def entities(observer, executor, name, ns):
                           observer.get_subscriber_names_and_types_by_node(name, ns)},
             'reply': {s for s, _ in observer.get_service_names_and_types_by_node(name, ns)},
             'request': {s for s, _ in observer.get_client_names_and_types_by_node(name, ns)}}
-    last = None
+    last, same = None, 0
     deadline = time.monotonic() + 15.0
     while time.monotonic() < deadline:
         end = time.monotonic() + 0.3
@@ -117,7 +117,10 @@ def entities(observer, executor, name, ns):
             now = read()
         except Exception:  # noqa: BLE001 - not in the graph yet
             continue
-        if now == last and any(now.values()):
+        # three reads alike (0.9 s): one pair agreed once on a half-read node on a loaded
+        # machine (its subscriptions, not yet its publishers)
+        same = same + 1 if now == last else 0
+        if same >= 2 and any(now.values()):
             return now
         last = now
     raise AssertionError(f'{ns}/{name}: graph never settled ({last})')
