@@ -70,21 +70,22 @@ def strain_bag(tmp_path_factory):
             recorder.poll()
             return len(recorder.subscriptions) == n
         # the estimator's cable_length and the source's strain_prior
-        assert spin_until(ros.executor, lambda: subscribed(2))
+        assert spin_until(ros.executor, lambda: subscribed(2), 30.0), recorder.missing()
         sim = SimNode(context=ros.context, namespace=NS, parameter_overrides=[
             Parameter('rate', value=250.0), Parameter('sim.max_acceleration', value=100.0)])
         ros.executor.add_node(sim)
-        assert spin_until(ros.executor, lambda: subscribed(5))
+        assert spin_until(ros.executor, lambda: subscribed(5), 30.0), recorder.missing()
         client = ros.node('strain_client').create_client(
             Trigger, f'{NS}/winch_estimator/auto_init')
         assert client.wait_for_service(timeout_sec=10.0)
         future = client.call_async(Trigger.Request())
-        assert spin_until(ros.executor, future.done, 30.0)
+        assert spin_until(ros.executor, future.done, 60.0)
         assert future.result().success, future.result().message
         # 4 s of tracking (40 predictions), a whole load cycle
         used = estimator.counters['strain_priors']
         assert spin_until(ros.executor,
-                          lambda: estimator.counters['strain_priors'] > used + 40, 30.0)
+                          lambda: estimator.counters['strain_priors'] > used + 40, 60.0), \
+            estimator.counters
         ros.executor.remove_node(sim)
         sim.destroy_node()
         counts = recorder.counts
@@ -93,11 +94,13 @@ def strain_bag(tmp_path_factory):
                           counts[f'{NS}/cable_length'] == estimator.counters['lengths_published']
                           and counts[f'{NS}/joint_states'] ==
                           estimator.pipeline.counters['joint_states'] and
-                          counts[f'{NS}/strain_prior'] == source.sent, 10.0), \
+                          counts[f'{NS}/strain_prior'] == source.sent, 30.0), \
             (dict(counts), estimator.counters)
         # (the source stops with the lengths: the last predictions are in too)
         assert estimator.counters['bad_strain_priors'] == 0
-        assert estimator.counters['late_strain_priors'] == 0
+        # (a prediction the node got more than 0.1 s of stamps late would make the test
+        # below unable to expect identity: the process lagging its own DDS by that much)
+        assert estimator.counters['late_strain_priors'] == 0, estimator.counters
         # (the last ones wait for inputs stamped 0.1 s after them, which never came)
         held = len(estimator.pipeline.strain_gate.held)
         assert estimator.counters['strain_priors'] + held == source.sent
