@@ -260,7 +260,7 @@ def group_layouts(data: list[bytes], parse: Callable[[bytes], Any],
                 continue
             fixed = ~_varying(size, spans(parsed))
             same = (rows[:, fixed] == rows[0, fixed]).all(axis=1)
-            mine = rows[same]
+            mine = rows if same.all() else rows[same]
             stamp = mine[:, 4:12].copy()
             layouts.append(Layout(members[same], stamp[:, :4].copy().view('<i4')[:, 0]
                                   .astype(np.int64),

@@ -40,6 +40,7 @@ from cable_vernier.bag.replay_stats import RecordedMatch, TruthMatch
 from cable_vernier.calibration_file import apply_calibration
 from cable_vernier.core.config import WinchConfig
 from cable_vernier.core.errors import ConfigError
+from cable_vernier.core.input_order import COLOURS, ENCODER
 from cable_vernier.core.estimator import EstimatorParams
 from cable_vernier.pipeline.diagnostics import diagnostic_status
 from cable_vernier.pipeline.node_parameters import (check_parameters, estimator_params,
@@ -105,9 +106,10 @@ class SamplesNotKept(RuntimeError):
 class WinchRun:
     """State and results of one winch during a replay.
 
-    The samples wait in the ``block_*`` lists until they number a block, then go to the
-    figures (``flush_block``); with ``keep_samples`` they are also kept whole (``stamps``,
-    ``lengths``, ``length_ns``, ``truth_stamps``, ``truth``)."""
+    The samples wait in the ``block_*`` lists (the lengths as the pipeline gave them, with
+    their headers) until they number a block, then go to the figures (``flush_block``); with
+    ``keep_samples`` they are also kept whole (``stamps``, ``lengths``, ``length_ns``,
+    ``truth_stamps``, ``truth``)."""
 
     setup: WinchSetup
     joint_topic: str
@@ -116,9 +118,8 @@ class WinchRun:
     recorded_topic: str | None = None   # NS/cable_length recorded from a live node
     keep_samples: bool = True
     pipeline: WinchPipeline = field(init=False)
-    block_stamps: list[float] = field(default_factory=list)    # of the lengths, s
-    block_lengths: list[float] = field(default_factory=list)
-    block_ns: list[int] = field(default_factory=list)          # their header stamps, ns
+    # (LengthSample, (sec, nanosec, frame_id) of its joint_states header)
+    block_samples: list[tuple[Any, tuple[int, int, str]]] = field(default_factory=list)
     block_truth_stamps: list[float] = field(default_factory=list)
     block_truth: list[float] = field(default_factory=list)
     block_recorded: list[tuple[int, float]] = field(default_factory=list)
@@ -130,6 +131,9 @@ class WinchRun:
     unread: int = 0        # messages the bag's metadata counts but the storage did not give
     first_stamp: float | None = None
     next_diagnostics: float | None = None
+    # the pipeline stamp from which ``Replay.output`` has work without lengths or events
+    # (the first stamp, then the next diagnostics)
+    due_at: float = -math.inf
     encoders: dict[str, JointStateEncoder] = field(default_factory=dict)   # by frame_id
     # The node checks stamps against its clock; replay against the receive times, when they
     # are on the stamps' clock (decided on the first block: ``clock_check``).
@@ -156,26 +160,29 @@ class WinchRun:
 
     def flush_block(self) -> None:
         """The block's samples into the figures (and into the kept lists)."""
-        stamps, lengths = self.block_stamps, self.block_lengths
+        samples = self.block_samples
+        stamps = [sample[0] for sample, _ in samples]
+        lengths = [sample[1] for sample, _ in samples]
+        length_ns = [sec * 1_000_000_000 + nanosec for _, (sec, nanosec, _) in samples]
         if stamps and self.first_length_stamp is None:
             self.first_length_stamp = stamps[0]
         if self.truth_match is not None:
             self.truth_match.update(self.block_truth_stamps, self.block_truth, stamps, lengths,
                                     self.pipeline.last_stamp)
         if self.recorded_match is not None:
-            self.recorded_match.update(self.block_ns, lengths, self.block_recorded)
+            self.recorded_match.update(length_ns, lengths, self.block_recorded)
         if self.kept is not None:
             kept = self.kept
             kept['stamps'] += stamps
             kept['lengths'] += lengths
-            kept['length_ns'] += self.block_ns
+            kept['length_ns'] += length_ns
             kept['truth_stamps'] += self.block_truth_stamps
             kept['truth'] += self.block_truth
         self.peak_retained = max(self.peak_retained, self.retained + len(stamps) + len(
             self.block_truth) + len(self.block_recorded))
         self.published += len(lengths)
-        for buffer in (stamps, lengths, self.block_ns, self.block_truth_stamps,
-                       self.block_truth, self.block_recorded):
+        for buffer in (samples, self.block_truth_stamps, self.block_truth,
+                       self.block_recorded):
             buffer.clear()
 
     @property
@@ -232,7 +239,7 @@ class WinchRun:
     def counters(self) -> dict[str, int]:
         return {**self.pipeline.counters, 'undecodable': self.undecodable,
                 'unread': self.unread,
-                'lengths_published': self.published + len(self.block_lengths),
+                'lengths_published': self.published + len(self.block_samples),
                 'events': self.events}
 
 
@@ -374,18 +381,18 @@ class Replay:
         pause = 2 * max(w.setup.max_skew for w in self.winches) * 1e9 if self.winches else 0
         last_time = None
         read = dict.fromkeys(routes, 0)
-        handlers = {'joint': self.on_joint, 'colour': self.on_colour, 'truth': self.on_truth,
-                    'recorded': self.on_recorded}
+        others = {'truth': self.on_truth, 'recorded': self.on_recorded}
+        streams = {'joint': ENCODER, 'colour': COLOURS}
+        output = self.output
         for conns, times, data in bag.raw_columns(list(routes), self.block):
             # Per topic: the positions of its messages in the block, then their conversions.
             where: dict[str, list[int]] = {}
             for k, connection in enumerate(conns):
                 where.setdefault(connection.topic, []).append(k)
-            for topic, positions in where.items():
-                read[topic] += len(positions)
-            uses: list[Any] = [None] * len(times)   # per message: [(winch, what, converted)]
+            uses: list[Any] = [None] * len(times)   # per message: its uses (below)
             local = [0] * len(times)                 # per message: index in its topic
             for topic, positions in where.items():
+                read[topic] += len(positions)
                 block = TopicBlock(bag, topic, [times[k] for k in positions],
                                    [data[k] for k in positions])
                 converted = [(w, what, self.convert(block, w, what))
@@ -393,27 +400,41 @@ class Replay:
                 for w, what, c in converted:
                     if what == 'joint' and w.clock_check is None:
                         decide_clock_check(w, c, block.timestamps)
-                # per use, what a message needs: its winch, handler and conversion columns
-                converted = [(w, handlers[what], c.status, c.result, c.header)
-                             for w, what, c in converted]
+                # per use, what a message needs: its winch, its stream (an input of the
+                # pipeline) or handler (truth, recorded), and the conversion's columns
+                converted = [(w, streams.get(what), others.get(what), c.status, c.result,
+                              c.header) for w, what, c in converted]
                 for i, k in enumerate(positions):
                     uses[k] = converted
                     local[k] = i
             for k, timestamp in enumerate(times):
                 if last_time is not None and timestamp - last_time > pause:
                     for w in self.winches:  # the node's flush timer would have fired
-                        self.output(w, w.pipeline.flush(), last_time)
+                        output(w, w.pipeline.flush(), last_time)
                 last_time = timestamp
                 i = local[k]
-                for w, handler, status, result, header in uses[k]:
-                    handler(w, status[i], result[i], header[i], timestamp)
+                for w, stream, handler, status, result, header in uses[k]:
+                    if status[i] == UNDECODABLE:
+                        self.undecodable(w, result[i])
+                    elif stream is None:
+                        handler(w, status[i], result[i])
+                    else:
+                        # as the node: the pipeline's result for one message, then what it
+                        # publishes for it (only when there is something: most give nothing)
+                        pipeline = w.pipeline
+                        out = pipeline.on_converted(
+                            stream, result[i], header[i] if stream == ENCODER else None,
+                            timestamp * 1e-9 if w.clock_check else None)
+                        if out.lengths or out.events or (pipeline.last_stamp is not None
+                                                         and pipeline.last_stamp >= w.due_at):
+                            output(w, out, timestamp)
             self.write_pending()
             for w in self.winches:   # the figures take a winch's samples a block at a time
-                if len(w.block_stamps) + len(w.block_truth) + len(w.block_recorded) >= \
+                if len(w.block_samples) + len(w.block_truth) + len(w.block_recorded) >= \
                         self.block:
                     w.flush_block()
         for w in self.winches:
-            self.output(w, w.pipeline.flush(), last_time or 0)
+            output(w, w.pipeline.flush(), last_time or 0)
             self.check_unread(w, read)
             w.flush_block()
         self.write_pending()
@@ -439,37 +460,17 @@ class Replay:
             return block.angles(w.setup.cable_name, single_name=True)
         return block.first_positions()
 
-    # One message of the bag for one winch, received at ``timestamp`` (ns), by its use.
+    # A truth or recorded cable_length message of the bag for one winch.
 
-    def on_joint(self, w: WinchRun, status: int, result: Any, header: Any,
-                 timestamp: int) -> None:
-        if status == UNDECODABLE:
-            self.undecodable(w, result)
-            return
-        now = timestamp * 1e-9 if w.clock_check else None
-        self.output(w, w.pipeline.on_angle(result, header, now), timestamp)
-
-    def on_colour(self, w: WinchRun, status: int, result: Any, header: Any,
-                  timestamp: int) -> None:
-        if status == UNDECODABLE:
-            self.undecodable(w, result)
-            return
-        now = timestamp * 1e-9 if w.clock_check else None
-        self.output(w, w.pipeline.on_readings(result, now), timestamp)
-
-    def on_truth(self, w: WinchRun, status: int, result: Any, header: Any,
-                 timestamp: int) -> None:
-        if status == UNDECODABLE:
-            self.undecodable(w, result)
-        elif status == OK:
+    @staticmethod
+    def on_truth(w: WinchRun, status: int, result: Any) -> None:
+        if status == OK:
             w.block_truth_stamps.append(result[0])
             w.block_truth.append(result[1])
 
-    def on_recorded(self, w: WinchRun, status: int, result: Any, header: Any,
-                    timestamp: int) -> None:
-        if status == UNDECODABLE:
-            self.undecodable(w, result)
-        elif status == OK:
+    @staticmethod
+    def on_recorded(w: WinchRun, status: int, result: Any) -> None:
+        if status == OK:
             w.block_recorded.append(result)
 
     @staticmethod
@@ -483,14 +484,12 @@ class Replay:
         stamp = w.pipeline.last_stamp
         if w.first_stamp is None and stamp is not None:
             w.first_stamp = stamp
-            w.next_diagnostics = stamp + self.diagnostics_period
+            w.next_diagnostics = w.due_at = stamp + self.diagnostics_period
         writer = self.writer
         if out.lengths:
-            for sample, (sec, nanosec, frame_id) in out.lengths:
-                w.block_stamps.append(sample.stamp)
-                w.block_lengths.append(sample.length)
-                w.block_ns.append(sec * 1_000_000_000 + nanosec)
-                if writer is not None:
+            w.block_samples += out.lengths
+            if writer is not None:
+                for sample, (sec, nanosec, frame_id) in out.lengths:
                     self.pending.append((w.length_topic, timestamp, w.length_encoder(
                         frame_id).encode(sec, nanosec, (sample.length,), (sample.velocity,),
                                          ())))
@@ -503,6 +502,7 @@ class Replay:
                 stamp >= w.next_diagnostics:
             w.next_diagnostics += self.diagnostics_period * (math.floor(
                 (stamp - w.next_diagnostics) / self.diagnostics_period) + 1)
+            w.due_at = w.next_diagnostics
             if writer is not None:
                 self.pending.append(('/diagnostics', timestamp, self.serialize(
                     self.diagnostics_message(w, stamp), DIAGNOSTIC_ARRAY)))

@@ -15,6 +15,7 @@ each message to the node's pipeline (``pipeline.winch.WinchPipeline``) one by on
 """
 from __future__ import annotations
 
+import itertools
 import math
 from typing import Any
 
@@ -35,6 +36,19 @@ def header_of(msg: Any) -> tuple[int, int, str]:
     """(sec, nanosec, frame_id) of a decoded message's header."""
     header = msg.header
     return int(header.stamp.sec), int(header.stamp.nanosec), header.frame_id
+
+
+def place(target: list[Any], index: list[int], items: Any) -> None:
+    """target[index[j]] = the j-th of ``items``; a slice when ``index`` is all of target in
+    order (one layout, the usual case)."""
+    n = len(index)
+    if n == len(target) and (n == 0 or (index[0] == 0 and index[-1] == n - 1)):
+        target[:] = items     # index is sorted and unique: 0 .. n-1
+        if len(target) != n:
+            raise ValueError(f'{len(target)} items placed for {n} messages')
+    else:
+        for i, item in zip(index, items):
+            target[i] = item
 
 
 class Converted:
@@ -101,8 +115,14 @@ class TopicBlock:
                     status[i] = BAD
                     result[i] = where
                 continue
-            values = layout.float64(offset, count)[:, where].tolist()
+            column = layout.float64(offset, count)[:, where]
+            values = column.tolist()
             stamps = self._stamps(layout).tolist()
+            if np.isfinite(column).all():   # the usual case: every message of the layout
+                place(result, index, zip(stamps, values))
+                place(header, index, zip(layout.sec.tolist(), layout.nanosec.tolist(),
+                                         itertools.repeat(frame_id)))
+                continue
             for i, stamp, value, sec, nanosec in zip(index, stamps, values, layout.sec.tolist(),
                                                      layout.nanosec.tolist()):
                 if math.isfinite(value):
@@ -135,11 +155,9 @@ class TopicBlock:
                     result[i] = channels
                 continue
             rows = readings_of(layout.uint8(offset, count), height, step, channels, encoding)
-            stamps = self._stamps(layout).tolist()
-            for k, (i, stamp, sec, nanosec) in enumerate(zip(
-                    index, stamps, layout.sec.tolist(), layout.nanosec.tolist())):
-                result[i] = (stamp, rows[k])
-                header[i] = (sec, nanosec, frame_id)
+            place(result, index, zip(self._stamps(layout).tolist(), rows))
+            place(header, index, zip(layout.sec.tolist(), layout.nanosec.tolist(),
+                                     itertools.repeat(frame_id)))
         for i, msg in self.messages:
             converted = image_to_readings(msg, sensors)
             result[i] = converted

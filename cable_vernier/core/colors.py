@@ -8,7 +8,8 @@ per-sample path: a handful of integer operations per sensor, no numpy allocation
 """
 from __future__ import annotations
 
-from typing import Sequence
+import math
+from typing import Any, Sequence
 
 from cable_vernier.core.config import Colour
 
@@ -34,6 +35,15 @@ class ColourClassifier:
         self.leave2 = (leave * separation) ** 2
         self.state = [0] * sensors
         self._state_rgb: list[tuple[int, int, int] | None] = [None] * sensors
+        # A channel value within ``box`` of the background in every channel, 3 box^2 <=
+        # enter2, is quiet on all three at once: the bytes of that common range, for
+        # classify_uint8 (None when the background's channels are too far apart).
+        box = int(math.sqrt(self.enter2 / 3.0)) + 1
+        while box >= 0 and 3 * box * box > self.enter2:
+            box -= 1
+        low, high = max(self.background) - box, min(self.background) + box
+        self._quiet_bytes = (bytes(range(max(low, 0), min(high, 255) + 1))
+                             if box >= 0 and low <= high else None)
 
     def reset(self) -> None:
         self.state = [0] * self.sensors
@@ -69,6 +79,16 @@ class ColourClassifier:
                 state[i] = best
                 self._state_rgb[i] = self.rgb[self.ids.index(best)]
         return list(state)
+
+    def classify_uint8(self, readings: Any) -> list[int]:
+        """``classify_rgb`` of a (sensors, 3) uint8 numpy array. The common case costs no
+        conversion: with no mark open and every byte in the quiet range (see __init__),
+        each sensor is within ``enter`` of the background, so every id stays 0."""
+        quiet = self._quiet_bytes
+        if quiet is not None and not any(self.state) and \
+                not readings.tobytes().translate(None, quiet):
+            return [0] * self.sensors
+        return self.classify_rgb(readings.tolist())
 
     def classify_ids(self, ids: Sequence[int]) -> tuple[list[int], int]:
         """Class ids from sensors that classify themselves; unknown ids become 0.

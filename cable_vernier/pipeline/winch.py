@@ -18,6 +18,9 @@ from cable_vernier.pipeline.diagnostics import ERROR, OK, WARN
 # s: an input stamped further than this from the receiver's clock is refused (node default)
 DEFAULT_STAMP_TOLERANCE = 5.0
 DEFAULT_MAX_SKEW = 0.1   # s, StampOrder: a stream lagging more no longer holds the other
+# Per stream: its message counter and its bad-input counter (also the topic in reasons).
+_STREAM_COUNTERS = {ENCODER: ('joint_states', 'bad_joint_states'),
+                    COLOURS: ('color_readings', 'bad_color_readings')}
 # One row of vernier_events per matched event; accepted is 1.0 or 0.0.
 EVENT_FIELDS = ('stamp', 'sensor', 'mark', 'colour', 'rho', 'residual', 'accepted')
 
@@ -95,22 +98,23 @@ class WinchPipeline:
                  now: float | None = None) -> Output:
         """A joint_states message converted (``joint_state_to_angle``'s result; replay
         converts many at once); ``header`` is passed to its lengths."""
-        self.counters['joint_states'] += 1
-        if isinstance(result, str):
-            return self.bad('bad_joint_states', result)
-        stamp, angle = result
-        return self.push(ENCODER, stamp, angle, header, 'joint_states', now)
+        return self.on_converted(ENCODER, result, header, now)
 
     def on_readings(self, result: tuple[float, Any] | str, now: float | None = None) -> Output:
         """A color_readings message converted (``image_to_readings``'s result)."""
-        self.counters['color_readings'] += 1
-        if isinstance(result, str):
-            return self.bad('bad_color_readings', result)
-        stamp, readings = result
-        return self.push(COLOURS, stamp, readings, None, 'color_readings', now)
+        return self.on_converted(COLOURS, result, None, now)
 
-    def push(self, stream: int, stamp: float, value: Any, extra: Any, topic: str,
-             now: float | None = None) -> Output:
+    def on_converted(self, stream: int, result: tuple[float, Any] | str, extra: Any,
+                     now: float | None = None) -> Output:
+        """One converted message of ``stream`` (ENCODER: joint_states, ``extra`` its header;
+        COLOURS: color_readings): counted, its stamp checked against ``now``, then into
+        the stamp order; what that releases goes to the estimator."""
+        topic, bad = _STREAM_COUNTERS[stream]
+        counters = self.counters
+        counters[topic] += 1
+        if isinstance(result, str):
+            return self.bad(bad, result)
+        stamp, value = result
         tolerance = self.stamp_tolerance
         if now is not None and tolerance > 0.0 and abs(stamp - now) > tolerance:
             return self.bad('stamp_far', f'{topic} stamp {stamp:.6f} s is {stamp - now:+.3f} s '
@@ -128,22 +132,23 @@ class WinchPipeline:
         return self.run(self.order.flush())
 
     def run(self, items) -> Output:
+        """The released inputs through the estimator, in order."""
+        if not items:
+            return Output()
         est = self.estimator
-        on_encoder = est.on_encoder
-        on_colours = est.on_colours
         lengths: list[tuple[LengthSample, Any]] = []
         events: list[VernierEvent] = []
         used = 0
         for stamp, stream, _, value, extra in items:
             if stream == ENCODER:
-                sample = on_encoder(stamp, value)
+                sample = est.on_encoder(stamp, value)
                 used += 1
                 self.last_angle = value
                 self.last_stamp = stamp
                 if sample is not None:
                     lengths.append((sample, extra))
             else:
-                on_colours(stamp, value)
+                est.on_colours(stamp, value)
             if est.new_events:
                 events += est.pop_events()
         if used:

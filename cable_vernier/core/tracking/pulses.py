@@ -36,12 +36,16 @@ from cable_vernier.core.colors import ColourClassifier
 
 TWO_PI = 2.0 * math.pi
 UINT8 = np.dtype(np.uint8)
+_NDARRAY = np.ndarray
 
 
 def classify(classifier: ColourClassifier, sensors: int, readings: Any
              ) -> tuple[list[int] | None, int]:
     """Class ids of one reading ((sensors, 3) RGB 0..255, or (sensors,) ids) and how many
     ids were bad; None when the reading is not one of those."""
+    if readings.__class__ is _NDARRAY and readings.dtype is UINT8 and \
+            readings.shape == (sensors, 3):   # what the conversions give: no other check
+        return classifier.classify_uint8(readings), 0
     if not isinstance(readings, np.ndarray):
         try:
             readings = np.asarray(readings)
@@ -56,6 +60,8 @@ def classify(classifier: ColourClassifier, sensors: int, readings: Any
     if len(shape) == 2 and shape[0] == sensors and shape[1] == 3:
         if not uint8 and (readings.min() < 0 or readings.max() > 255):
             return None, 0
+        if uint8:
+            return classifier.classify_uint8(readings), 0
         return classifier.classify_rgb(readings.tolist()), 0
     if len(shape) == 1 and shape[0] == sensors:
         return classifier.classify_ids(readings.tolist())
