@@ -338,7 +338,10 @@ def test_diagnostics_error_when_lost_and_warn_on_a_stuck_sensor(tmp_path):
         ros.executor.remove_node(sim)
         sim.destroy_node()
         joints = probe.node.create_publisher(JointState, 'joint_states', 10)
-        t = est.pipeline.last_stamp + 0.01
+        # 0.5 s after every input pushed so far: samples the simulator sent before it was
+        # removed can still arrive, and this one must not "go backwards" behind them (500 rad
+        # in 0.5 s is still a jump: max_velocity 60 rad/s)
+        t = max(est.pipeline.order.last) + 0.5
         jump = JointState(name=['drum'], position=[est.pipeline.last_angle + 500.0],
                           velocity=[0.0], effort=[0.0])
         jump.header.stamp = Time(sec=int(t), nanosec=int((t % 1) * 1e9))
