@@ -29,6 +29,8 @@ beside it the estimator alone and the pipeline alone, per input.
 
 Prints one JSON object; speeds are bag seconds per wall second (target: replay >= 100).
 Repeats: BENCH_REPLAY_REPEATS (default 5); the load average is printed before and after.
+BENCH_REPLAY_CLOCK=process times with the process's CPU time (``time.process_time``) instead of
+the wall clock: on a shared machine under load, the wall clock measures the other jobs too.
 """
 import json
 import os
@@ -59,6 +61,8 @@ RATE = 1000.0
 DURATION = 20.0
 VELOCITY = -12.0      # rad/s, coiling
 REPEATS = int(os.environ.get('BENCH_REPLAY_REPEATS', '5'))
+CLOCK_NAME = 'process' if os.environ.get('BENCH_REPLAY_CLOCK') == 'process' else 'wall'
+CLOCK = time.process_time if CLOCK_NAME == 'process' else time.perf_counter
 STORE = get_typestore(Stores.ROS2_JAZZY)
 T = STORE.types
 JS = 'sensor_msgs/msg/JointState'
@@ -98,9 +102,9 @@ def best(fn):
     times = []
     result = None
     for _ in range(REPEATS):
-        start = time.perf_counter()
+        start = CLOCK()
         result = fn()
-        times.append(time.perf_counter() - start)
+        times.append(CLOCK() - start)
     return min(times), result
 
 
@@ -171,11 +175,11 @@ class FilterClock:
             self.saved[name] = original
 
             def timed(filt, *args, _original=original):
-                start = time.perf_counter()
+                start = CLOCK()
                 try:
                     return _original(filt, *args)
                 finally:
-                    self.seconds += time.perf_counter() - start
+                    self.seconds += CLOCK() - start
             setattr(initialization.RobustFilter, name, timed)
         return self
 
@@ -235,7 +239,8 @@ def main():
                   'load_average_before': [round(v, 2) for v in os.getloadavg()],
                   'machine': platform.machine(), 'cpus': os.cpu_count(),
                   'encoder_rate': RATE, 'colour_rate': RATE, 'bag_seconds': DURATION,
-                  'messages': int(2 * DURATION * RATE), 'repeats': REPEATS, 'storages': {}}
+                  'messages': int(2 * DURATION * RATE), 'repeats': REPEATS, 'clock': CLOCK_NAME,
+                  'storages': {}}
         for name, plugin in (('mcap', StoragePlugin.MCAP), ('sqlite3', StoragePlugin.SQLITE3)):
             path = os.path.join(work, f'bag_{name}')
             build_bag(path, plugin, config)
