@@ -4,17 +4,17 @@ goes to rclpy; and the node clock read without rclpy's Time objects is rclpy's c
 import time
 
 from builtin_interfaces.msg import Time
+from cable_vernier.bag.fast_cdr import CableLengthEncoder
 from cable_vernier.config_file import load_config
 from cable_vernier.core.colors import ColourClassifier
 from cable_vernier.pipeline.conversions import image_to_readings, joint_state_to_angle
-from cable_vernier.ros.node_inputs import copy_stamp, input_decoder, NodeClock
+from cable_vernier.ros.node_inputs import input_decoder, NodeClock
 import numpy as np
 from rclpy.clock import ClockChange
 from rclpy.parameter import Parameter
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from ros_helpers import RosContext
 from sensor_msgs.msg import Image, JointState
-from std_msgs.msg import Header
 
 DECODE_JOINT = input_decoder(JointState, 'sensor_msgs/msg/JointState')
 DECODE_IMAGE = input_decoder(Image, 'sensor_msgs/msg/Image')
@@ -35,8 +35,7 @@ def test_joint_states_decode_as_rclpy_gives_them():
         decoded = DECODE_JOINT(serialize_message(msg))
         assert type(decoded) is not JointState       # replay's decoder, not rclpy's
         assert joint_state_to_angle(decoded, 'drum') == joint_state_to_angle(msg, 'drum')
-        header = Header()
-        copy_stamp(header, decoded.header)
+        header = decoded.header
         assert (header.stamp.sec, header.stamp.nanosec, header.frame_id) == (
             1_700_000_123, 456_789_012, 'drum_frame')
 
@@ -81,6 +80,21 @@ def test_the_quiet_range_classifies_as_the_full_classifier():
             reading = np.clip(np.round(rgb), 0, 255).astype(np.uint8)
             assert fast.classify_uint8(reading) == full.classify_rgb(reading.tolist())
             assert fast.state == full.state
+
+
+def test_cable_length_bytes_read_as_rclpy_messages():
+    """The node publishes cable_length and its sigma as CDR bytes (replay's encoder): rclpy's
+    subscribers read them as the messages the node used to build."""
+    encoder = CableLengthEncoder('cable')
+    msg = deserialize_message(encoder.length(1_700_000_000, 123_456_789, 'drum_frame',
+                                             30.123456789, -0.25), JointState)
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id) == (
+        1_700_000_000, 123_456_789, 'drum_frame')
+    assert list(msg.name) == ['cable'] and list(msg.position) == [30.123456789]
+    assert list(msg.velocity) == [-0.25] and list(msg.effort) == []
+    sigma = deserialize_message(encoder.sigma(5, 6, '', 0.0015), JointState)
+    assert list(sigma.position) == [0.0015] and list(sigma.velocity) == []
+    assert (sigma.header.stamp.sec, sigma.header.stamp.nanosec) == (5, 6)
 
 
 def test_node_clock_is_the_system_clock_until_ros_time_is_active():

@@ -340,6 +340,32 @@ class JointStateEncoder:
 _SEC_NANOSEC = struct.Struct('<iI')
 
 
+class CableLengthEncoder:
+    """The one encoder of ``cable_length`` (name [cable], position [length m], velocity
+    [m/s], no effort) and ``cable_length_sigma`` (position [sigma m]) messages, for the node
+    and for replay's output bag: a JointStateEncoder per frame_id (the joint_states sample's,
+    which a length carries), made on first use."""
+
+    def __init__(self, cable_name: str) -> None:
+        self.cable_name = cable_name
+        self.encoders: dict[tuple[str, int], JointStateEncoder] = {}
+
+    def _encoder(self, frame_id: str, velocities: int) -> JointStateEncoder:
+        key = (frame_id, velocities)
+        encoder = self.encoders.get(key)
+        if encoder is None:
+            encoder = self.encoders[key] = JointStateEncoder(
+                frame_id, [self.cable_name], (1, velocities, 0))
+        return encoder
+
+    def length(self, sec: int, nanosec: int, frame_id: str, length: float,
+               velocity: float) -> bytes:
+        return self._encoder(frame_id, 1).encode(sec, nanosec, (length,), (velocity,), ())
+
+    def sigma(self, sec: int, nanosec: int, frame_id: str, sigma: float) -> bytes:
+        return self._encoder(frame_id, 0).encode(sec, nanosec, (sigma,), (), ())
+
+
 def encode_joint_state(sec: int, nanosec: int, frame_id: str, names: list[str],
                        position: Any, velocity: Any, effort: Any) -> bytes:
     """Little-endian CDR of one sensor_msgs/JointState (see :class:`JointStateEncoder`)."""

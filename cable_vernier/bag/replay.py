@@ -33,7 +33,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from cable_vernier.bag.errors import MissingTopicError
-from cable_vernier.bag.fast_cdr import JointStateEncoder
+from cable_vernier.bag.fast_cdr import CableLengthEncoder
 from cable_vernier.bag.io import BagReader, BagWriter, message_class
 from cable_vernier.bag.replay_blocks import Converted, OK, TopicBlock, UNDECODABLE
 from cable_vernier.bag.replay_setup import (  # noqa: F401 - also the API of replay
@@ -90,7 +90,6 @@ class WinchRun:
     # the pipeline stamp from which ``Replay.output`` has work without lengths or events
     # (the first stamp, then the next diagnostics)
     due_at: float = -math.inf
-    encoders: dict[str, JointStateEncoder] = field(default_factory=dict)   # by frame_id
     # The node checks stamps against its clock; replay against the receive times, when they
     # are on the stamps' clock (decided on the first block: ``clock_check``).
     clock_check: bool | None = None
@@ -100,6 +99,7 @@ class WinchRun:
         s = self.setup
         self.length_topic = topic_in(s.namespace, 'cable_length')
         self.events_topic = topic_in(s.namespace, 'vernier_events')
+        self.encoder = CableLengthEncoder(s.cable_name)   # the node's cable_length bytes
         self.pipeline = WinchPipeline(s.config, s.drum_joint, s.params, s.max_skew,
                                       s.stamp_tolerance)
         if s.calibration_file:
@@ -178,14 +178,6 @@ class WinchRun:
     @property
     def namespace(self) -> str:
         return self.setup.namespace
-
-    def length_encoder(self, frame_id: str) -> JointStateEncoder:
-        """The CDR encoder of this winch's cable_length messages with that frame_id."""
-        encoder = self.encoders.get(frame_id)
-        if encoder is None:
-            encoder = self.encoders[frame_id] = JointStateEncoder(
-                frame_id, [self.setup.cable_name], (1, 1, 0))
-        return encoder
 
     @property
     def estimator(self) -> Any:
@@ -382,9 +374,8 @@ class Replay:
             w.block_samples += out.lengths
             if writer is not None:
                 for sample, (sec, nanosec, frame_id) in out.lengths:
-                    self.pending.append((w.length_topic, timestamp, w.length_encoder(
-                        frame_id).encode(sec, nanosec, (sample.length,), (sample.velocity,),
-                                         ())))
+                    self.pending.append((w.length_topic, timestamp, w.encoder.length(
+                        sec, nanosec, frame_id, sample.length, sample.velocity)))
         if out.events:
             w.events += len(out.events)
             if writer is not None:

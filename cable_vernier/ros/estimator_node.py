@@ -31,6 +31,7 @@ import time
 from typing import Any
 
 import cable_vernier.ros  # noqa: F401 - confines discovery before rclpy loads
+from cable_vernier.bag.fast_cdr import CableLengthEncoder
 from cable_vernier.calibration_file import apply_calibration
 from cable_vernier.core.errors import ConfigError
 from cable_vernier.pipeline.node_parameters import (ALL_NODE_SPECS, CONFIG_FILE,
@@ -41,7 +42,7 @@ from cable_vernier.pipeline.diagnostics import diagnostic_status, ERROR, WARN
 from cable_vernier.pipeline.state_file import read_state, StateFileError, StateWriter
 from cable_vernier.pipeline.winch import EVENT_FIELDS, event_rows, Output, WinchPipeline
 from cable_vernier.ros.estimator_auto_init import AutoInit, AutoInitService
-from cable_vernier.ros.node_inputs import copy_stamp, input_decoder, NodeClock
+from cable_vernier.ros.node_inputs import input_decoder, NodeClock
 from cable_vernier.ros.runner import run_nodes
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -93,8 +94,8 @@ class EstimatorNode(AutoInitService, Node):
         self.warned_at = -math.inf
         self.clock = self.get_clock()
         self.node_clock = NodeClock(self.clock)
-        self.length_msg = JointState(name=[self.p['cable_name']])   # reused: publish copies
-        self.sigma_msg = JointState(name=[self.p['cable_name']])
+        # cable_length and cable_length_sigma published as CDR bytes, by replay's encoder
+        self.encoder = CableLengthEncoder(self.p['cable_name'])
         self.sigma_sent = (-math.inf, 0.0)     # (stamp, sigma) last published
         self.seen_stamp: float | None = None
         # The clock is read per message only while auto-init runs; otherwise the timers
@@ -297,21 +298,19 @@ class EstimatorNode(AutoInitService, Node):
                 # behind by L s judges L s later; past stamp_tolerance its inputs are refused.
                 if not auto.waiting and pipeline.last_stamp >= auto.start_time:
                     auto.angles.append((pipeline.last_stamp, pipeline.last_angle))
-        msg = self.length_msg
-        sigma_msg = self.sigma_msg
+        encoder = self.encoder
         for sample, header in out.lengths:
-            copy_stamp(msg.header, header)
-            msg.position = [float(sample.length)]
-            msg.velocity = [float(sample.velocity)]
-            self.length_pub.publish(msg)
+            sec, nanosec = header.stamp.sec, header.stamp.nanosec
+            frame_id = header.frame_id
+            self.length_pub.publish(encoder.length(sec, nanosec, frame_id,
+                                                   float(sample.length),
+                                                   float(sample.velocity)))
             counters['lengths_published'] += 1
             stamp, sent = self.sigma_sent
             sigma = float(sample.sigma)
             if abs(sigma - sent) > SIGMA_CHANGE * sent or sample.stamp - stamp >= SIGMA_PERIOD:
                 self.sigma_sent = (sample.stamp, sigma)
-                sigma_msg.header = msg.header
-                sigma_msg.position = [sigma]
-                self.sigma_pub.publish(sigma_msg)
+                self.sigma_pub.publish(encoder.sigma(sec, nanosec, frame_id, sigma))
         if out.events:
             self.publish_events(out.events)
         if self.auto is not None:

@@ -29,15 +29,6 @@ def input_decoder(msg_class: Any, msgtype: str) -> Callable[[bytes], Any]:
     return generic if fast is None else with_fallback(fast, generic)
 
 
-def copy_stamp(header: Any, source: Any) -> None:
-    """header.stamp and frame_id (an rclpy Header) set from ``source`` (an rclpy or rosbags
-    Header): the fields, since rclpy's setter takes only its own Time class."""
-    stamp = header.stamp
-    stamp.sec = source.stamp.sec
-    stamp.nanosec = source.stamp.nanosec
-    header.frame_id = source.frame_id
-
-
 class NodeClock:
     """The node clock in float seconds. While ROS time is not active the node clock is the
     system clock (rcl reads CLOCK_REALTIME, as ``time.time_ns``), read here without rclpy's
