@@ -42,7 +42,7 @@ from cable_vernier.pipeline.diagnostics import diagnostic_status, ERROR, WARN
 from cable_vernier.pipeline.state_file import read_state, StateFileError, StateWriter
 from cable_vernier.pipeline.winch import EVENT_FIELDS, event_rows, Output, WinchPipeline
 from cable_vernier.ros.estimator_auto_init import AutoInit, AutoInitService
-from cable_vernier.ros.node_inputs import input_decoder, NodeClock
+from cable_vernier.ros.node_clock import NodeClock
 from cable_vernier.ros.runner import run_nodes
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -125,12 +125,8 @@ class EstimatorNode(AutoInitService, Node):
         self.command_pub = self.create_publisher(
             Float64MultiArray if self.command_array else Float64,
             self.p['auto_init.command_topic'], 10)
-        self.decode_joint = input_decoder(JointState, 'sensor_msgs/msg/JointState')
-        self.decode_image = input_decoder(Image, 'sensor_msgs/msg/Image')
-        self.create_subscription(JointState, 'joint_states', self.on_joint_state, qos,
-                                 raw=True)
-        self.create_subscription(Image, 'color_readings', self.on_color_readings, qos,
-                                 raw=True)
+        self.create_subscription(JointState, 'joint_states', self.on_joint_state, qos)
+        self.create_subscription(Image, 'color_readings', self.on_color_readings, qos)
         self.create_subscription(JointState, 'strain_prior', self.on_strain_prior, 10)
         self.create_subscription(JointState, 'length_prior', self.on_length_prior, 10)
         self.length_prior_taken = False
@@ -169,18 +165,15 @@ class EstimatorNode(AutoInitService, Node):
     def now(self) -> float:
         return self.node_clock.now()
 
-    def on_joint_state(self, raw: bytes) -> None:
-        """A joint_states message as CDR bytes (``node_inputs``)."""
+    def on_joint_state(self, msg: JointState) -> None:
         try:
-            self.process_output(self.pipeline.on_joint_state(self.decode_joint(raw),
-                                                             self.node_clock.now()))
+            self.process_output(self.pipeline.on_joint_state(msg, self.node_clock.now()))
         except Exception as exc:  # noqa: BLE001 - see internal_error
             self.internal_error(exc)
 
-    def on_color_readings(self, raw: bytes) -> None:
+    def on_color_readings(self, msg: Image) -> None:
         try:
-            self.process_output(self.pipeline.on_color_readings(self.decode_image(raw),
-                                                                self.node_clock.now()))
+            self.process_output(self.pipeline.on_color_readings(msg, self.node_clock.now()))
         except Exception as exc:  # noqa: BLE001 - see internal_error
             self.internal_error(exc)
 
