@@ -34,20 +34,17 @@ import numpy as np
 
 from cable_vernier.bag.errors import MissingTopicError
 from cable_vernier.bag import strain_priors
-from cable_vernier.bag.fast_cdr import JointStateEncoder
+from cable_vernier.bag.fast_cdr import CableLengthEncoder
 from cable_vernier.bag.io import BagReader, BagWriter, message_class
 from cable_vernier.bag.replay_blocks import Converted, OK, TopicBlock, UNDECODABLE
+from cable_vernier.bag.replay_setup import (  # noqa: F401 - also the API of replay
+    find_winches, node_parameters, REPLAY_KEYS, setup_from_parameters, topic_in, WinchSetup)
 from cable_vernier.bag.replay_stats import RecordedMatch, TruthMatch
 from cable_vernier.calibration_file import apply_calibration
 from cable_vernier.core.config import WinchConfig
-from cable_vernier.core.errors import ConfigError
-from cable_vernier.core.estimator import EstimatorParams
+from cable_vernier.core.input_order import COLOURS, ENCODER
 from cable_vernier.pipeline.diagnostics import diagnostic_status
-from cable_vernier.pipeline.node_parameters import (check_parameters, estimator_params,
-                                                    GEOMETRY_SECTIONS, known_to_the_node,
-                                                    winch_config_from)
-from cable_vernier.pipeline.winch import (DEFAULT_MAX_SKEW, DEFAULT_STAMP_TOLERANCE, EVENT_FIELDS,
-                                          event_rows, Output, WinchPipeline)
+from cable_vernier.pipeline.winch import EVENT_FIELDS, event_rows, Output, WinchPipeline
 
 log = logging.getLogger(__name__)
 
@@ -55,47 +52,7 @@ JOINT_STATE = 'sensor_msgs/msg/JointState'
 IMAGE = 'sensor_msgs/msg/Image'
 FLOAT64_ARRAY = 'std_msgs/msg/Float64MultiArray'
 DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
-# Same layout as the node's vernier_events: one row per event, accepted 1.0 / 0.0.
 BLOCK = 8192             # messages read, decoded and converted at once
-
-
-def topic_in(namespace: str, name: str) -> str:
-    return f'{namespace}/{name}' if namespace != '/' else f'/{name}'
-
-
-def namespace_of(topic: str, name: str) -> str | None:
-    suffix = '/' + name
-    if not topic.endswith(suffix):
-        return None
-    return topic[:-len(suffix)] or '/'
-
-
-def find_winches(bag: BagReader) -> list[str]:
-    """Namespaces of the bag that hold a ``color_readings`` topic, sorted."""
-    found = sorted(ns for topic in bag.topics
-                   if (ns := namespace_of(topic, 'color_readings')) is not None)
-    if not found:
-        have = ', '.join(sorted(bag.topics)) or 'none'
-        raise MissingTopicError(bag.name, 'color_readings',
-                                f'no .../color_readings topic: no winch to replay (topics: '
-                                f'{have})')
-    return found
-
-
-@dataclass
-class WinchSetup:
-    """What replay needs to know about one winch (what the node has as parameters)."""
-
-    namespace: str
-    config: WinchConfig
-    drum_joint: str = 'drum'
-    cable_name: str = 'cable'
-    initial_length: float = 0.0          # > 0: set by hand before the first input
-    initial_length_sigma: float = 0.001
-    params: EstimatorParams | None = None
-    max_skew: float = DEFAULT_MAX_SKEW
-    stamp_tolerance: float = DEFAULT_STAMP_TOLERANCE   # s; 0 = no check (as the node)
-    calibration_file: str = ''           # sensor offsets and mark errors to start from
 
 
 class SamplesNotKept(RuntimeError):
@@ -106,9 +63,10 @@ class SamplesNotKept(RuntimeError):
 class WinchRun:
     """State and results of one winch during a replay.
 
-    The samples wait in the ``block_*`` lists until they number a block, then go to the
-    figures (``flush_block``); with ``keep_samples`` they are also kept whole (``stamps``,
-    ``lengths``, ``length_ns``, ``truth_stamps``, ``truth``)."""
+    The samples wait in the ``block_*`` lists (the lengths as the pipeline gave them, with
+    their headers) until they number a block, then go to the figures (``flush_block``); with
+    ``keep_samples`` they are also kept whole (``stamps``, ``lengths``, ``length_ns``,
+    ``truth_stamps``, ``truth``)."""
 
     setup: WinchSetup
     joint_topic: str
@@ -117,9 +75,8 @@ class WinchRun:
     recorded_topic: str | None = None   # NS/cable_length recorded from a live node
     keep_samples: bool = True
     pipeline: WinchPipeline = field(init=False)
-    block_stamps: list[float] = field(default_factory=list)    # of the lengths, s
-    block_lengths: list[float] = field(default_factory=list)
-    block_ns: list[int] = field(default_factory=list)          # their header stamps, ns
+    # (LengthSample, (sec, nanosec, frame_id) of its joint_states header)
+    block_samples: list[tuple[Any, tuple[int, int, str]]] = field(default_factory=list)
     block_truth_stamps: list[float] = field(default_factory=list)
     block_truth: list[float] = field(default_factory=list)
     block_recorded: list[tuple[int, float]] = field(default_factory=list)
@@ -131,7 +88,9 @@ class WinchRun:
     unread: int = 0        # messages the bag's metadata counts but the storage did not give
     first_stamp: float | None = None
     next_diagnostics: float | None = None
-    encoders: dict[str, JointStateEncoder] = field(default_factory=dict)   # by frame_id
+    # the pipeline stamp from which ``Replay.output`` has work without lengths or events
+    # (the first stamp, then the next diagnostics)
+    due_at: float = -math.inf
     # The node checks stamps against its clock; replay against the receive times, when they
     # are on the stamps' clock (decided on the first block: ``clock_check``).
     clock_check: bool | None = None
@@ -141,6 +100,7 @@ class WinchRun:
         s = self.setup
         self.length_topic = topic_in(s.namespace, 'cable_length')
         self.events_topic = topic_in(s.namespace, 'vernier_events')
+        self.encoder = CableLengthEncoder(s.cable_name)   # the node's cable_length bytes
         self.pipeline = WinchPipeline(s.config, s.drum_joint, s.params, s.max_skew,
                                       s.stamp_tolerance)
         if s.calibration_file:
@@ -157,26 +117,29 @@ class WinchRun:
 
     def flush_block(self) -> None:
         """The block's samples into the figures (and into the kept lists)."""
-        stamps, lengths = self.block_stamps, self.block_lengths
+        samples = self.block_samples
+        stamps = [sample[0] for sample, _ in samples]
+        lengths = [sample[1] for sample, _ in samples]
+        length_ns = [sec * 1_000_000_000 + nanosec for _, (sec, nanosec, _) in samples]
         if stamps and self.first_length_stamp is None:
             self.first_length_stamp = stamps[0]
         if self.truth_match is not None:
             self.truth_match.update(self.block_truth_stamps, self.block_truth, stamps, lengths,
                                     self.pipeline.last_stamp)
         if self.recorded_match is not None:
-            self.recorded_match.update(self.block_ns, lengths, self.block_recorded)
+            self.recorded_match.update(length_ns, lengths, self.block_recorded)
         if self.kept is not None:
             kept = self.kept
             kept['stamps'] += stamps
             kept['lengths'] += lengths
-            kept['length_ns'] += self.block_ns
+            kept['length_ns'] += length_ns
             kept['truth_stamps'] += self.block_truth_stamps
             kept['truth'] += self.block_truth
         self.peak_retained = max(self.peak_retained, self.retained + len(stamps) + len(
             self.block_truth) + len(self.block_recorded))
         self.published += len(lengths)
-        for buffer in (stamps, lengths, self.block_ns, self.block_truth_stamps,
-                       self.block_truth, self.block_recorded):
+        for buffer in (samples, self.block_truth_stamps, self.block_truth,
+                       self.block_recorded):
             buffer.clear()
 
     @property
@@ -217,14 +180,6 @@ class WinchRun:
     def namespace(self) -> str:
         return self.setup.namespace
 
-    def length_encoder(self, frame_id: str) -> JointStateEncoder:
-        """The CDR encoder of this winch's cable_length messages with that frame_id."""
-        encoder = self.encoders.get(frame_id)
-        if encoder is None:
-            encoder = self.encoders[frame_id] = JointStateEncoder(
-                frame_id, [self.setup.cable_name], (1, 1, 0))
-        return encoder
-
     @property
     def estimator(self) -> Any:
         return self.pipeline.estimator
@@ -233,72 +188,8 @@ class WinchRun:
     def counters(self) -> dict[str, int]:
         return {**self.pipeline.counters, 'undecodable': self.undecodable,
                 'unread': self.unread,
-                'lengths_published': self.published + len(self.block_lengths),
+                'lengths_published': self.published + len(self.block_samples),
                 'events': self.events}
-
-
-# The node parameters a replay uses besides the geometry and estimator.* (the others, e.g.
-# auto_init.*, are checked and have no effect offline).
-REPLAY_KEYS = ('drum_joint', 'cable_name', 'initial_length', 'initial_length_sigma',
-               'max_skew', 'stamp_tolerance', 'calibration_file')
-
-
-def flatten(mapping: dict, prefix: str = '') -> dict[str, Any]:
-    """{'estimator': {'miss': 0.1}} -> {'estimator.miss': 0.1} (ROS parameter names)."""
-    flat: dict[str, Any] = {}
-    for key, value in mapping.items():
-        name = f'{prefix}{key}'
-        if isinstance(value, dict):
-            flat.update(flatten(value, name + '.'))
-        else:
-            flat[name] = value
-    return flat
-
-
-def node_parameters(document: Any, namespace: str, source: str = 'params') -> dict[str, Any]:
-    """The estimator node's parameters for ``namespace`` from a ROS 2 parameters file
-    (``/**``, ``winch_estimator`` and ``NS/winch_estimator`` entries, the most specific last).
-
-    As on the node: a wildcard entry (``/**``, ``NS/**``) serves every node, so what it holds
-    for other nodes is left out; a name in an entry for winch_estimator itself must be one of
-    the node's parameters (``setup_from_parameters`` refuses the others)."""
-    if not isinstance(document, dict):
-        raise ConfigError(source, 'not a ROS 2 parameters file (a mapping of node names)')
-    ns = '' if namespace == '/' else namespace
-    chosen: dict[str, Any] = {}
-    for key in ('/**', 'winch_estimator', '/winch_estimator', f'{ns}/**',
-                f'{ns}/winch_estimator', f'{ns.lstrip("/")}/winch_estimator'):
-        entry = document.get(key)
-        if isinstance(entry, dict):
-            values = entry.get('ros__parameters')
-            if not isinstance(values, dict):
-                raise ConfigError(f'{source}: {key}', 'needs a ros__parameters mapping')
-            values = flatten(values)
-            if key.endswith('/**'):
-                values = {k: v for k, v in values.items() if known_to_the_node(k)}
-            chosen.update(values)
-    return chosen
-
-
-def setup_from_parameters(namespace: str, values: dict[str, Any], base: WinchConfig,
-                          load: Any, source: str = 'params') -> WinchSetup:
-    """A WinchSetup from the node's parameters, checked against the node's own table
-    (``pipeline.node_parameters``): config_file + geometry, drum_joint, cable_name,
-    initial_length, max_skew, stamp_tolerance, estimator.*. A parameter the node does not
-    declare is an error here too, so a parameters file means the same to both."""
-    config = load(str(values['config_file'])) if 'config_file' in values else base
-    try:
-        checked = check_parameters(values, config)
-        geometry = {k: v for k, v in checked.items() if k.split('.')[0] in GEOMETRY_SECTIONS}
-        if geometry:
-            config = winch_config_from(config, geometry)
-        setup = WinchSetup(namespace, config, params=estimator_params(checked))
-    except ConfigError as exc:
-        raise ConfigError(f'{source}: {exc.key}', exc.message) from exc
-    for key in REPLAY_KEYS:
-        if key in checked:
-            setattr(setup, key, checked[key])
-    return setup
 
 
 class Replay:
@@ -376,19 +267,19 @@ class Replay:
         pause = 2 * max(w.setup.max_skew for w in self.winches) * 1e9 if self.winches else 0
         last_time = None
         read = dict.fromkeys(routes, 0)
-        handlers = {'joint': self.on_joint, 'colour': self.on_colour, 'truth': self.on_truth,
-                    'recorded': self.on_recorded,
-                    strain_priors.USE: lambda *a: strain_priors.feed(self, *a)}
+        others = {'truth': self.on_truth, 'recorded': self.on_recorded,
+                  strain_priors.USE: strain_priors.feed}
+        streams = {'joint': ENCODER, 'colour': COLOURS}
+        output = self.output
         for conns, times, data in bag.raw_columns(list(routes), self.block):
             # Per topic: the positions of its messages in the block, then their conversions.
             where: dict[str, list[int]] = {}
             for k, connection in enumerate(conns):
                 where.setdefault(connection.topic, []).append(k)
-            for topic, positions in where.items():
-                read[topic] += len(positions)
-            uses: list[Any] = [None] * len(times)   # per message: [(winch, what, converted)]
+            uses: list[Any] = [None] * len(times)   # per message: its uses (below)
             local = [0] * len(times)                 # per message: index in its topic
             for topic, positions in where.items():
+                read[topic] += len(positions)
                 block = TopicBlock(bag, topic, [times[k] for k in positions],
                                    [data[k] for k in positions])
                 converted = [(w, what, self.convert(block, w, what))
@@ -396,27 +287,41 @@ class Replay:
                 for w, what, c in converted:
                     if what == 'joint' and w.clock_check is None:
                         decide_clock_check(w, c, block.timestamps)
-                # per use, what a message needs: its winch, handler and conversion columns
-                converted = [(w, handlers[what], c.status, c.result, c.header)
-                             for w, what, c in converted]
+                # per use, what a message needs: its winch, its stream (an input of the
+                # pipeline) or handler (truth, recorded), and the conversion's columns
+                converted = [(w, streams.get(what), others.get(what), c.status, c.result,
+                              c.header) for w, what, c in converted]
                 for i, k in enumerate(positions):
                     uses[k] = converted
                     local[k] = i
             for k, timestamp in enumerate(times):
                 if last_time is not None and timestamp - last_time > pause:
                     for w in self.winches:  # the node's flush timer would have fired
-                        self.output(w, w.pipeline.flush(), last_time)
+                        output(w, w.pipeline.flush(), last_time)
                 last_time = timestamp
                 i = local[k]
-                for w, handler, status, result, header in uses[k]:
-                    handler(w, status[i], result[i], header[i], timestamp)
+                for w, stream, handler, status, result, header in uses[k]:
+                    if status[i] == UNDECODABLE:
+                        self.undecodable(w, result[i])
+                    elif stream is None:
+                        handler(w, status[i], result[i])
+                    else:
+                        # as the node: the pipeline's result for one message, then what it
+                        # publishes for it (only when there is something: most give nothing)
+                        pipeline = w.pipeline
+                        out = pipeline.on_converted(
+                            stream, result[i], header[i] if stream == ENCODER else None,
+                            timestamp * 1e-9 if w.clock_check else None)
+                        if out.lengths or out.events or (pipeline.last_stamp is not None
+                                                         and pipeline.last_stamp >= w.due_at):
+                            output(w, out, timestamp)
             self.write_pending()
             for w in self.winches:   # the figures take a winch's samples a block at a time
-                if len(w.block_stamps) + len(w.block_truth) + len(w.block_recorded) >= \
+                if len(w.block_samples) + len(w.block_truth) + len(w.block_recorded) >= \
                         self.block:
                     w.flush_block()
         for w in self.winches:
-            self.output(w, w.pipeline.flush(), last_time or 0)
+            output(w, w.pipeline.flush(), last_time or 0)
             self.check_unread(w, read)
             w.flush_block()
         self.write_pending()
@@ -444,37 +349,17 @@ class Replay:
             return strain_priors.convert(block)
         return block.first_positions()
 
-    # One message of the bag for one winch, received at ``timestamp`` (ns), by its use.
+    # A truth or recorded cable_length message of the bag for one winch.
 
-    def on_joint(self, w: WinchRun, status: int, result: Any, header: Any,
-                 timestamp: int) -> None:
-        if status == UNDECODABLE:
-            self.undecodable(w, result)
-            return
-        now = timestamp * 1e-9 if w.clock_check else None
-        self.output(w, w.pipeline.on_angle(result, header, now), timestamp)
-
-    def on_colour(self, w: WinchRun, status: int, result: Any, header: Any,
-                  timestamp: int) -> None:
-        if status == UNDECODABLE:
-            self.undecodable(w, result)
-            return
-        now = timestamp * 1e-9 if w.clock_check else None
-        self.output(w, w.pipeline.on_readings(result, now), timestamp)
-
-    def on_truth(self, w: WinchRun, status: int, result: Any, header: Any,
-                 timestamp: int) -> None:
-        if status == UNDECODABLE:
-            self.undecodable(w, result)
-        elif status == OK:
+    @staticmethod
+    def on_truth(w: WinchRun, status: int, result: Any) -> None:
+        if status == OK:
             w.block_truth_stamps.append(result[0])
             w.block_truth.append(result[1])
 
-    def on_recorded(self, w: WinchRun, status: int, result: Any, header: Any,
-                    timestamp: int) -> None:
-        if status == UNDECODABLE:
-            self.undecodable(w, result)
-        elif status == OK:
+    @staticmethod
+    def on_recorded(w: WinchRun, status: int, result: Any) -> None:
+        if status == OK:
             w.block_recorded.append(result)
 
     @staticmethod
@@ -488,17 +373,14 @@ class Replay:
         stamp = w.pipeline.last_stamp
         if w.first_stamp is None and stamp is not None:
             w.first_stamp = stamp
-            w.next_diagnostics = stamp + self.diagnostics_period
+            w.next_diagnostics = w.due_at = stamp + self.diagnostics_period
         writer = self.writer
         if out.lengths:
-            for sample, (sec, nanosec, frame_id) in out.lengths:
-                w.block_stamps.append(sample.stamp)
-                w.block_lengths.append(sample.length)
-                w.block_ns.append(sec * 1_000_000_000 + nanosec)
-                if writer is not None:
-                    self.pending.append((w.length_topic, timestamp, w.length_encoder(
-                        frame_id).encode(sec, nanosec, (sample.length,), (sample.velocity,),
-                                         ())))
+            w.block_samples += out.lengths
+            if writer is not None:
+                for sample, (sec, nanosec, frame_id) in out.lengths:
+                    self.pending.append((w.length_topic, timestamp, w.encoder.length(
+                        sec, nanosec, frame_id, sample.length, sample.velocity)))
         if out.events:
             w.events += len(out.events)
             if writer is not None:
@@ -508,6 +390,7 @@ class Replay:
                 stamp >= w.next_diagnostics:
             w.next_diagnostics += self.diagnostics_period * (math.floor(
                 (stamp - w.next_diagnostics) / self.diagnostics_period) + 1)
+            w.due_at = w.next_diagnostics
             if writer is not None:
                 self.pending.append(('/diagnostics', timestamp, self.serialize(
                     self.diagnostics_message(w, stamp), DIAGNOSTIC_ARRAY)))

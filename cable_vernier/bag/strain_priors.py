@@ -61,9 +61,7 @@ def convert(block: TopicBlock) -> Converted:
     return Converted(status, result, header)
 
 
-def feed(replay: Any, w: Any, status: int, result: Any, header: Any, timestamp: int) -> None:
-    """One strain_prior message of winch ``w``, at its place in the bag."""
-    if status == UNDECODABLE:
-        replay.undecodable(w, result)
-        return
+def feed(w: Any, status: int, result: Any) -> None:
+    """One strain_prior message of winch ``w``, at its place in the bag (an undecodable one
+    is counted by the replay before)."""
     w.pipeline.strain_gate.add(result, w.pipeline.last_stamp)
