@@ -14,10 +14,16 @@ later, auto-init is the node's drive-until-identified loop (no stall checks).
                                 [--fault winch3:offset=0.02] [--fault-at 20]
                                 [--no-strain-prior] [--no-length-prior]
                                 [--reset winch2:20] [--prior-error M]
+                                [--stiffness-online]
 
 ``--reset``: a winch forgets its length while the platform moves and identifies it again
 (with the other cables fixing the pose, the monitor offers its predicted length); the
 travel it needed and the error of its first length are reported.
+
+``--stiffness-online``: beside each winch's estimator a second one on the same samples that
+is given no strain prior (its strain is the events' alone: core/robot/stiffness.py) sends
+its strain once a second to ``RobotMonitor.add_strain``, which refines each cable's EA and
+predicts the strains with it; the EA found is reported against the true one.
 
 Prints one JSON object: per seed the demo's JSON (winches, platform, faults, false_flags),
 and a summary.
@@ -48,7 +54,8 @@ RADIUS_ERROR = [0.004, -0.003, 0.002, -0.005]
 
 
 def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=True,
-        init_velocity=4.0, init_timeout=40.0, max_travel=30.0, reset=None, prior_error=0.0):
+        init_velocity=4.0, init_timeout=40.0, max_travel=30.0, reset=None, prior_error=0.0,
+        stiffness_online=False):
     """``reset`` (winch, s of tracking): that winch's estimator forgets its length then
     and identifies it again while the platform moves; ``prior_error`` m is added to every
     length prior (a wrong prior on purpose)."""
@@ -68,6 +75,9 @@ def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=
     params = EstimatorParams(coiled_at_zero=62.0, path_length=16.0,
                              prior_track_sigma=0.01 if length_prior else 0.0)
     ests = [LengthEstimator(config, params) for _ in range(n)]
+    # the events' own strain (no strain prior) for the EA refined online
+    shadows = [LengthEstimator(config, params) for _ in range(n)] if stiffness_online else []
+    strain_sent = [-math.inf] * n
     monitor = RobotMonitor(robot)
     radius = float(config.drum.radius)
     dt = 1.0 / RATE
@@ -120,6 +130,14 @@ def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=
                 reidentified['travel_so_far'] += abs(sim.rho - before)
             out = est.on_encoder(sample.stamp, sample.angle)
             est.on_colours(sample.stamp, sample.rgb)
+            if shadows:
+                shadows[i].on_encoder(sample.stamp, sample.angle)
+                shadows[i].on_colours(sample.stamp, sample.rgb)
+                e, sigma = shadows[i].strain, shadows[i].strain_sigma
+                if phase == 'track' and e is not None and sigma \
+                        and sample.stamp - strain_sent[i] >= 1.0:
+                    strain_sent[i] = sample.stamp
+                    monitor.add_strain(i, sample.stamp, e, sigma)
             if out is not None:
                 if phase == 'init' and not init_done[i]:
                     init_done[i] = True
@@ -144,6 +162,15 @@ def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=
         if phase == 'track':
             truth_log.append((tt, lengths.copy()))
     result = summarize(robot, est_log, truth_log, log, fault, init_travel, order)
+    if stiffness_online:
+        ea = monitor.stiffness.stiffness
+        result['stiffness'] = [
+            {'name': name, 'configured_error': float(robot.stiffness[i] / plat.true_stiffness[i]
+                                                     - 1.0),
+             'refined_error': float(ea[i] / plat.true_stiffness[i] - 1.0),
+             'relative_sigma': float(monitor.stiffness.relative_sigma[i])}
+            for i, name in enumerate(robot.names)]
+        result['stiffness_counters'] = dict(monitor.stiffness.counters)
     if reset is not None:
         result['reidentified'] = {'winch': reset[0], 'at': reset[1],
                                   'travel': reidentified['travel'],
@@ -198,6 +225,10 @@ def summarize(robot, est_log, truth_log, log, fault, init_travel, order):
         if k >= len(truth_t):
             continue
         fk = K.forward(robot, truth_l[k], np.full(len(robot.cables), 1e-3), start=pose)
+        if not fk.determined:       # from the last true pose it may not converge: from home
+            fk = K.forward(robot, truth_l[k], np.full(len(robot.cables), 1e-3))
+            if not fk.determined:
+                continue
         pose = fk.pose
         position.append(np.linalg.norm(p - fk.pose.position))
         rotation.append(np.linalg.norm(K.rotation_vector(r @ fk.pose.orientation.T)))
@@ -235,6 +266,8 @@ def main():
     parser.add_argument('--reset', default=None, metavar='WINCH:S',
                         help='that winch forgets its length at S s of tracking')
     parser.add_argument('--prior-error', type=float, default=0.0, metavar='M')
+    parser.add_argument('--stiffness-online', action='store_true',
+                        help='refine each EA from the strain of the events alone')
     args = parser.parse_args()
     reset = None
     if args.reset:
@@ -244,7 +277,8 @@ def main():
     runs = {}
     for seed in [int(s) for s in args.seeds.split(',')]:
         runs[seed] = run(args.robot, seed, args.duration, fault, not args.no_strain_prior,
-                         not args.no_length_prior, reset=reset, prior_error=args.prior_error)
+                         not args.no_length_prior, reset=reset, prior_error=args.prior_error,
+                         stiffness_online=args.stiffness_online)
         print(f'seed {seed} done', file=sys.stderr)
     cable_max = [w['max'] for r in runs.values() for w in r['winches'] if w['max'] is not None]
     cable_rms = [w['rms'] for r in runs.values() for w in r['winches'] if w['rms'] is not None]
@@ -263,6 +297,11 @@ def main():
                'identified_last_mean_travel': [r['identified_last_mean_travel']
                                                for r in runs.values()],
                'reidentified': [r.get('reidentified') for r in runs.values()]}
+    if args.stiffness_online:
+        summary['stiffness_error_configured_max'] = max(
+            abs(c['configured_error']) for r in runs.values() for c in r['stiffness'])
+        summary['stiffness_error_refined'] = [
+            max(abs(c['refined_error']) for c in r['stiffness']) for r in runs.values()]
     print(json.dumps({'options': vars(args), 'summary': summary, 'runs': runs}, indent=1,
                      default=float))
 

@@ -3,7 +3,7 @@ import math
 
 from cable_vernier.config_file import load_robot
 from cable_vernier.core.errors import ConfigError
-from cable_vernier.core.kinematics import cable_lengths, Frame
+from cable_vernier.core.kinematics import cable_lengths, Frame, Trajectory
 from cable_vernier.core.robot import consistency, kinematics as K, statics
 from cable_vernier.core.robot.description import RobotDescription
 from hypothesis import given, settings, strategies as st
@@ -93,6 +93,19 @@ def test_covariance_matches_monte_carlo():
     assert np.allclose(corr(sample), corr(predicted), atol=0.08)
 
 
+def test_jacobian_is_the_derivative_of_the_lengths_along_pose_moved():
+    """The Jacobian, the step of the fit (Pose.moved: rotations about world axes, left of R)
+    and the covariance's frame agree: central differences of the lengths along moved."""
+    for truth in (pose8(6.0, 4.0, 3.5, 0.02, -0.03, 0.05), pose8(9.0, 6.0, 2.5, -0.2, 0.1, 0.3)):
+        numeric = np.zeros((8, 6))
+        for k in range(6):
+            d = np.zeros(6)
+            d[k] = 1e-6
+            numeric[:, k] = (K.lengths(CDPR8, truth.moved(d))
+                             - K.lengths(CDPR8, truth.moved(-d))) / 2e-6
+        assert np.allclose(K.jacobian(CDPR8, truth), numeric, atol=1e-7)
+
+
 def test_consistent_lengths_pass_at_about_the_false_alarm_rate():
     rng = np.random.default_rng(5)
     truth = pose8(7.0, 5.0, 3.0)
@@ -106,11 +119,13 @@ def test_consistent_lengths_pass_at_about_the_false_alarm_rate():
 def test_a_20mm_offset_is_named_only_when_the_geometry_tells_it_apart():
     """Two redundant cables are needed to name the winch, not enough: the 8 residual
     directions live in a plane, and cables whose directions are (nearly) parallel cannot be
-    told apart, and at some poses a cable is barely seen by the others. Never a wrong name;
-    named where no other cable explains the fault."""
-    named = undetermined = 0
+    told apart (on the symmetric crossed layout, cables in pairs). Never a wrong name;
+    named where no other cable explains the fault; detected nearly everywhere."""
+    named = undetermined = missed = 0
+    path = Trajectory.around(CDPR8.home, period=40.0)
     for k, position in enumerate([(5.0, 3.0, 2.0), (10.0, 7.0, 4.0), (8.0, 4.5, 3.2),
-                                  (4.0, 6.5, 3.5)]):
+                                  (4.0, 6.5, 3.5)]
+                                 + [tuple(path.position(t)) for t in range(0, 40, 5)]):
         truth = pose8(*position, 0.01, 0.0, -0.02)
         for winch in range(8):
             rng = np.random.default_rng(10 * k + winch)
@@ -119,6 +134,7 @@ def test_a_20mm_offset_is_named_only_when_the_geometry_tells_it_apart():
             result = consistency.test(K.forward(CDPR8, measured, np.full(8, 1e-3)),
                                       names=CDPR8.names)
             if result.consistent:        # a cable the others barely see at this pose
+                missed += 1
                 continue
             if result.suspect is None:
                 assert 'not determined' in result.message
@@ -128,7 +144,7 @@ def test_a_20mm_offset_is_named_only_when_the_geometry_tells_it_apart():
                 assert abs(result.offset - 0.020) < 0.005
                 assert CDPR8.names[winch] in result.message
                 named += 1
-    assert named >= 2 and undetermined >= 4 and named + undetermined >= 24
+    assert named >= 3 and undetermined >= 4 and missed <= 2
 
 
 @pytest.mark.parametrize('winch', range(6))

@@ -20,6 +20,7 @@ import numpy as np
 
 from cable_vernier.core.robot import consistency, kinematics, statics
 from cable_vernier.core.robot.description import RobotDescription
+from cable_vernier.core.robot.stiffness import StiffnessEstimator, StiffnessParams
 
 
 @dataclass
@@ -34,6 +35,7 @@ class MonitorParams:
     # m: strains only from a pose no cable misses by more: a suspended platform's tensions
     # change fast with its height, and lengths centimetres apart put it anywhere
     strain_residual: float = 0.02
+    stiffness: StiffnessParams = field(default_factory=StiffnessParams)
 
 
 @dataclass
@@ -70,6 +72,10 @@ class RobotMonitor:
         self.last: Solution | None = None
         self.strains: np.ndarray | None = None
         self.strain_sigmas: np.ndarray | None = None
+        # EA refined online from the strains measured at events (``add_strain``); the
+        # predicted strains use it. Configured strains e_c = T / EA_conf of the last pose:
+        self.stiffness = StiffnessEstimator(robot, self.params.stiffness)
+        self.configured_strains: np.ndarray | None = None
         self.counters = {'samples': 0, 'refused': 0, 'solves': 0, 'undetermined': 0,
                          'inconsistent': 0, 'flags': 0}
 
@@ -86,6 +92,15 @@ class RobotMonitor:
         b.sigmas.append(sigma)
         self.counters['samples'] += 1
         return self.solve()
+
+    def add_strain(self, winch: int, stamp: float, strain: float, sigma: float) -> bool:
+        """The strain winch ``winch``'s estimator measured at its events (from the events
+        alone: ``stiffness`` module doc), against the strain the statics gave at the
+        configured EA at the last pose: refines that cable's EA. True when used."""
+        if self.configured_strains is None:
+            return False
+        return self.stiffness.add(winch, stamp, float(self.configured_strains[winch]),
+                                  strain, sigma)
 
     def solve(self) -> Solution | None:
         newest = [b.stamps[-1] if b.stamps else -math.inf for b in self.buffers]
@@ -149,9 +164,14 @@ class RobotMonitor:
                 and float(np.max(np.abs(fk.residuals))) <= self.params.strain_residual \
                 and t - self.last_strain >= self.params.strain_period:
             self.last_strain = t
-            e = statics.strains(robot, fk.pose)
-            var = statics.strain_covariance(robot, fk.pose, fk.covariance) \
-                if e is not None else None
+            e_c = statics.strains(robot, fk.pose)
+            e = var = None
+            if e_c is not None:
+                self.configured_strains = e_c
+                ea = self.stiffness.stiffness
+                e = e_c * robot.stiffness / ea
+                var = statics.strain_covariance(robot, fk.pose, fk.covariance, stiffness=ea,
+                                                stiffness_sigma=self.stiffness.relative_sigma)
             if e is not None and var is not None:
                 self.strains, self.strain_sigmas = e, np.sqrt(var)
                 solution.strains, solution.strain_sigmas = self.strains, self.strain_sigmas

@@ -92,10 +92,12 @@ def strains(robot: RobotDescription, pose: Pose, stiffness: np.ndarray | None = 
 
 
 def strain_covariance(robot: RobotDescription, pose: Pose, covariance: np.ndarray,
-                      step: float = 1e-5) -> np.ndarray | None:
+                      step: float = 1e-5, stiffness: np.ndarray | None = None,
+                      stiffness_sigma: np.ndarray | None = None) -> np.ndarray | None:
     """The strains' variances (m,): the pose's covariance carried through by central
-    differences, plus each EA's relative uncertainty (stiffness_sigma)."""
-    e0 = strains(robot, pose)
+    differences, plus each EA's relative uncertainty (``stiffness_sigma``, default the
+    description's; ``stiffness`` as in ``strains``)."""
+    e0 = strains(robot, pose, stiffness)
     if e0 is None:
         return None
     dof = covariance.shape[0]
@@ -103,9 +105,11 @@ def strain_covariance(robot: RobotDescription, pose: Pose, covariance: np.ndarra
     for k in range(dof):
         delta = np.zeros(dof)
         delta[k] = step
-        plus, minus = strains(robot, pose.moved(delta)), strains(robot, pose.moved(-delta))
+        plus = strains(robot, pose.moved(delta), stiffness)
+        minus = strains(robot, pose.moved(-delta), stiffness)
         if plus is None or minus is None:
             return None
         d[:, k] = (plus - minus) / (2 * step)
-    sigma_ea = np.array([c.stiffness_sigma for c in robot.cables])
+    sigma_ea = np.array([c.stiffness_sigma for c in robot.cables]) \
+        if stiffness_sigma is None else np.asarray(stiffness_sigma, dtype=float)
     return np.einsum('ij,jk,ik->i', d, covariance, d) + (e0 * sigma_ea) ** 2
