@@ -55,7 +55,7 @@ RADIUS_ERROR = [0.004, -0.003, 0.002, -0.005]
 
 def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=True,
         init_velocity=4.0, init_timeout=40.0, max_travel=30.0, reset=None, prior_error=0.0,
-        stiffness_online=False):
+        stiffness_online=False, stiffness_error=None):
     """``reset`` (winch, s of tracking): that winch's estimator forgets its length then
     and identifies it again while the platform moves; ``prior_error`` m is added to every
     length prior (a wrong prior on purpose)."""
@@ -65,7 +65,8 @@ def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=
     exits, attach = robot.exits, robot.attachments
     path = Trajectory.around(robot.home, period=40.0)
     start = path.lengths(0.0, exits, attach)
-    plat = PlatformSimulation(robot, [STIFFNESS_ERROR[i % 8] for i in range(n)])
+    plat = PlatformSimulation(robot, [STIFFNESS_ERROR[i % 8] if stiffness_error is None
+                                      else stiffness_error * (-1) ** i for i in range(n)])
     e0 = plat.update(K.Pose(path.position(0.0)))
     sims = [WinchSimulator(config, SimScenario.from_mapping({
         'initial_length': float(round(start[i], 4)), 'rate': RATE,
@@ -190,7 +191,7 @@ def handle(solution, monitor, ests, last_angle, robot, strain_prior, length_prio
             log['named'].append((tt, robot.names[watch.named]))
         if solution.fk.determined:
             log['poses'].append((tt, solution.fk.pose.position, solution.fk.pose.orientation,
-                                 solution.test.normalized))
+                                 solution.test.normalized, solution.fk.covariance))
     if strain_prior and solution.strains is not None:
         for i, est in enumerate(ests):
             est.set_strain_prior(solution.stamp, solution.strains[i], solution.strain_sigmas[i])
@@ -217,8 +218,9 @@ def summarize(robot, est_log, truth_log, log, fault, init_travel, order):
     truth_t = np.array([tt for tt, _ in truth_log])
     truth_l = np.array([lengths for _, lengths in truth_log])
     position, rotation, worst = [], [], 0.0
+    bound_p, bound_r = [], []       # the fit's covariance: the Cramer-Rao bound at the sigmas
     pose = None
-    for tt, p, r, normalized in log['poses']:
+    for tt, p, r, normalized, covariance in log['poses']:
         if tt < BLEND or (fault is not None and tt >= fault.at):
             continue
         k = int(np.searchsorted(truth_t, tt - 1e-9))
@@ -233,12 +235,16 @@ def summarize(robot, est_log, truth_log, log, fault, init_travel, order):
         position.append(np.linalg.norm(p - fk.pose.position))
         rotation.append(np.linalg.norm(K.rotation_vector(r @ fk.pose.orientation.T)))
         worst = max([worst] + [abs(v) for v in normalized.values()])
+        bound_p.append(np.trace(covariance[:3, :3]))
+        bound_r.append(np.trace(covariance[3:, 3:]) if len(covariance) > 3 else 0.0)
     position, rotation = np.array(position), np.array(rotation)
     platform = {'position_rms': float(np.sqrt(np.mean(position ** 2))) if position.size
                 else None,
                 'position_max': float(position.max()) if position.size else None,
                 'orientation_rms': float(np.sqrt(np.mean(rotation ** 2))) if rotation.size
-                else None, 'worst_normalized_residual': worst}
+                else None, 'worst_normalized_residual': worst,
+                'position_rms_bound': float(np.sqrt(np.mean(bound_p))) if bound_p else None,
+                'orientation_rms_bound': float(np.sqrt(np.mean(bound_r))) if bound_r else None}
     raised = [tt for tt in log['raised'] if tt >= BLEND]
     faults = []
     if fault is not None:
@@ -266,6 +272,9 @@ def main():
     parser.add_argument('--reset', default=None, metavar='WINCH:S',
                         help='that winch forgets its length at S s of tracking')
     parser.add_argument('--prior-error', type=float, default=0.0, metavar='M')
+    parser.add_argument('--stiffness-error', type=float, default=None, metavar='E',
+                        help='true EA = configured (1 +E), (1 -E), ... alternately, instead '
+                        'of the demo\'s errors')
     parser.add_argument('--stiffness-online', action='store_true',
                         help='refine each EA from the strain of the events alone')
     args = parser.parse_args()
@@ -278,7 +287,8 @@ def main():
     for seed in [int(s) for s in args.seeds.split(',')]:
         runs[seed] = run(args.robot, seed, args.duration, fault, not args.no_strain_prior,
                          not args.no_length_prior, reset=reset, prior_error=args.prior_error,
-                         stiffness_online=args.stiffness_online)
+                         stiffness_online=args.stiffness_online,
+                         stiffness_error=args.stiffness_error)
         print(f'seed {seed} done', file=sys.stderr)
     cable_max = [w['max'] for r in runs.values() for w in r['winches'] if w['max'] is not None]
     cable_rms = [w['rms'] for r in runs.values() for w in r['winches'] if w['rms'] is not None]
@@ -291,6 +301,10 @@ def main():
                'cable_rms_after_blend_max': max(after_rms) if after_rms else None,
                'position_rms': [r['platform']['position_rms'] for r in runs.values()],
                'orientation_rms': [r['platform']['orientation_rms'] for r in runs.values()],
+               'position_rms_bound': [r['platform']['position_rms_bound']
+                                      for r in runs.values()],
+               'orientation_rms_bound': [r['platform']['orientation_rms_bound']
+                                         for r in runs.values()],
                'false_flags': sum(r['false_flags'] for r in runs.values()),
                'flagged_at': [f['flagged_at'] for r in runs.values() for f in r['faults']],
                'named': [f['named'] for r in runs.values() for f in r['faults']],
