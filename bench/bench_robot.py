@@ -49,6 +49,7 @@ from cable_vernier.core.simulator import SimScenario, WinchSimulator  # noqa: E4
 
 RATE = 100.0
 BLEND = 6.0
+TRUTH_FIT = 0.002     # m: true lengths fitted this well are those of one platform
 GAIN = 2.0
 RADIUS_ERROR = [0.004, -0.003, 0.002, -0.005]
 
@@ -217,21 +218,29 @@ def summarize(robot, est_log, truth_log, log, fault, init_travel, order):
                         'samples': int(errors.size)})
     truth_t = np.array([tt for tt, _ in truth_log])
     truth_l = np.array([lengths for _, lengths in truth_log])
-    position, rotation, worst = [], [], 0.0
-    bound_p, bound_r = [], []       # the fit's covariance: the Cramer-Rao bound at the sigmas
-    pose = None
+    # The true cables are those of one platform only once the blend has brought every one
+    # to the path (a cable auto-init drove far may still be metres off at its end): the
+    # platform and the flags are judged from 1 s (the flag's release) after the last pose
+    # whose true lengths the forward kinematics cannot fit within TRUTH_FIT.
+    truths, pose = [], None
     for tt, p, r, normalized, covariance in log['poses']:
-        if tt < BLEND or (fault is not None and tt >= fault.at):
-            continue
         k = int(np.searchsorted(truth_t, tt - 1e-9))
-        if k >= len(truth_t):
+        if tt < BLEND or k >= len(truth_t):
             continue
         fk = K.forward(robot, truth_l[k], np.full(len(robot.cables), 1e-3), start=pose)
-        if not fk.determined:       # from the last true pose it may not converge: from home
-            fk = K.forward(robot, truth_l[k], np.full(len(robot.cables), 1e-3))
-            if not fk.determined:
-                continue
-        pose = fk.pose
+        if not fk.determined or float(np.max(np.abs(fk.residuals))) > TRUTH_FIT:
+            again = K.forward(robot, truth_l[k], np.full(len(robot.cables), 1e-3))
+            fk = again if again.determined else fk
+        fits = fk.determined and float(np.max(np.abs(fk.residuals))) <= TRUTH_FIT
+        pose = fk.pose if fk.determined else pose
+        truths.append((tt, fk if fits else None, p, r, normalized, covariance))
+    misfits = [tt for tt, fk, *_ in truths if fk is None]
+    judged_from = BLEND if not misfits else misfits[-1] + 1.0
+    position, rotation, worst = [], [], 0.0
+    bound_p, bound_r = [], []       # the fit's covariance: the Cramer-Rao bound at the sigmas
+    for tt, fk, p, r, normalized, covariance in truths:
+        if tt < judged_from or (fault is not None and tt >= fault.at):
+            continue
         position.append(np.linalg.norm(p - fk.pose.position))
         rotation.append(np.linalg.norm(K.rotation_vector(r @ fk.pose.orientation.T)))
         worst = max([worst] + [abs(v) for v in normalized.values()])
@@ -244,8 +253,9 @@ def summarize(robot, est_log, truth_log, log, fault, init_travel, order):
                 'orientation_rms': float(np.sqrt(np.mean(rotation ** 2))) if rotation.size
                 else None, 'worst_normalized_residual': worst,
                 'position_rms_bound': float(np.sqrt(np.mean(bound_p))) if bound_p else None,
-                'orientation_rms_bound': float(np.sqrt(np.mean(bound_r))) if bound_r else None}
-    raised = [tt for tt in log['raised'] if tt >= BLEND]
+                'orientation_rms_bound': float(np.sqrt(np.mean(bound_r))) if bound_r else None,
+                'judged_from': judged_from}
+    raised = [tt for tt in log['raised'] if tt >= judged_from]
     faults = []
     if fault is not None:
         after = [tt for tt in raised if tt >= fault.at]
