@@ -253,7 +253,8 @@ def summarize(robot, est_log, truth_log, log, fault, init_travel, order):
                 'orientation_rms': float(np.sqrt(np.mean(rotation ** 2))) if rotation.size
                 else None, 'worst_normalized_residual': worst,
                 'position_rms_bound': float(np.sqrt(np.mean(bound_p))) if bound_p else None,
-                'orientation_rms_bound': float(np.sqrt(np.mean(bound_r))) if bound_r else None,
+                'orientation_rms_bound': float(np.sqrt(np.mean(bound_r)))
+                if bound_r and robot.dof == 6 else None,
                 'judged_from': judged_from}
     raised = [tt for tt in log['raised'] if tt >= judged_from]
     faults = []
