@@ -14,10 +14,16 @@ later, auto-init is the node's drive-until-identified loop (no stall checks).
                                 [--fault winch3:offset=0.02] [--fault-at 20]
                                 [--no-strain-prior] [--no-length-prior]
                                 [--reset winch2:20] [--prior-error M]
+                                [--stiffness-online]
 
 ``--reset``: a winch forgets its length while the platform moves and identifies it again
 (with the other cables fixing the pose, the monitor offers its predicted length); the
 travel it needed and the error of its first length are reported.
+
+``--stiffness-online``: beside each winch's estimator a second one on the same samples that
+is given no strain prior (its strain is the events' alone: core/robot/stiffness.py) sends
+its strain once a second to ``RobotMonitor.add_strain``, which refines each cable's EA and
+predicts the strains with it; the EA found is reported against the true one.
 
 Prints one JSON object: per seed the demo's JSON (winches, platform, faults, false_flags),
 and a summary.
@@ -43,12 +49,14 @@ from cable_vernier.core.simulator import SimScenario, WinchSimulator  # noqa: E4
 
 RATE = 100.0
 BLEND = 6.0
+TRUTH_FIT = 0.002     # m: true lengths fitted this well are those of one platform
 GAIN = 2.0
 RADIUS_ERROR = [0.004, -0.003, 0.002, -0.005]
 
 
 def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=True,
-        init_velocity=4.0, init_timeout=40.0, max_travel=30.0, reset=None, prior_error=0.0):
+        init_velocity=4.0, init_timeout=40.0, max_travel=30.0, reset=None, prior_error=0.0,
+        stiffness_online=False, stiffness_error=None):
     """``reset`` (winch, s of tracking): that winch's estimator forgets its length then
     and identifies it again while the platform moves; ``prior_error`` m is added to every
     length prior (a wrong prior on purpose)."""
@@ -58,7 +66,8 @@ def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=
     exits, attach = robot.exits, robot.attachments
     path = Trajectory.around(robot.home, period=40.0)
     start = path.lengths(0.0, exits, attach)
-    plat = PlatformSimulation(robot, [STIFFNESS_ERROR[i % 8] for i in range(n)])
+    plat = PlatformSimulation(robot, [STIFFNESS_ERROR[i % 8] if stiffness_error is None
+                                      else stiffness_error * (-1) ** i for i in range(n)])
     e0 = plat.update(K.Pose(path.position(0.0)))
     sims = [WinchSimulator(config, SimScenario.from_mapping({
         'initial_length': float(round(start[i], 4)), 'rate': RATE,
@@ -68,6 +77,9 @@ def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=
     params = EstimatorParams(coiled_at_zero=62.0, path_length=16.0,
                              prior_track_sigma=0.01 if length_prior else 0.0)
     ests = [LengthEstimator(config, params) for _ in range(n)]
+    # the events' own strain (no strain prior) for the EA refined online
+    shadows = [LengthEstimator(config, params) for _ in range(n)] if stiffness_online else []
+    strain_sent = [-math.inf] * n
     monitor = RobotMonitor(robot)
     radius = float(config.drum.radius)
     dt = 1.0 / RATE
@@ -120,6 +132,14 @@ def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=
                 reidentified['travel_so_far'] += abs(sim.rho - before)
             out = est.on_encoder(sample.stamp, sample.angle)
             est.on_colours(sample.stamp, sample.rgb)
+            if shadows:
+                shadows[i].on_encoder(sample.stamp, sample.angle)
+                shadows[i].on_colours(sample.stamp, sample.rgb)
+                e, sigma = shadows[i].strain, shadows[i].strain_sigma
+                if phase == 'track' and e is not None and sigma \
+                        and sample.stamp - strain_sent[i] >= 1.0:
+                    strain_sent[i] = sample.stamp
+                    monitor.add_strain(i, sample.stamp, e, sigma)
             if out is not None:
                 if phase == 'init' and not init_done[i]:
                     init_done[i] = True
@@ -144,6 +164,15 @@ def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=
         if phase == 'track':
             truth_log.append((tt, lengths.copy()))
     result = summarize(robot, est_log, truth_log, log, fault, init_travel, order)
+    if stiffness_online:
+        ea = monitor.stiffness.stiffness
+        result['stiffness'] = [
+            {'name': name, 'configured_error': float(robot.stiffness[i] / plat.true_stiffness[i]
+                                                     - 1.0),
+             'refined_error': float(ea[i] / plat.true_stiffness[i] - 1.0),
+             'relative_sigma': float(monitor.stiffness.relative_sigma[i])}
+            for i, name in enumerate(robot.names)]
+        result['stiffness_counters'] = dict(monitor.stiffness.counters)
     if reset is not None:
         result['reidentified'] = {'winch': reset[0], 'at': reset[1],
                                   'travel': reidentified['travel'],
@@ -163,7 +192,7 @@ def handle(solution, monitor, ests, last_angle, robot, strain_prior, length_prio
             log['named'].append((tt, robot.names[watch.named]))
         if solution.fk.determined:
             log['poses'].append((tt, solution.fk.pose.position, solution.fk.pose.orientation,
-                                 solution.test.normalized))
+                                 solution.test.normalized, solution.fk.covariance))
     if strain_prior and solution.strains is not None:
         for i, est in enumerate(ests):
             est.set_strain_prior(solution.stamp, solution.strains[i], solution.strain_sigmas[i])
@@ -189,26 +218,45 @@ def summarize(robot, est_log, truth_log, log, fault, init_travel, order):
                         'samples': int(errors.size)})
     truth_t = np.array([tt for tt, _ in truth_log])
     truth_l = np.array([lengths for _, lengths in truth_log])
-    position, rotation, worst = [], [], 0.0
-    pose = None
-    for tt, p, r, normalized in log['poses']:
-        if tt < BLEND or (fault is not None and tt >= fault.at):
-            continue
+    # The true cables are those of one platform only once the blend has brought every one
+    # to the path (a cable auto-init drove far may still be metres off at its end): the
+    # platform and the flags are judged from 1 s (the flag's release) after the last pose
+    # whose true lengths the forward kinematics cannot fit within TRUTH_FIT.
+    truths, pose = [], None
+    for tt, p, r, normalized, covariance in log['poses']:
         k = int(np.searchsorted(truth_t, tt - 1e-9))
-        if k >= len(truth_t):
+        if tt < BLEND or k >= len(truth_t):
             continue
         fk = K.forward(robot, truth_l[k], np.full(len(robot.cables), 1e-3), start=pose)
-        pose = fk.pose
+        if not fk.determined or float(np.max(np.abs(fk.residuals))) > TRUTH_FIT:
+            again = K.forward(robot, truth_l[k], np.full(len(robot.cables), 1e-3))
+            fk = again if again.determined else fk
+        fits = fk.determined and float(np.max(np.abs(fk.residuals))) <= TRUTH_FIT
+        pose = fk.pose if fk.determined else pose
+        truths.append((tt, fk if fits else None, p, r, normalized, covariance))
+    misfits = [tt for tt, fk, *_ in truths if fk is None]
+    judged_from = BLEND if not misfits else misfits[-1] + 1.0
+    position, rotation, worst = [], [], 0.0
+    bound_p, bound_r = [], []       # the fit's covariance: the Cramer-Rao bound at the sigmas
+    for tt, fk, p, r, normalized, covariance in truths:
+        if tt < judged_from or (fault is not None and tt >= fault.at):
+            continue
         position.append(np.linalg.norm(p - fk.pose.position))
         rotation.append(np.linalg.norm(K.rotation_vector(r @ fk.pose.orientation.T)))
         worst = max([worst] + [abs(v) for v in normalized.values()])
+        bound_p.append(np.trace(covariance[:3, :3]))
+        bound_r.append(np.trace(covariance[3:, 3:]) if len(covariance) > 3 else 0.0)
     position, rotation = np.array(position), np.array(rotation)
     platform = {'position_rms': float(np.sqrt(np.mean(position ** 2))) if position.size
                 else None,
                 'position_max': float(position.max()) if position.size else None,
                 'orientation_rms': float(np.sqrt(np.mean(rotation ** 2))) if rotation.size
-                else None, 'worst_normalized_residual': worst}
-    raised = [tt for tt in log['raised'] if tt >= BLEND]
+                else None, 'worst_normalized_residual': worst,
+                'position_rms_bound': float(np.sqrt(np.mean(bound_p))) if bound_p else None,
+                'orientation_rms_bound': float(np.sqrt(np.mean(bound_r)))
+                if bound_r and robot.dof == 6 else None,
+                'judged_from': judged_from}
+    raised = [tt for tt in log['raised'] if tt >= judged_from]
     faults = []
     if fault is not None:
         after = [tt for tt in raised if tt >= fault.at]
@@ -235,6 +283,11 @@ def main():
     parser.add_argument('--reset', default=None, metavar='WINCH:S',
                         help='that winch forgets its length at S s of tracking')
     parser.add_argument('--prior-error', type=float, default=0.0, metavar='M')
+    parser.add_argument('--stiffness-error', type=float, default=None, metavar='E',
+                        help='true EA = configured (1 +E), (1 -E), ... alternately, instead '
+                        'of the demo\'s errors')
+    parser.add_argument('--stiffness-online', action='store_true',
+                        help='refine each EA from the strain of the events alone')
     args = parser.parse_args()
     reset = None
     if args.reset:
@@ -244,7 +297,9 @@ def main():
     runs = {}
     for seed in [int(s) for s in args.seeds.split(',')]:
         runs[seed] = run(args.robot, seed, args.duration, fault, not args.no_strain_prior,
-                         not args.no_length_prior, reset=reset, prior_error=args.prior_error)
+                         not args.no_length_prior, reset=reset, prior_error=args.prior_error,
+                         stiffness_online=args.stiffness_online,
+                         stiffness_error=args.stiffness_error)
         print(f'seed {seed} done', file=sys.stderr)
     cable_max = [w['max'] for r in runs.values() for w in r['winches'] if w['max'] is not None]
     cable_rms = [w['rms'] for r in runs.values() for w in r['winches'] if w['rms'] is not None]
@@ -257,12 +312,21 @@ def main():
                'cable_rms_after_blend_max': max(after_rms) if after_rms else None,
                'position_rms': [r['platform']['position_rms'] for r in runs.values()],
                'orientation_rms': [r['platform']['orientation_rms'] for r in runs.values()],
+               'position_rms_bound': [r['platform']['position_rms_bound']
+                                      for r in runs.values()],
+               'orientation_rms_bound': [r['platform']['orientation_rms_bound']
+                                         for r in runs.values()],
                'false_flags': sum(r['false_flags'] for r in runs.values()),
                'flagged_at': [f['flagged_at'] for r in runs.values() for f in r['faults']],
                'named': [f['named'] for r in runs.values() for f in r['faults']],
                'identified_last_mean_travel': [r['identified_last_mean_travel']
                                                for r in runs.values()],
                'reidentified': [r.get('reidentified') for r in runs.values()]}
+    if args.stiffness_online:
+        summary['stiffness_error_configured_max'] = max(
+            abs(c['configured_error']) for r in runs.values() for c in r['stiffness'])
+        summary['stiffness_error_refined'] = [
+            max(abs(c['refined_error']) for c in r['stiffness']) for r in runs.values()]
     print(json.dumps({'options': vars(args), 'summary': summary, 'runs': runs}, indent=1,
                      default=float))
 
