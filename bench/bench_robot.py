@@ -32,7 +32,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'
 
 import numpy as np  # noqa: E402
 
-from cable_vernier.app.demo import cable_speed, parse_fault, STIFFNESS_ERROR  # noqa: E402
+from cable_vernier.app.demo import (cable_speed, DemoOptions, nominal_strains,  # noqa: E402
+                                    parse_fault, STIFFNESS_ERROR)
 from cable_vernier.config_file import load_config, load_robot  # noqa: E402
 from cable_vernier.core.estimator import EstimatorParams, LengthEstimator  # noqa: E402
 from cable_vernier.core.kinematics import Trajectory  # noqa: E402
@@ -48,7 +49,8 @@ RADIUS_ERROR = [0.004, -0.003, 0.002, -0.005]
 
 
 def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=True,
-        init_velocity=4.0, init_timeout=40.0, max_travel=30.0, reset=None, prior_error=0.0):
+        init_velocity=4.0, init_timeout=40.0, max_travel=30.0, reset=None, prior_error=0.0,
+        nominal_sigma=DemoOptions.nominal_strain_sigma):
     """``reset`` (winch, s of tracking): that winch's estimator forgets its length then
     and identifies it again while the platform moves; ``prior_error`` m is added to every
     length prior (a wrong prior on purpose)."""
@@ -65,9 +67,11 @@ def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=
         'drum': {'radius_error': RADIUS_ERROR[i % 4]},
         'sensors': {'miss': 0.02, 'jitter': 0.002}, 'strain': {'static': float(e0[i])}},
         config), seed=seed + i + 1) for i in range(n)]
-    params = EstimatorParams(coiled_at_zero=62.0, path_length=16.0,
-                             prior_track_sigma=0.01 if length_prior else 0.0)
-    ests = [LengthEstimator(config, params) for _ in range(n)]
+    nominal = nominal_strains(robot, K.Pose(path.position(0.0)),
+                              nominal_sigma if strain_prior else 0.0)
+    ests = [LengthEstimator(config, EstimatorParams(
+        coiled_at_zero=62.0, path_length=16.0, prior_track_sigma=0.01 if length_prior else 0.0,
+        strain_nominal=nominal[i][0], strain_nominal_sigma=nominal[i][1])) for i in range(n)]
     monitor = RobotMonitor(robot)
     radius = float(config.drum.radius)
     dt = 1.0 / RATE

@@ -47,6 +47,18 @@ def test_matching_interpolates_at_the_common_stamp_and_the_pose_follows_the_path
     assert 40 <= len(strains) <= 60 and all(np.all(e > 0) for e in strains)
 
 
+def test_no_strain_from_lengths_that_disagree():
+    """A 15 mm offset on one cable: residuals within strain_residual but of many sigmas
+    (the test fails) are no rigid platform's, and its statics not the cables' tensions."""
+    solutions = feed(RobotMonitor(CDPR4), 4.0, fault=lambda t, i: 0.015 if i == 2 else 0.0)
+    near = [s for s in solutions if s.fk.determined and not s.test.consistent
+            and np.max(np.abs(s.fk.residuals)) <= MonitorParams().strain_residual]
+    assert len(near) > 100
+    assert all(s.strains is None for s in near)
+    assert all(s.test.consistent for s in solutions if s.strains is not None)
+    assert any(s.strains is not None for s in feed(RobotMonitor(CDPR4), 2.0))
+
+
 def test_a_winch_without_recent_lengths_is_left_out():
     monitor = RobotMonitor(CDPR4, MonitorParams(max_age=0.2))
     feed(monitor, 1.0)

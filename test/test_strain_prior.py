@@ -58,3 +58,48 @@ def test_prior_series_interpolates_holds_and_refuses():
     assert prior.at(1.5) == pytest.approx(2e-4) and prior.at(9.0) == 3e-4
     assert prior.stretch(1.0, 20.0) == 0.0             # the reference starts here
     assert prior.stretch(2.0, 20.0) == pytest.approx(2e-4 * 30.0)
+
+
+def test_nominal_strain_stands_for_the_prediction_until_one_comes():
+    prior = StrainPrior(path_length=10.0, nominal=2e-4, nominal_sigma=4e-5)
+    assert prior.active and prior.at(5.0) == 2e-4 and prior.sigma == 4e-5
+    assert prior.stretch(1.0, 20.0) == 0.0 and prior.stretch(3.0, 20.0) == 0.0
+    # the first prediction is a better value of the same strain, not a stretch
+    assert prior.add(4.0, 3e-4, 1e-5)
+    assert prior.stretch(4.5, 20.0) == 0.0
+    assert prior.add(5.0, 3.5e-4, 1e-5)                # its changes are
+    assert prior.stretch(5.0, 20.0) == pytest.approx(0.5e-4 * 30.0)
+    assert not StrainPrior(path_length=10.0, nominal=2e-4).active     # sigma 0: off
+
+
+def identified_errors(nominal: float | None, seed: int = 3):
+    """A cable under a static strain of 4e-4, identified by the estimator; the published
+    length's errors, with ``nominal`` (sigma 20 %) as estimator.strain_nominal or none."""
+    from cable_vernier.core.estimator import EstimatorParams
+    sc = SimScenario.from_mapping({
+        'initial_length': 20.0, 'rate': 100.0,
+        'drum': {'coiled_at_zero': 62.0, 'path_length': 16.0, 'radius_error': 0.004},
+        'sensors': {'jitter': 0.002}, 'strain': {'static': 0.0004},
+        'trajectory': [{'length': 30.0, 'speed': 0.4}, {'length': 22.0, 'speed': 0.4}]},
+        CONFIG)
+    extra = {} if nominal is None else {'strain_nominal': nominal,
+                                        'strain_nominal_sigma': 0.2 * nominal}
+    est = LengthEstimator(CONFIG, EstimatorParams(coiled_at_zero=62.0, path_length=16.0,
+                                                  **extra))
+    errors = []
+    for s in WinchSimulator(CONFIG, sc, seed=seed).run():
+        sample = est.on_encoder(s.stamp, s.angle)
+        est.on_colours(s.stamp, s.rgb)
+        if sample is not None:
+            errors.append(sample.length - s.true_length)
+    return np.abs(np.array(errors))
+
+
+def test_a_nominal_strain_keeps_a_static_strain_out_of_the_first_lengths():
+    """Before any prediction the strain-free model takes the strain's e L for the length
+    (L from mark to mark); the strain track seeded from the nominal does not."""
+    without = identified_errors(None)
+    nominal = identified_errors(0.00044)     # 10 % off
+    print('max without, with a nominal 10 % off:', without.max(), nominal.max())
+    assert without.size and nominal.size
+    assert nominal.max() < 0.7 * without.max()

@@ -34,7 +34,7 @@ from cable_vernier.app.can_path import create_nodes_via_can
 from cable_vernier.config_file import load_robot
 from cable_vernier.core.errors import ConfigError
 from cable_vernier.core.kinematics import Trajectory
-from cable_vernier.core.robot import kinematics
+from cable_vernier.core.robot import kinematics, statics
 from cable_vernier.core.robot.description import RobotDescription
 from cable_vernier.core.robot.simulation import PlatformSimulation
 from cable_vernier.ros.monitor_node import MonitorNode
@@ -100,6 +100,11 @@ class DemoOptions:
     #                                 devices); 'canopen': CiA 406 encoders, CiA 402 drives
     robot: str = 'cdpr4'            # robot description (config/robots/)
     strain_prior: bool = True       # the estimators follow the monitor's predicted strain
+    # Until the monitor predicts it, each estimator takes the statics of the platform where
+    # the controller parks it (configured EA) as the strain, with this relative sigma: the
+    # EA's 10 % (stiffness_sigma) and the load changing by some 10 % while the path starts
+    # (an assumption, not measured on the simulator); 0: off.
+    nominal_strain_sigma: float = 0.2
     length_prior: bool = True       # the monitor offers predicted lengths to identification
     fault: Fault | None = None
 
@@ -272,8 +277,20 @@ class FaultRelay(Node):
         self.pub.publish(msg)
 
 
+def nominal_strains(robot: RobotDescription, pose: kinematics.Pose,
+                    relative_sigma: float) -> list[tuple[float, float]]:
+    """Each cable's strain T / EA under the statics of the platform at ``pose`` with the
+    configured stiffness, and its sigma: what an integrator knows of the load before the
+    monitor has a pose (``estimator.strain_nominal``); (0, 0), off, outside the
+    wrench-feasible workspace."""
+    e = statics.strains(robot, pose)
+    if e is None or relative_sigma <= 0.0:
+        return [(0.0, 0.0)] * len(robot.cables)
+    return [(float(v), relative_sigma * abs(float(v))) for v in e]
+
+
 def demo_spec(options: DemoOptions, lengths: np.ndarray, names: list[str],
-              strains: np.ndarray) -> BringupSpec:
+              strains: np.ndarray, nominal: list[tuple[float, float]]) -> BringupSpec:
     winches = []
     for i, name in enumerate(names):
         winches.append(WinchSpec(
@@ -289,7 +306,9 @@ def demo_spec(options: DemoOptions, lengths: np.ndarray, names: list[str],
                        'estimator.coiled_at_zero': 62.0, 'estimator.path_length': 16.0,
                        # the monitor's length priors (sigma of millimetres) start tracking,
                        # published once the events confirm them (doc/robot.md)
-                       'estimator.prior_track_sigma': 0.01 if options.length_prior else 0.0},
+                       'estimator.prior_track_sigma': 0.01 if options.length_prior else 0.0,
+                       'estimator.strain_nominal': nominal[i][0],
+                       'estimator.strain_nominal_sigma': nominal[i][1]},
             sim={'cable_name': f'cable{i + 1}', 'rate': options.rate,
                  'sim.initial_length': float(round(lengths[i], 4)),
                  'sim.seed': options.seed + i + 1,
@@ -405,7 +424,9 @@ def run_demo(options: DemoOptions, progress: Progress | None = None) -> dict[str
         kinematics.Pose(trajectory.position(0.0)))
     if start_strains is None:
         start_strains = np.zeros(n)
-    spec = demo_spec(options, start_lengths, robot.names, start_strains)
+    nominal = nominal_strains(robot, kinematics.Pose(trajectory.position(0.0)),
+                              options.nominal_strain_sigma if options.strain_prior else 0.0)
+    spec = demo_spec(options, start_lengths, robot.names, start_strains, nominal)
     records = [WinchRecord(w.name, anchors[i], attachments[i]) for i, w in
                enumerate(spec.winches)]
     total = options.init_timeout + options.duration

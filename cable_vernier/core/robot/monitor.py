@@ -144,8 +144,11 @@ class RobotMonitor:
         self.counters['flags'] += raised
         solution = Solution(t, fk, test, lengths, sigmas, raised)
         # Strains only from a pose every cable is near: lengths far apart (a wrong mark, or
-        # cables moved one by one) put the platform anywhere, and its statics with it.
-        if fk.determined and fk.redundancy > 0 \
+        # cables moved one by one) put the platform anywhere, and its statics with it; and
+        # only from lengths that agree within their sigmas (the test passed): residuals of
+        # centimetres are no rigid platform's (after auto-init they fitted one 9 m above the
+        # platform, its strains five times the cables').
+        if fk.determined and fk.redundancy > 0 and test.consistent \
                 and float(np.max(np.abs(fk.residuals))) <= self.params.strain_residual \
                 and t - self.last_strain >= self.params.strain_period:
             self.last_strain = t

@@ -99,7 +99,8 @@ class LengthEstimator(Readout):
         self.calibration = Calibration(self.sensors, self.marks, p.sensor_offset_sigma,
                                        p.mark_error_sigma, p.event_sigma, p.calibration_travel,
                                        [self.index.lever(m) for m in range(1, self.marks + 1)])
-        self.strain_prior = StrainPrior(self.path_length)
+        self.strain_prior = StrainPrior(self.path_length, nominal=p.strain_nominal,
+                                        nominal_sigma=p.strain_nominal_sigma)
         self.reset()
 
     # Public API --------------------------------------------------------------------------
@@ -494,6 +495,9 @@ class LengthEstimator(Readout):
         if evidence.left and evidence.fitted() and not self._strain_unsettled(theta, t):
             self._transition(EstimatorState.TRACKING, f'{evidence.reason}, confirmed by '
                              f'{self.params.confirm_events} events', t)
+            if self.strain_prior.seeded and self._active is not self._tracks[1]:
+                # (seeded while confirming: the first published length is the strain one's)
+                self._switch(self._tracks[1], t, 'strain predicted by the robot')
             # Expected events count from here: those passed while confirming were not
             # checked (counted all at once, a long confirmation made healthy sensors dead).
             self.health.place(self._active.predict(theta), self._active.e)

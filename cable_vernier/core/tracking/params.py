@@ -104,6 +104,13 @@ class EstimatorParams:
     strain_max: float = _p(0.02, '', 'largest strain that may take over the confirmation '
                            'of an identified length from the strain-free model')
     strain_noise: float = _p(1e-10, '1/s', 'random walk of the strain per s')
+    # The strain T/EA at the load the cable is configured for (the statics of the parked
+    # platform, say): the strain track starts there until a prediction comes
+    # (strain_prior.py); its sigma 0 turns it off.
+    strain_nominal: float = _p(0.0, '', 'nominal strain T/EA of the cable, used as the '
+                               'predicted strain until one comes', -0.1, 0.1)
+    strain_nominal_sigma: float = _p(0.0, '', 'standard deviation of strain_nominal; 0: '
+                                     'no nominal strain', 0.0, 0.1)
     lost_after: int = _int(4, 'consecutive rejected events (from 2 sensors or more) that '
                            'make the length lost')
     # Nats by which the colours must favour the tracked length shifted by whole marks

@@ -19,6 +19,15 @@ shifts every event by e L alike, which the plain model takes for the length (a b
 millimetres the events cannot show), while the prediction tells it. e_p
 between its samples is interpolated, beyond the newest held (the prediction comes a
 little late).
+
+A nominal strain (``estimator.strain_nominal`` with ``strain_nominal_sigma``: the strain
+T/EA the cable carries at the load it is configured for, e.g. the statics of the platform
+where it is parked) stands for the prediction until the first one comes: the strain track
+is seeded from it, so a static strain is not left to the strain-free model, whose events
+are each shifted by e L with L from mark to mark (millimetres on the demo's cables).
+The nominal is constant and one number: it is not a measurement at every event. The first
+prediction is a better value of the same strain, not a change of it: it is not folded as
+a stretch but taken as a measurement of e (the tracks' covariance carries it to rho_a).
 """
 from __future__ import annotations
 
@@ -30,16 +39,21 @@ from typing import Iterable
 
 class StrainPrior:
     __slots__ = ('stamps', 'strains', 'sigmas', 't_ref', 'e_ref', 'path_length', 'active',
-                 'seeded')
+                 'seeded', 'nominal', 'nominal_sigma')
 
-    def __init__(self, path_length: float, memory: int = 256) -> None:
+    def __init__(self, path_length: float, memory: int = 256, nominal: float = 0.0,
+                 nominal_sigma: float = 0.0) -> None:
+        """``nominal_sigma`` > 0: the nominal strain stands for the prediction until the
+        first one (module doc)."""
         self.path_length = path_length
+        self.nominal = nominal
+        self.nominal_sigma = nominal_sigma
         self.stamps: deque[float] = deque(maxlen=memory)
         self.strains: deque[float] = deque(maxlen=memory)
         self.sigmas: deque[float] = deque(maxlen=memory)
         self.t_ref: float | None = None
         self.e_ref = 0.0
-        self.active = False
+        self.active = nominal_sigma > 0.0
         self.seeded = False         # the strain track started from the prediction
 
     def add(self, stamp: float, strain: float, sigma: float) -> bool:
@@ -47,14 +61,24 @@ class StrainPrior:
         if not (math.isfinite(stamp) and math.isfinite(strain) and math.isfinite(sigma)
                 and sigma >= 0.0) or (self.stamps and stamp <= self.stamps[-1]):
             return False
+        if not self.stamps and self.t_ref is not None:
+            # the nominal was in use: the prediction replaces it, from here on its
+            # changes are stretch (``fold`` measures e with it at the next event)
+            self.e_ref = strain
         self.stamps.append(stamp)
         self.strains.append(strain)
         self.sigmas.append(sigma)
         self.active = True
         return True
 
+    @property
+    def sigma(self) -> float:
+        return self.sigmas[-1] if self.sigmas else self.nominal_sigma
+
     def at(self, t: float) -> float:
         stamps, strains = self.stamps, self.strains
+        if not stamps:
+            return self.nominal
         if t >= stamps[-1]:
             return strains[-1]
         k = bisect_left(stamps, t)
@@ -80,7 +104,7 @@ class StrainPrior:
         hand): the strain track at the predicted strain (``LengthTrack.start``'s P with
         var(e) = sigma_p^2), the length read from the event stretched by e_p L."""
         e = self.at(t)
-        var_p = self.sigmas[-1] ** 2
+        var_p = self.sigma ** 2
         for track in tracks:
             if track.strain:
                 var_e = track.P[5]
@@ -96,7 +120,7 @@ class StrainPrior:
         """At an event: the stretch since the reference into each track's rho_a."""
         if not self.seeded:        # the predictions began after tracking did
             e = self.at(t)
-            var_p = self.sigmas[-1] ** 2
+            var_p = self.sigma ** 2
             for track in tracks:
                 if track.strain:        # e set anew: uncorrelated with the rest
                     track.e = e
@@ -107,6 +131,9 @@ class StrainPrior:
             return
         e = self.at(t)
         de = e - self.e_ref
+        if not self.stamps:         # the nominal: constant, and not a measurement per event
+            self.t_ref = t
+            return
         rel = self.sigmas[-1] / abs(self.strains[-1]) if self.strains[-1] else 0.0
         var_p = self.sigmas[-1] ** 2
         for track in tracks:
