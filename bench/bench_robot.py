@@ -71,7 +71,8 @@ def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=
                               nominal_sigma if strain_prior else 0.0)
     ests = [LengthEstimator(config, EstimatorParams(
         coiled_at_zero=62.0, path_length=16.0, prior_track_sigma=0.01 if length_prior else 0.0,
-        strain_nominal=nominal[i][0], strain_nominal_sigma=nominal[i][1])) for i in range(n)]
+        strain_nominal=nominal[i][0], strain_nominal_sigma=nominal[i][1],
+        init_refit_events=DemoOptions.init_refit_events)) for i in range(n)]
     monitor = RobotMonitor(robot)
     radius = float(config.drum.radius)
     dt = 1.0 / RATE

@@ -105,6 +105,9 @@ class DemoOptions:
     # EA's 10 % (stiffness_sigma) and the load changing by some 10 % while the path starts
     # (an assumption, not measured on the simulator); 0: off.
     nominal_strain_sigma: float = 0.2
+    # the identification's events fitted again once the length is known (the radius over
+    # the identification's travel, not the layer's prior: init_events.py)
+    init_refit_events: int = 64
     length_prior: bool = True       # the monitor offers predicted lengths to identification
     fault: Fault | None = None
 
@@ -308,7 +311,8 @@ def demo_spec(options: DemoOptions, lengths: np.ndarray, names: list[str],
                        # published once the events confirm them (doc/robot.md)
                        'estimator.prior_track_sigma': 0.01 if options.length_prior else 0.0,
                        'estimator.strain_nominal': nominal[i][0],
-                       'estimator.strain_nominal_sigma': nominal[i][1]},
+                       'estimator.strain_nominal_sigma': nominal[i][1],
+                       'estimator.init_refit_events': options.init_refit_events},
             sim={'cable_name': f'cable{i + 1}', 'rate': options.rate,
                  'sim.initial_length': float(round(lengths[i], 4)),
                  'sim.seed': options.seed + i + 1,

@@ -36,6 +36,7 @@ from cable_vernier.core.tracking.gating import (after_rejection, Gate, GeometryD
                                                 model_switches)
 from cable_vernier.core.tracking.health import SensorHealth
 from cable_vernier.core.tracking.identify import Identification
+from cable_vernier.core.tracking.init_events import refit
 from cable_vernier.core.tracking.kalman import LengthTrack
 from cable_vernier.core.tracking.layers import LayerModel
 from cable_vernier.core.tracking.mark_index import MarkIndex
@@ -202,6 +203,7 @@ class LengthEstimator(Readout):
 
     def _new_filter(self) -> None:
         self.identify.start(self._theta_now())
+        self._init_events = deque(maxlen=max(1, self.params.init_refit_events))
 
     def _start_tracking(self, length: float, sigma: float, theta: float, stamp: float,
                         reason: str, lever: float = 0.0, confirm: bool = False,
@@ -418,6 +420,7 @@ class LengthEstimator(Readout):
             return
         self.counters['events_during_init'] += 1
         identified, failed = identify.event(sensor, colour, theta)
+        self._init_events.append((t, sensor, colour, theta))
         if state == EstimatorState.LOST:
             self._transition(EstimatorState.INITIALIZING, 'first event after loss', t)
         self.new_events.append(VernierEvent(t, sensor, 0, colour, math.nan, math.nan, False,
@@ -429,6 +432,9 @@ class LengthEstimator(Readout):
                 self._start_tracking(length, sigma, self._angles[-1], self._times[-1],
                                      f'identified after {self.counters["events_during_init"]} '
                                      'events', lever, confirm=True)
+                if self.params.init_refit_events:      # (init_events.py)
+                    refit(self._tracks, self._init_events, self.gate, theta, self._angles[-1],
+                          self._times[-1], self._kf)
         elif failed:
             self.counters['init_restarts'] += 1
             self._new_filter()

@@ -138,6 +138,9 @@ class EstimatorParams:
     # because a stale prior one mark (dc) off passed a 2-event confirmation.
     prior_track_sigma: float = _p(0.0, 'm', 'a prior at least this good starts tracking; '
                                   'worse ones go to the identification filter; 0: all do')
+    init_refit_events: int = _p(0, '', 'events seen while identifying fitted again once the '
+                                'length is known (the radius over that travel); 0: none', 0,
+                                1000)
     blend_min: float = _p(0.03, 'm', 'a layer change known worse than this is crossed in '
                           'three radius steps')
     confirm_events: int = _int(2, 'events that must fit an identified length before it is '
