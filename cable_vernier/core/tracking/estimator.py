@@ -434,7 +434,7 @@ class LengthEstimator(Readout):
                                      'events', lever, confirm=True)
                 if self.params.init_refit_events:      # (init_events.py)
                     refit(self._tracks, self._init_events, self.gate, theta, self._angles[-1],
-                          self._times[-1], self._kf)
+                          self._times[-1], self._kf, self.strain_prior.seeded)
         elif failed:
             self.counters['init_restarts'] += 1
             self._new_filter()

@@ -11,25 +11,36 @@ the travel between them (0.6 % over 0.4 m on the demo's drums, 7 mm at 1.5 m/s).
 through each track's match, gate and update (``gating.Gate.match``, ``LengthTrack.update``),
 stopping at a layer change between the event and now (one radius). They are not counted
 as events of the confirmation: an identification is still confirmed by events it has not
-seen.
+seen. Only the strain track, and only when its strain is known (seeded by a predicted or
+nominal strain): a static strain shifts each event by e L with L from mark to mark, which
+the strain-free model takes for radius (a refit of it put the radius 0.7 % off with a
+sigma of 0.08 % under a strain of 1e-4), and the strain track with the prior strain_sigma
+(1 %) fits any event by its e L (a refit published a length 0.2 m off, sigma 5 mm).
 """
 from __future__ import annotations
 
+import math
 from typing import Any, Iterable, Sequence
 
 from cable_vernier.core.tracking.kalman import LengthTrack
 
 
 def refit(tracks: Iterable[LengthTrack], events: Sequence[tuple[float, int, int, float]],
-          gate: Any, identifying: float, theta_now: float, stamp_now: float, kf: Any) -> int:
+          gate: Any, identifying: float, theta_now: float, stamp_now: float, kf: Any,
+          strain_known: bool) -> int:
     """``events``: (stamp, sensor, colour, drum angle) seen while identifying, oldest first;
     ``identifying``: the angle of the event that gave the length (left out: it is the
-    length). Each track ends anchored at ``theta_now``; returns the events the last track
-    used."""
+    length). The strain track ends anchored at ``theta_now``; returns the events it used."""
     index = gate.index
     used = 0
+    if not strain_known:
+        return 0
     for track in tracks:
+        if not track.strain:
+            continue
         used = 0
+        saved = (track.rho_a, track.theta_a, track.t_a, track.r, track.e, list(track.P),
+                 track.travel_a)
         now = track.predict(theta_now)
         for t, sensor, colour, theta in reversed(events):
             if theta == identifying:
@@ -48,4 +59,10 @@ def refit(tracks: Iterable[LengthTrack], events: Sequence[tuple[float, int, int,
             track.update(theta, t, rhos[m.best], m.lever, 0.0, kf)
             used += 1
         track.move_anchor(theta_now, stamp_now, 0.0, kf)
+        if abs(track.r - saved[3]) > 3.0 * math.sqrt(saved[5][3]):
+            # beyond the layer prior's 3 sigma: events matched to the wrong marks, not a
+            # radius; the track as it was
+            (track.rho_a, track.theta_a, track.t_a, track.r, track.e, track.P,
+             track.travel_a) = saved
+            used = 0
     return used
