@@ -36,6 +36,7 @@ from cable_vernier.core.tracking.gating import (after_rejection, Gate, GeometryD
                                                 model_switches)
 from cable_vernier.core.tracking.health import SensorHealth
 from cable_vernier.core.tracking.identify import Identification
+from cable_vernier.core.tracking.init_events import refit
 from cable_vernier.core.tracking.kalman import LengthTrack
 from cable_vernier.core.tracking.layers import LayerModel
 from cable_vernier.core.tracking.mark_index import MarkIndex
@@ -99,7 +100,8 @@ class LengthEstimator(Readout):
         self.calibration = Calibration(self.sensors, self.marks, p.sensor_offset_sigma,
                                        p.mark_error_sigma, p.event_sigma, p.calibration_travel,
                                        [self.index.lever(m) for m in range(1, self.marks + 1)])
-        self.strain_prior = StrainPrior(self.path_length)
+        self.strain_prior = StrainPrior(self.path_length, nominal=p.strain_nominal,
+                                        nominal_sigma=p.strain_nominal_sigma)
         self.reset()
 
     # Public API --------------------------------------------------------------------------
@@ -201,6 +203,7 @@ class LengthEstimator(Readout):
 
     def _new_filter(self) -> None:
         self.identify.start(self._theta_now())
+        self._init_events = deque(maxlen=max(1, self.params.init_refit_events))
 
     def _start_tracking(self, length: float, sigma: float, theta: float, stamp: float,
                         reason: str, lever: float = 0.0, confirm: bool = False,
@@ -415,6 +418,7 @@ class LengthEstimator(Readout):
             return
         self.counters['events_during_init'] += 1
         identified, failed = identify.event(sensor, colour, theta)
+        self._init_events.append((t, sensor, colour, theta))
         if state == EstimatorState.LOST:
             self._transition(EstimatorState.INITIALIZING, 'first event after loss', t)
         self.new_events.append(VernierEvent(t, sensor, 0, colour, math.nan, math.nan, False,
@@ -426,6 +430,9 @@ class LengthEstimator(Readout):
                 self._start_tracking(length, sigma, self._angles[-1], self._times[-1],
                                      f'identified after {self.counters["events_during_init"]} '
                                      'events', lever, confirm=True)
+                if self.params.init_refit_events:      # (init_events.py)
+                    refit(self._tracks, self._init_events, self.gate, theta, self._angles[-1],
+                          self._times[-1], self._kf, self.strain_prior.seeded)
         elif failed:
             self.counters['init_restarts'] += 1
             self._new_filter()
@@ -494,6 +501,9 @@ class LengthEstimator(Readout):
         if evidence.left and evidence.fitted() and not self._strain_unsettled(theta, t):
             self._transition(EstimatorState.TRACKING, f'{evidence.reason}, confirmed by '
                              f'{self.params.confirm_events} events', t)
+            if self.strain_prior.seeded and self._active is not self._tracks[1]:
+                # (seeded while confirming: the first published length is the strain one's)
+                self._switch(self._tracks[1], t, 'strain predicted by the robot')
             # Expected events count from here: those passed while confirming were not
             # checked (counted all at once, a long confirmation made healthy sensors dead).
             self.health.place(self._active.predict(theta), self._active.e)
