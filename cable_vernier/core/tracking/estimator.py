@@ -81,7 +81,8 @@ class LengthEstimator(Readout):
                                            p.colour_enter, p.colour_leave)
         self.layers = LayerModel(config.drum, p.coiled_at_zero, self.path_length,
                                  p.boundary_sigma, p.radius_sigma_rel, p.blend_min,
-                                 p.event_sigma, p.layer_pitch_sigma_rel, p.turns_sigma)
+                                 p.event_sigma, p.layer_pitch_sigma_rel, p.turns_sigma,
+                                 p.turns_sigma_nested)
         # read per input (params is frozen)
         self._max_velocity = p.max_velocity
         self._jump_tolerance = p.jump_tolerance

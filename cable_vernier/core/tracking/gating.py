@@ -94,8 +94,9 @@ class Gate:
         """The event of ``sensor`` through every track: matched, gated, scored (healthy
         sensors only), and the track updated with it when accepted. Without drum geometry,
         a layer change since the last event may explain a residual too large for the
-        current radius (``LayerModel.jump``): then the event is accepted with the new
-        radius."""
+        current radius (``LayerModel.jump``), or one inside the gate that a change explains
+        better than the noise does (``LayerModel.jump_likely``): then the event is accepted
+        with the new radius."""
         layers = self.layers
         memory = self.params.score_memory
         results: dict[str, tuple[int, float, float, float, bool]] = {}
@@ -117,10 +118,11 @@ class Gate:
                     layers.far_events.append((theta, track.predict(theta) + res))
             if ok and track is active:
                 layers.far_events.clear()
-            if not ok and healthy and not layers.bounds:
+            if (healthy and not layers.bounds
+                    and (not ok or layers.jump_likely(track, theta, res, s))):
                 jump = layers.jump(track, theta, t, res, travel, kf)
-                ok = jump is not None
-                if ok:
+                ok = ok or jump is not None
+                if jump is not None:
                     if track is active:
                         layer_changes += 1
                         LOG.info("layer change detected at angle %.3f: radius %+.4f m",

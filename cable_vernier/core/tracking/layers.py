@@ -55,7 +55,7 @@ class LayerModel:
     def __init__(self, drum: DrumConfig, coiled_at_zero: float | None, path_length: float,
                  boundary_sigma: float, radius_sigma_rel: float, blend_min: float,
                  event_sigma: float, pitch_sigma_rel: float = 0.1,
-                 turns_sigma: float = 1.0) -> None:
+                 turns_sigma: float = 1.0, turns_sigma_nested: float = 1.5) -> None:
         self.drum = drum
         self.coiled_at_zero = coiled_at_zero
         self.cable_diameter = drum.cable_diameter
@@ -65,6 +65,7 @@ class LayerModel:
         self.radius_sigma_rel = radius_sigma_rel
         self.pitch_sigma_rel = pitch_sigma_rel
         self.turns_sigma = turns_sigma
+        self.turns_sigma_nested = turns_sigma_nested
         self.blend_min = blend_min
         self.event_sigma = event_sigma
         self.jumps: dict[str, tuple[float, float, float, float]] = {}
@@ -105,12 +106,31 @@ class LayerModel:
         if not fit.coiled_known:
             return
         fit.fit()
+        if self._nested(fit):
+            fit.fit()
         for i in range(LAYERS - 1):
             b, var = fit.changes[i] if i in fit.changes else fit.bound(i)
             self.bounds.append(b)
             self.bound_var.append(var)
             if b < -5.0:
                 break
+
+    def _nested(self, fit: DrumFit) -> bool:
+        """Do two layers' radii show a pitch more than 2 prior sigmas from the configured
+        one (nested layers, 0.87 d)? Then the drum is not the plain one configured and its
+        turns per layer are known to ``turns_sigma_nested`` only: with the plain drum's
+        0.25 turn the fit put the content where the turns were off (1.4 turns) and
+        predicted the next change 1 m off at 0.15 m sigma (26 mm at its first crossing).
+        True if the prior was widened (refit needed)."""
+        widened = self.turns_sigma_nested
+        if fit.sigma0[3] >= widened or len(fit.radii) < 2:
+            return False
+        if abs(float(fit.x[2] - fit.x0[2])) <= 2.0 * float(fit.sigma0[2]):
+            return False
+        fit.sigma0[3] = widened
+        LOG.info('layer pitch %.5f m measured, configured %.5f m: turns per layer known to '
+                 '%.1f turns only', float(fit.x[2]), float(fit.x0[2]), widened)
+        return True
 
     def _update(self, tracks: Iterable[LengthTrack], theta_now: float | None) -> None:
         self._predict()
@@ -320,6 +340,24 @@ class LayerModel:
         if abs(residual - dr * (theta - x)) > noise:
             return None
         return x, dr
+
+    def jump_likely(self, track: LengthTrack, theta: float, residual: float,
+                    variance: float) -> bool:
+        """Without drum geometry, for an event inside the gate: is a one-pitch layer change
+        since the anchor more likely than no change? A change lies somewhere on the travel
+        s = r |theta - theta_a| with probability q = s / (2 pi r n) (n turns per layer) and
+        then gives a residual spread evenly over pitch |theta - theta_a|; no change gives
+        N(residual; 0, S). Taken at once, the change costs (dr / r) s at most; left to the
+        radius filter, it cost that again over every event gap until the radius followed
+        (31 mm against an 8.6 mm bound was seen)."""
+        moved = abs(theta - track.theta_a)
+        if moved < 1e-9 or self.layer_step(track, theta, residual) is None:
+            return False
+        q = min(1.0, moved / (TWO_PI * float(self.fit.x[3])))
+        change = q / (self.pitch * moved)
+        none = ((1.0 - q) * math.exp(-0.5 * residual * residual / variance)
+                / math.sqrt(TWO_PI * variance))
+        return change > none
 
     def jump(self, track: LengthTrack, theta: float, stamp: float, residual: float,
              travel: float, noise: Noise) -> tuple[float, float] | None:

@@ -75,6 +75,11 @@ class EstimatorParams:
     # A plain drum holds width / d turns to a fraction of one; more off (nested layers not
     # stated) is seen where the events show the change, and refitted there.
     turns_sigma: float = _p(0.25, '', 'uncertainty of drum.turns_per_layer, turns', 1e-6)
+    # Nested layers (a pitch measured off the configured one) hold a count of turns the
+    # plain drum's width / d does not tell: the next change is not known better than this.
+    turns_sigma_nested: float = _p(1.5, '', 'uncertainty of drum.turns_per_layer once two '
+                                   "layers' radii show a pitch more than 2 of its sigmas "
+                                   'from drum.layer_pitch, turns', 1e-6)
     colour_latency: float = _p(0.0, 's', 'latency of the colour readings, subtracted from '
                                'their stamps', 0.0, 10.0)
     background: tuple[int, int, int] = _p((25, 25, 25), '', 'RGB of the sensors with no mark '
