@@ -14,9 +14,10 @@ event of its colour (``mark_index``) and gated,
 the event log-likelihoods (forgotten by score_memory per event) choose the track giving the
 length: the strain model once it wins by strain_switch nats, the plain one again within
 1 nat. ``lost_after`` rejections in a row from 2 sensors lose the length. An identified
-length is published once confirmed (``evidence``). Identification glue: ``identify``; gates
-and model choice: ``gating``; layers: ``layers``; sensor health: ``health``; colour pulses:
-``pulses``; parameters: ``params``; read-outs (length, sigma, status): ``readout``.
+length is published once confirmed (``evidence``). Identification glue: ``identify``; gates:
+``gating``; model choice and rejections: ``choices``; layers: ``layers``; sensor health:
+``health``; colour pulses: ``pulses``; parameters: ``params``; read-outs (length, sigma,
+status): ``readout``.
 """
 from __future__ import annotations
 
@@ -30,10 +31,10 @@ from cable_vernier.core.colors import ColourClassifier
 from cable_vernier.core.config import WinchConfig
 from cable_vernier.core.events import EventTable
 from cable_vernier.core.tracking.calibration import Calibration
+from cable_vernier.core.tracking.choices import Choices
 from cable_vernier.core.tracking.evidence import Evidence
 from cable_vernier.core.tracking.feed import feed
-from cable_vernier.core.tracking.gating import (after_rejection, Gate, GeometryDoubt,
-                                                model_switches)
+from cable_vernier.core.tracking.gating import Gate, GeometryDoubt
 from cable_vernier.core.tracking.health import SensorHealth
 from cable_vernier.core.tracking.identify import Identification
 from cable_vernier.core.tracking.kalman import LengthTrack
@@ -54,7 +55,7 @@ _isfinite = math.isfinite
 _UNINITIALIZED = EstimatorState.UNINITIALIZED
 
 
-class LengthEstimator(Readout):
+class LengthEstimator(Readout, Choices):
     """One winch's cable length from the drum angle and the colour sensors (what can be
     read of it: ``readout.Readout``)."""
 
@@ -500,7 +501,9 @@ class LengthEstimator(Readout):
             self.health.place(self._active.predict(theta), self._active.e)
         active = self._active
         here, _, _ = active.steps[active.pos]
-        self._accepted.append((theta, active.rho_a, here))
+        # The event's own length, not the filtered one: just past a change the filter still
+        # lags on the old radius, and the sides' lines then met 0.14 m (3 sigma) off.
+        self._accepted.append((theta, rho_event, here))
         if here >= 0 and not self.evidence.left:
             # Not from an unconfirmed identification: a wrong one (or a strained cable
             # under the strain-free model) fits its radius to the wrong events, and the
@@ -520,24 +523,6 @@ class LengthEstimator(Readout):
             self._kf = self.params            # changes kept: the radius walks slowly
         self.health.limits(self._active.e)
 
-    def _strain_unsettled(self, theta: float, t: float) -> bool:
-        """Before publishing an identified length: is it still uncertain through the strain?
-
-        Until the strain model knows the length to ``declare_sigma`` the identification
-        keeps confirming (one more event each time); once it does and the two models
-        disagree beyond their uncertainty, the strain is significant: the strain model gives
-        the length (and is confirmed by its own events first).
-        """
-        p = self.params
-        plain, strained = self._tracks
-        verdict = self.evidence.strain_verdict(plain, strained, self._active, theta,
-                                               self._travel, p.length_noise, p.declare_sigma)
-        if verdict == 'strain':
-            self._switch(strained, t, f'strain {strained.e:.2e} significant before the '
-                         'identified length was published')
-            self.evidence.start_strained()
-        return verdict != 'publish'
-
     def _drop_layer_geometry(self, reason: str, stamp: float) -> None:
         """The layer changes predicted from ``coiled_at_zero`` do not fit the events (a wrong
         value): from now on they are learned from the events, as without drum geometry.
@@ -555,71 +540,6 @@ class LengthEstimator(Readout):
         self._accepted.clear()
         self.layers.drop(self._tracks, self._theta_now())
         self.geometry_dropped = True
-
-    def _select_track(self, t: float) -> None:
-        """Use the strain model only when the events show the strain is significant
-        (``gating.model_switches``)."""
-        plain, strained = self._tracks
-        evidence = self.evidence
-        for track, reason in model_switches(plain, strained, self._active, self.params,
-                                            self._events_tracked,
-                                            evidence.left and not evidence.settling,
-                                            # a change never seen explains misfits
-                                            self.layers.unresolved(self._active)):
-            self._switch(track, t, reason)
-
-    def _switch(self, track: LengthTrack, t: float, reason: str) -> None:
-        LOG.info('tracking with the %s model at t=%.3f: %s', track.name, t, reason)
-        self.counters['model_switches'] += 1
-        self._active = track
-        self.evidence.renew()
-        # The lengths kept for learning layer changes came from the other model.
-        self._accepted.clear()
-        track.crossing = None
-
-    def _reject(self, t: float, sensor: int, mark: int, colour: int, rho: float,
-                residual: float, reason: str) -> None:
-        self.counters['events_rejected'] += 1
-        self.new_events.append(VernierEvent(t, sensor, mark, colour, rho, residual, False,
-                                            reason))
-        active = self._active
-        plain, strained = self._tracks
-        action = after_rejection(plain, strained, active, self.health.ok(sensor - 1),
-                                 self.evidence.left, self.params)
-        if action == 'strain':
-            self._switch(strained, t, f'{active.rejects} events in a row fit only with '
-                         f'strain {strained.e:.2e} while confirming')
-            self.evidence.settling = True
-        elif action == 'unconfirmed':
-            self._unconfirmed(f'{active.rejects} events in a row do not fit', t)
-        elif action == 'lost':
-            self._lose(f'{active.rejects} inconsistent events in a row from sensors '
-                       f'{sorted(active.reject_sensors)}', t)
-
-    def _shift_evidence(self, sensor: int, colour: int, theta: float, t: float) -> bool:
-        """Add this event's colour evidence for the whole-mark shifts of the tracked length;
-        True if one of them won (the length is then dropped).
-
-        A length wrong by k marks predicts every event at the same travel as the right
-        one, so timing never refutes it; only the colours of the marks do, and an
-        identification or a confirmation by 2 events can leave it (the filter declares
-        one with probability alpha). Wrong lengths were published for 4-18 s.
-        """
-        active = self._active
-        won = self.evidence.colours(sensor, colour, active.predict(theta), active.e)
-        if won is None:
-            return False
-        shift, worst = won
-        self.counters['events_rejected'] += 1
-        reason = (f'the colours favour the length {shift * self.dc:+.1f} m away '
-                  f'({shift:+d} marks) by {worst:.1f} nats')
-        self.new_events.append(VernierEvent(t, sensor, 0, colour, math.nan, math.nan,
-                                            False, reason))
-        if self.evidence.left:
-            self._unconfirmed(reason, t)
-        else:
-            self._lose(reason, t)
-        return True
 
     # Batch input -------------------------------------------------------------------------
     def feed(self, kinds: Any, stamps: Any, refs: Any, angles: Any, rows: Any) -> FeedResult:

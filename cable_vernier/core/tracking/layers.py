@@ -21,11 +21,9 @@ After a crossing each change is refitted from the accepted events on both sides
     var_fit = sigma_event^2 (1/n_old + 1/n_new) / (r_new - r_old)^2 r_old^2
 
 and given to the drum model as an observation. Without the drum content (``coiled_at_zero``)
-nothing is predicted until a change is seen: it is found from one event's residual (a
-one-pitch radius step dr at the angle x between the anchor and the event with residual =
-dr (theta - x), ``layer_step``), then kept (``register_jump``): from there the model knows
-the content too. Layers are then numbered from ``BASE`` (the one tracking started on), since
-which layer that is cannot be known.
+nothing is predicted until a change is seen, found from the events and kept
+(``layer_jumps``): from there the model knows the content too. Layers are then numbered
+from ``BASE`` (the one tracking started on), since which layer that is cannot be known.
 """
 from __future__ import annotations
 
@@ -39,6 +37,7 @@ from typing import Iterable
 from cable_vernier.core.config import DrumConfig, PITCH_MAX, PITCH_MIN
 from cable_vernier.core.tracking.drum_model import DrumFit, RADIUS_FLOOR
 from cable_vernier.core.tracking.kalman import LengthTrack, Noise
+from cable_vernier.core.tracking.layer_jumps import intersect, LayerJumps
 
 LOG = logging.getLogger(__name__)
 TWO_PI = 2.0 * math.pi
@@ -47,7 +46,7 @@ LAYERS = 64                   # layers the model predicts at most
 PRIOR_MOVE = 7.0              # sigmas the configured drum may move in a refit (``plausible``)
 
 
-class LayerModel:
+class LayerModel(LayerJumps):
     """Layer changes (``bounds``, zero-strain lengths, with their variance ``bound_var``)
     and learned radii (``learned``: layer -> (r, var)); ``nominal`` is the predicted
     geometry (empty without ``coiled_at_zero`` or once dropped)."""
@@ -172,6 +171,12 @@ class LayerModel:
             j = layer - near
             pitch = float(self.fit.x[2])
             value = r_near + j * pitch * (1.0 + strain)
+            if near in self.fit.radii:
+                # Learned where its layer was certain: this layer is j fitted pitches away,
+                # known as well as the pitch is (a 1 % prior let one 2-sigma event after a
+                # crossing pull the radius 0.7 mm off: 7.8 mm).
+                var_pitch = float(self.fit.cov[2, 2]) * (1.0 + strain) ** 2
+                return value, max(var_near + j * j * var_pitch, RADIUS_FLOOR ** 2)
             # As loose as an unseen layer's: the learned one may not be the layer it is
             # labelled (too near a change to tell), and then the events must move it.
             return value, (self.radius_sigma_rel * value) ** 2
@@ -325,55 +330,6 @@ class LayerModel:
         old = track.layer
         return x, dr, track.predict(x), old, old + 1 if dr > 0 else old - 1
 
-    def layer_step(self, track: LengthTrack, theta: float,
-                   residual: float) -> tuple[float, float] | None:
-        """(angle x, radius step dr) of a one-diameter layer change between the anchor and
-        ``theta`` that explains ``residual``, or None."""
-        moved = theta - track.theta_a
-        pitch = self.pitch
-        noise = 3.0 * math.sqrt(2.0) * self.event_sigma
-        if abs(moved) * pitch + noise < abs(residual) or abs(moved) < 1e-9:
-            return None
-        dr = math.copysign(pitch, residual * moved)
-        x = theta - residual / dr
-        x = min(max(x, min(track.theta_a, theta)), max(track.theta_a, theta))
-        if abs(residual - dr * (theta - x)) > noise:
-            return None
-        return x, dr
-
-    def jump_likely(self, track: LengthTrack, theta: float, residual: float,
-                    variance: float) -> bool:
-        """Without drum geometry, for an event inside the gate: is a one-pitch layer change
-        since the anchor more likely than no change? A change lies somewhere on the travel
-        s = r |theta - theta_a| with probability q = s / (2 pi r n) (n turns per layer) and
-        then gives a residual spread evenly over pitch |theta - theta_a|; no change gives
-        N(residual; 0, S). Taken at once, the change costs (dr / r) s at most; left to the
-        radius filter, it cost that again over every event gap until the radius followed
-        (31 mm against an 8.6 mm bound was seen)."""
-        moved = abs(theta - track.theta_a)
-        if moved < 1e-9 or self.layer_step(track, theta, residual) is None:
-            return False
-        q = min(1.0, moved / (TWO_PI * float(self.fit.x[3])))
-        change = q / (self.pitch * moved)
-        none = ((1.0 - q) * math.exp(-0.5 * residual * residual / variance)
-                / math.sqrt(TWO_PI * variance))
-        return change > none
-
-    def jump(self, track: LengthTrack, theta: float, stamp: float, residual: float,
-             travel: float, noise: Noise) -> tuple[float, float] | None:
-        """Without drum geometry: take the layer change ``layer_step`` finds (the next
-        events confirm it, or they are rejected and the length is lost); its (x, dr)."""
-        change = self.layer_step(track, theta, residual)
-        if change is None:
-            return None
-        x, dr = change
-        pitch = self.pitch
-        event_noise = 3.0 * math.sqrt(2.0) * self.event_sigma
-        track.move_anchor(x, stamp, travel, noise)
-        self.jumps[track.name] = (x, dr, track.rho_a, theta)
-        track.jump_radius(dr, (event_noise / 3.0) ** 2, (0.1 * pitch) ** 2)
-        return change
-
     def far_from_bounds(self, track: LengthTrack, angle: float) -> bool:
         """Is the length at ``angle`` further from every predicted layer change than their
         uncertainty allows?"""
@@ -401,38 +357,6 @@ class LayerModel:
             track.layer = self.base
             # The radius is no longer tied to a layer: it may be a diameter off.
             track.widen_radius((0.1 * pitch) ** 2)
-
-    def _intersect(self, side_old: list[tuple[float, float]],
-                   side_new: list[tuple[float, float]], var_old: float, var_new: float,
-                   r_old: float, r_new: float) -> tuple[float, float, float, float]:
-        """Where the lines rho = c + r u of the two sides meet (u = theta - mean theta), and
-        its variance, and the two fitted radii. Each side's c and r are fitted from its
-        events, r with the learned value as a prior: a radius 0.2 mm off moves the meeting
-        point by 0.2 mm x the angle to the events / the radius step (10 cm was seen with r
-        taken as known)."""
-        ref = sum(th for th, _ in side_old + side_new) / len(side_old + side_new)
-        floor = (1e-4) ** 2                   # a learned radius: a prior, not the truth
-        lines = []
-        for side, r_prior, var_r in ((side_old, r_old, var_old), (side_new, r_new, var_new)):
-            w = 1.0 / self.event_sigma ** 2
-            q = 1.0 / max(var_r, floor)
-            su = sum(th - ref for th, _ in side)
-            a00, a01, a11 = w * len(side), w * su, w * sum((th - ref) ** 2 for th, _ in side) + q
-            b0 = w * sum(rho for _, rho in side)
-            b1 = w * sum((th - ref) * rho for th, rho in side) + q * r_prior
-            det = a00 * a11 - a01 * a01
-            c = (a11 * b0 - a01 * b1) / det
-            r = (a00 * b1 - a01 * b0) / det
-            lines.append((c, r, a11 / det, -a01 / det, a00 / det))   # c, r, cov
-        (c_o, r_o, vcc_o, vcr_o, vrr_o), (c_n, r_n, vcc_n, vcr_n, vrr_n) = lines
-        step = r_n - r_o
-        u = (c_o - c_n) / step
-        # rho* = c_o + r_o u*: gradients in (c, r) of each side.
-        g_co, g_ro = 1.0 + r_o / step, u + r_o * u / step
-        g_cn, g_rn = -r_o / step, -r_o * u / step
-        var = (g_co * g_co * vcc_o + 2.0 * g_co * g_ro * vcr_o + g_ro * g_ro * vrr_o
-               + g_cn * g_cn * vcc_n + 2.0 * g_cn * g_rn * vcr_n + g_rn * g_rn * vrr_n)
-        return c_o + r_o * u, var, r_o, r_n
 
     def unresolved(self, track: LengthTrack) -> bool:
         """Is the track crossing, or has it just crossed, a change never seen (its position
@@ -518,60 +442,6 @@ class LayerModel:
                  'drum model refitted', index, old, new, b)
         return True
 
-    def register_jump(self, active: LengthTrack) -> None:
-        """Without predicted changes: the change the active track just jumped over (``jump``)
-        waits for the events on both sides (``confirm_jump``): a radius that was wrong
-        (after the geometry was dropped) also jumps, and kept it would be a false change."""
-        jumps, self.jumps = self.jumps, {}
-        found = jumps.get(active.name)
-        if found is None or self.bounds:
-            return
-        x, dr, rho_x, theta = found
-        old = active.layer
-        new = old + 1 if dr > 0 else old - 1
-        if min(old, new) >= 0:
-            self.pending = (x, 1.0 if theta >= x else -1.0, dr, rho_x, theta, old, new)
-
-    def confirm_jump(self, active: LengthTrack, accepted: deque[tuple[float, float, int]],
-                     tracks: Iterable[LengthTrack], theta_now: float | None) -> None:
-        """Keep the pending change once 6 events past it and 3 before it (by position) show
-        two radii a half pitch apart: crossed at once from now on, in both directions, and
-        the drum model (now knowing the content) predicts the others."""
-        if self.pending is None or self.bounds:
-            return
-        x, way, dr, rho_x, theta, old, new = self.pending
-        side_new = [(th, rho) for th, rho, _ in accepted if (th - x) * way > 0.0]
-        side_old = [(th, rho) for th, rho, _ in accepted if (th - x) * way <= 0.0]
-        if len(side_new) < 6:
-            return
-        self.pending = None
-        if len(side_old) < 3:
-            return
-        r_old = self.learned.get(old, (active.r - dr, 0.0))[0]
-        b, var_b, r_o, r_n = self._intersect(side_old, side_new, (0.5 * self.pitch) ** 2,
-                                             (0.5 * self.pitch) ** 2, r_old, active.r)
-        if abs(r_n - r_o) < 0.5 * self.pitch or (r_n - r_o) * dr < 0.0:
-            LOG.info('layer change at %.3f m not kept: radius %.5f -> %.5f m', rho_x, r_o, r_n)
-            return
-        index = min(old, new)
-        b = (b + self.path_length) / (1.0 + active.e) - self.path_length
-        # Until now both sides were learned under the old label: each its own radius.
-        self.learned[old] = (r_o, (0.05 * self.pitch) ** 2)
-        self.learned[new] = (r_n, (0.05 * self.pitch) ** 2)
-        self.fit.observe_radius(old, r_o / (1.0 + active.e), (0.1 * self.pitch) ** 2)
-        self.fit.observe_change(index, b, var_b)
-        self._predict()
-        for track in tracks:
-            # Each track on the side its length is (its radius learned by now).
-            rho = (track.rho_a + self.path_length) / (1.0 + track.e) - self.path_length
-            here = new if (rho < b) == (new > old) else old
-            track.steps = [(here, -1, 0.0)]
-            track.pos = 0
-            self.track_bounds(track, theta_now)
-            track.layer = here
-            track.crossing = None
-        LOG.info('layer change %d (layers %d/%d) kept at %.3f m', index, old, new, b)
-
     def export(self) -> dict[str, object]:
         """What was learned of the drum, for a state file (``restore``)."""
         d = self.drum
@@ -628,9 +498,10 @@ class LayerModel:
             # The radius did not change where the geometry said the layer would.
             return (f'no layer change at the predicted {self.bounds[index]:.3f} m (radius '
                     f'{r_old:.5f} -> {r_new:.5f} m)')
-        rho_fit, var_fit, _, _ = self._intersect(side_old, side_new,
-                                                 self.learned.get(old, (r_old, 0.0))[1],
-                                                 active.radius_variance, r_old, r_new)
+        rho_fit, var_fit, _, _ = intersect(side_old, side_new,
+                                           self.learned.get(old, (r_old, 0.0))[1],
+                                           active.radius_variance, r_old, r_new,
+                                           self.event_sigma)
         # Back to zero strain, where the layer changes are kept.
         rho_fit = (rho_fit + self.path_length) / (1.0 + active.e) - self.path_length
         prior = self.bounds[index]
