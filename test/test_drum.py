@@ -158,3 +158,77 @@ def test_learned_layer_changes_survive_a_restart():
     # A state from another drum is refused.
     other = LengthEstimator(load_config('paper40'), p)
     assert not other.layers.restore(dict(state, drum=[0.2, 0.004, 50.0, 0.004]))
+
+
+# Fixed symptoms (bench/bench_tracking.py --seeds 3 before and after) -------------------------
+def nested_truth(index):
+    """A change of drum_nested.yaml's drum (what the simulator builds), by the model's
+    formula."""
+    from cable_vernier.core.tracking.drum_model import DrumFit
+    true = DrumFit(80.0, 1.0, 0.1, 1.0, 0.00348, 1.0, 48.6, 1.0, crossover=0.5)
+    return true.bound_of(true.x, index)
+
+
+def test_nested_layers_make_the_turns_per_layer_uncertain():
+    # Two layers' radii show a pitch 0.87 d: the drum is not the plain one configured, and
+    # its turns per layer are not width / d to a quarter turn. Before: change 1 predicted
+    # 1.0 m off at 0.15 m sigma (6.8 sigma), its first crossing cost 26-28 mm.
+    layers = LengthEstimator(CONFIG, estimator_params(load_scenario('drum_nested'))).layers
+    layers.fit.observe_radius(0, 0.1, 1e-9)
+    layers.fit.observe_radius(1, 0.10348, 1e-9)
+    layers.fit.observe_change(0, nested_truth(0), 0.02 ** 2)
+    layers._predict()
+    sigma = math.sqrt(layers.bound_var[1])
+    assert abs(layers.bounds[1] - nested_truth(1)) < 2.0 * sigma
+    # A plain drum measured plain keeps its tight prior.
+    plain = LengthEstimator(CONFIG, estimator_params(load_scenario('drum_recross'))).layers
+    plain.fit.observe_radius(0, 0.1, 1e-9)
+    plain.fit.observe_radius(1, 0.104, 1e-9)
+    plain._predict()
+    assert plain.fit.sigma0[3] == 0.25
+
+
+def test_nested_first_crossing_of_the_second_change():
+    # Before: 26.1 mm (bound 8.7 mm: the travel to the next event); after: 7.7 mm.
+    result = run('drum_nested', legs=[0, 1, 2, 8, 9])
+    first = [r for r in result['crossings'] if r['first'] and r['change'] == 1]
+    assert first and first[0]['max'] < 0.012, first
+
+
+def test_a_learned_change_is_taken_on_the_first_event_that_shows_it():
+    # Without the drum content: the first event past the change had a residual of -11.6 mm,
+    # inside the wide gate, and the radius filter took 0.8 mm of the 4 mm step; 1.1 s without
+    # events later the error was 31 mm (bound 8.6 mm). Now the step is taken there: 11.7 mm.
+    result = run('drum_recross', learned=True, legs=[0, 1], seed=113)
+    first = result['crossings'][0]
+    assert first['first'] and first['max'] < 0.015, first
+
+
+def test_the_layer_next_to_a_certain_one_is_known_to_the_pitch():
+    # Content given, first axis d/2 off: the radius of layer 0 right after its first
+    # crossing is layer 1's (measured) minus the fitted pitch, +- the pitch's sigma. Before,
+    # +- 1 % of the radius let one 2-sigma event pull it 0.7 mm off: 7.8 mm (now 4.2 mm).
+    layers = LengthEstimator(CONFIG, estimator_params(load_scenario('drum_bare_radius'))).layers
+    layers.learned[1] = (0.106, 1e-10)
+    layers.fit.observe_radius(1, 0.106, 1e-10)
+    layers._predict()
+    r, var = layers.prior(0)
+    assert r == pytest.approx(0.102, abs=2e-4)
+    assert math.sqrt(var) < 3e-4
+    result = run('drum_bare_radius', legs=[0, 1], seed=114)
+    assert result['vernier']['max'] < 0.005, result['crossings']
+
+
+def test_a_change_is_refitted_from_the_events_own_lengths():
+    # Just past a change the filtered length lags on the old radius; fitting the sides' lines
+    # to it put the change 0.14 m (3 sigma) off, 6.4 mm at the next re-crossing.
+    sc = load_scenario('drum_recross')
+    sc = replace(sc, trajectory=sc.trajectory[:2])
+    est = LengthEstimator(CONFIG, estimator_params(sc))
+    sim = WinchSimulator(CONFIG, sc, seed=sc.seed)
+    for s in sim.run():
+        est.on_encoder(s.stamp, s.angle)
+        est.on_colours(s.stamp, s.rgb)
+    used = {round(e.rho, 9) for e in est.new_events if e.accepted}
+    assert len(est._accepted) > 6
+    assert all(round(rho, 9) in used for _, rho, _ in est._accepted)
