@@ -188,9 +188,13 @@ def test_nested_layers_make_the_turns_per_layer_uncertain():
     assert plain.fit.sigma0[3] == 0.25
 
 
-def test_nested_first_crossing_of_the_second_change():
-    # Before: 26.1 mm (bound 8.7 mm: the travel to the next event); after: 7.7 mm.
-    result = run('drum_nested', legs=[0, 1, 2, 8, 9])
+@pytest.mark.parametrize('learned', [False, True])
+def test_nested_first_crossing_of_the_second_change(learned):
+    # Before: 26.1 mm given, 27.6 mm learned (bound 8.7 mm: the travel to the next event);
+    # after: 5-7 mm given, 9.7 mm learned (the blend's radius is a mixture of the two
+    # layers' with its variance: at the two layers' own 0.03 mm it stayed at the 1/3 blend
+    # while the events showed the full step, 19 mm).
+    result = run('drum_nested', learned=learned, legs=[0, 1, 2, 8, 9])
     first = [r for r in result['crossings'] if r['first'] and r['change'] == 1]
     assert first and first[0]['max'] < 0.012, first
 

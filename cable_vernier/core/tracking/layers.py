@@ -214,7 +214,12 @@ class LayerModel(LayerJumps):
             return self.prior(layer, track.e)
         r_a, var_a = self.prior(index, track.e)
         r_b, var_b = self.prior(index + 1, track.e)
-        return (1.0 - fraction) * r_a + fraction * r_b, max(var_a, var_b)
+        # The radius is r_a or r_b (the change passed with probability ``fraction``): the
+        # mixture's variance, so that the events inside the blend move it (with two layers
+        # known to 0.03 mm it stayed at the 1/3 blend while they showed the full step: 19 mm).
+        var = ((1.0 - fraction) * var_a + fraction * var_b
+               + fraction * (1.0 - fraction) * (r_b - r_a) ** 2)
+        return (1.0 - fraction) * r_a + fraction * r_b, var
 
     def track_bounds(self, track: LengthTrack, theta_now: float | None) -> None:
         """Thresholds of the layer changes as lengths under the track's strain.
