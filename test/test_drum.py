@@ -107,7 +107,7 @@ def test_drum_content_given_with_the_bare_radius_taken_for_the_axis():
     # Before: the geometry was dropped ("events from sensors [1, 6] show a layer change ...
     # far from every predicted one") and the error reached 41 mm.
     # The issue's target is 5 mm everywhere; the first crossing (a change never seen, the
-    # content given to 0.1 m) reaches 5.0-6.4 mm over seeds (bench/bench_tracking.py).
+    # content given to 0.1 m) reaches 4.0-6.6 mm over 5 seeds (bench/bench_tracking.py).
     result = run('drum_bare_radius', legs=[0, 1, 2, 3, 9, 10])
     assert result['vernier']['max'] < 0.008, result['crossings']
     assert result['lost'] == 0
