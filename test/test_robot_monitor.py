@@ -207,7 +207,11 @@ def test_cdpr_monitor_program_takes_serialized_lengths_from_another_process():
                 '/platform_pose') >= 1 and driver.count_publishers('/platform_pose') >= 1,
                 10.0)
             t0 = 2000.0
-            for k in range(100):
+            # Published until 50 poses came back: the monitor's side may match a publisher
+            # after the driver saw its subscription (what is sent before that is lost).
+            for k in range(3000):
+                if len(poses) >= 50:
+                    break
                 for i in range(4):
                     t = t0 + k * 0.01 + 0.001 * i
                     m = JointState(name=[f'cable{i + 1}'], position=[
@@ -218,8 +222,9 @@ def test_cdpr_monitor_program_takes_serialized_lengths_from_another_process():
                     # other, and a length before its winch's first sigma is not used)
                     sigmas[i].publish(JointState(header=m.header, position=[1e-4]))
                     lengths[i].publish(m)
-                ros.executor.spin_once(timeout_sec=0.0)
-            assert spin_until(ros.executor, lambda: len(poses) >= 50, 20.0), len(poses)
+                ros.executor.spin_once(timeout_sec=0.01)
+            assert spin_until(ros.executor, lambda: len(poses) >= 50, 20.0), \
+                (len(poses), process.poll())   # (poses received, exit code if it died)
             last = poses[-1]
             t = last.header.stamp.sec + last.header.stamp.nanosec * 1e-9 - t0
             got = last.pose.pose.position
