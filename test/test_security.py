@@ -174,7 +174,9 @@ def node_entities(policy):
     """{(enclave, ns, node): created names} for every node profile of the policy's per-node
     enclaves, and {enclave: names} for the operator."""
     context = rclpy.Context()
-    rclpy.init(context=context)
+    # A domain of their own: a node of an earlier test with the same name (a process still
+    # going, a participant whose lease has not run out) would answer the lookups by name.
+    rclpy.init(context=context, domain_id=random.Random(os.getpid() + 2).randrange(100, 200))
     executor = SingleThreadedExecutor(context=context)
     observer = rclpy.create_node('policy_observer', context=context)
     executor.add_node(observer)
