@@ -86,7 +86,9 @@ class TopicBlock:
             except Exception as exc:  # a damaged message: counted, like a bad input
                 self.undecodable.append((i, type(exc).__name__))
 
-    def _start(self) -> tuple[list[int], list[Any], list[Any]]:
+    def columns(self) -> tuple[list[int], list[Any], list[Any]]:
+        """(status, result, header) per message of the block, to fill: the undecodable ones
+        already marked with their reason."""
         n = len(self.timestamps)
         status, result, header = [OK] * n, [None] * n, [None] * n
         for i, name in self.undecodable:
@@ -101,7 +103,7 @@ class TopicBlock:
     def angles(self, joint: str, single_name: bool = False) -> Converted:
         """``joint_state_to_angle`` of every message; ``single_name``: the truth's rule (a
         message with one joint name is that joint, whatever its name)."""
-        status, result, header = self._start()
+        status, result, header = self.columns()
         for layout in self.layouts:
             _, _, frame_id, names, arrays = layout.fields
             index = layout.index.tolist()
@@ -144,7 +146,7 @@ class TopicBlock:
 
     def readings(self, sensors: int) -> Converted:
         """``image_to_readings`` of every message."""
-        status, result, header = self._start()
+        status, result, header = self.columns()
         for layout in self.layouts:
             _, _, frame_id, height, width, encoding, _, step, offset, count = layout.fields
             index = layout.index.tolist()
@@ -170,7 +172,7 @@ class TopicBlock:
     def first_positions(self) -> Converted:
         """The first position of every message that has one (the recorded cable_length):
         ``result`` (stamp ns, position[0]), status BAD for a message without a position."""
-        status, result, header = self._start()
+        status, result, header = self.columns()
         for layout in self.layouts:
             offset, count = layout.fields[4][0]
             index = layout.index.tolist()

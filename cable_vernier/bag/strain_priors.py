@@ -45,7 +45,7 @@ def attach(replay: Any) -> None:
 
 def convert(block: TopicBlock) -> Converted:
     """(stamp, strain, sigma) of every message of the block, or the reason (status BAD)."""
-    status, result, header = block._start()
+    status, result, header = block.columns()
     for layout in block.layouts:
         position, _, effort = layout.fields[4]
         positions = layout.float64(*position).tolist()
