@@ -121,14 +121,16 @@ class Recorder:
                 next_poll = now + DISCOVERY_PERIOD
             executor.spin_once(timeout_sec=0.02)
 
-    def drain(self, executor: Any, timeout: float = 2.0, idle: int = 5) -> None:
-        """Store what has arrived but was not taken yet (after a stop): spin without waiting
-        until ``idle`` spins in a row store nothing, or ``timeout`` s."""
+    def drain(self, executor: Any, timeout: float = 2.0, idle: int = 3) -> None:
+        """Store what has arrived but was not taken yet (after a stop): spin until ``idle``
+        spins in a row, each waiting up to 0.05 s, store nothing, or ``timeout`` s. (Spins
+        that do not wait can all be taken by other ready entities, or come before the wait
+        set sees a message the reader already acknowledged: CI lost the last of 50.)"""
         deadline = time.monotonic() + timeout
         quiet = 0
         while quiet < idle and self.error is None and time.monotonic() < deadline:
             before = sum(self.counts.values())
-            executor.spin_once(timeout_sec=0)
+            executor.spin_once(timeout_sec=0.05)
             quiet = quiet + 1 if sum(self.counts.values()) == before else 0
 
 
