@@ -39,3 +39,31 @@ def test_no_sensor_flagged_under_back_and_forth_motion(seed, initial_length):
     assert est.counters['sensor_failures'] == 0, est.sensor_health()
     assert est.state.value == 'tracking'
     assert worst < 0.02
+
+
+def test_a_colour_rising_at_rest_then_carried_by_the_drum_is_not_a_stuck_sensor():
+    # A mark's edge read in the noise while the drum stands still, then the drum starts and
+    # the mark passes: the pulse gives no event (its rise is not the edge), and the sensor
+    # is not stuck, however long the slow passage takes; a colour held at rest is.
+    from collections import deque
+
+    from cable_vernier.core.tracking.pulses import PulseDetector, Stuck
+    max_angle = (0.15 + 0.02) / 0.1        # stuck_travel + mark width, radius 0.1 m
+
+    def run(angle_of):
+        detector = PulseDetector(sensors=1, mark_width=0.02, nominal_radius=0.1,
+                                 counts_per_rev=4096, glint_time=0.1)
+        stamps = [i * 0.001 for i in range(1000)]          # 1 kHz encoder
+        times, angles = deque(stamps), deque(angle_of(t) for t in stamps)
+        found = []
+        for t in stamps[390:]:             # the colour on from 0.39 s (at rest) to 0.7 s
+            found += detector.reading(t, angle_of(t), [1 if t < 0.7 else 0], max_angle,
+                                      times, angles)
+        return found
+
+    carried = run(lambda t: max(0.0, t - 0.4) * 0.1)       # 10 mm/s of cable from 0.4 s
+    assert not [f for f in carried if isinstance(f, Stuck)], carried
+    assert [f.void for f in carried] == ['no motion']      # discarded, not an event
+    held = run(lambda t: 0.0)              # the drum never moves: stuck after a glint's time
+    stuck = [f for f in held if isinstance(f, Stuck)]
+    assert len(stuck) == 1 and 'longer than a glint' in stuck[0].reason, held

@@ -185,7 +185,10 @@ class PulseDetector:
                         if pulse.theta_max - pulse.theta_min > max_angle:
                             pulse.void = 'stuck'
                             found.append(Stuck(k, 'mark seen over too long a travel'))
-                        elif pulse.void and t - pulse.t_rise > self.glint_time:
+                        elif pulse.void and t - pulse.t_rise > self.glint_time and \
+                                pulse.theta_max - pulse.theta_min <= self.still:
+                            # (once the drum moves, a mark's edge that rose in the noise at
+                            # rest passes as marks do: only stuck_travel calls it stuck)
                             pulse.void = 'stuck'
                             found.append(Stuck(k, 'colour appeared without drum motion and '
                                                   'stayed longer than a glint'))
