@@ -27,7 +27,8 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import Image, JointState  # noqa: E402
 
-RATES = [500, 1000, 1250, 1500, 1750, 2000, 2500, 3000]
+# up to rates the bare node cannot take either: a ratio is only meaningful once both dropped
+RATES = [500, 1000, 1250, 1500, 1750, 2000, 2500, 3000, 3500, 4000, 5000, 6000]
 DURATION = 3.0
 QUEUE = 1000      # the estimator's default queue_depth: same QoS for both receivers
 NAMESPACE = '/bench_rate'
@@ -156,6 +157,9 @@ def main() -> None:
         'duration_per_rate_s': DURATION,
         'sustained_rate_estimator_hz': est, 'sustained_rate_bare_hz': bare,
         'ratio': round(est / bare, 3) if bare else None,
+        # False: the bare node took the ladder's top rate, so the ratio is an upper bound
+        'bare_limit_found': any(not r['no_drops'] or r['publisher_rate'] < 0.95 * r['rate']
+                                for r in runs['bare']),
         'target': 'ratio >= 0.8 and estimator >= 1000 Hz',
         'meets_target': bool(bare and est / bare >= 0.8 and est >= 1000),
         'runs': runs, 'python': platform.python_version(), 'cpus': os.cpu_count()}, indent=2))
