@@ -8,13 +8,17 @@ stepped together at 100 Hz of simulated time, so the figures do not depend on ho
 machine is (the live demo, one Python process, falls behind its inputs on a loaded
 machine). What differs from the live demo: every winch is stamped at the same instants,
 the estimators' sigma goes with every length, the priors reach the estimators one step
-later, auto-init is the node's drive-until-identified loop (no stall checks).
+later, auto-init is the node's drive-until-identified loop (no stall checks), and while
+the monitor has given no strain prediction for SETPOINT_AFTER s (its lengths not those of
+one platform: during the blend from auto-init, or a flagged fault), each estimator is
+given the statics at the pose the controller commands (``statics.setpoint_strains``,
+every robot_sim tick; ``--no-setpoint-strain``: not, as the live demo today).
 
     python bench/bench_robot.py [--robot cdpr4] [--seeds 1,2,3] [--duration 45]
                                 [--fault winch3:offset=0.02] [--fault-at 20]
                                 [--no-strain-prior] [--no-length-prior]
                                 [--reset winch2:20] [--prior-error M]
-                                [--stiffness-online]
+                                [--stiffness-online] [--no-setpoint-strain]
 
 ``--reset``: a winch forgets its length while the platform moves and identifies it again
 (with the other cables fixing the pose, the monitor offers its predicted length); the
@@ -44,12 +48,13 @@ from cable_vernier.app.demo import (cable_speed, DemoOptions, nominal_strains,  
 from cable_vernier.config_file import load_config, load_robot  # noqa: E402
 from cable_vernier.core.estimator import EstimatorParams, LengthEstimator  # noqa: E402
 from cable_vernier.core.kinematics import Trajectory  # noqa: E402
-from cable_vernier.core.robot import kinematics as K  # noqa: E402
+from cable_vernier.core.robot import kinematics as K, statics  # noqa: E402
 from cable_vernier.core.robot.monitor import RobotMonitor  # noqa: E402
 from cable_vernier.core.robot.simulation import PlatformSimulation  # noqa: E402
 from cable_vernier.core.simulator import SimScenario, WinchSimulator  # noqa: E402
 
 RATE = 100.0
+SETPOINT_AFTER = 0.5   # s without a prediction from the monitor: the setpoint's
 BLEND = 6.0
 TRUTH_FIT = 0.002     # m: true lengths fitted this well are those of one platform
 GAIN = 2.0
@@ -59,7 +64,7 @@ RADIUS_ERROR = [0.004, -0.003, 0.002, -0.005]
 def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=True,
         init_velocity=4.0, init_timeout=40.0, max_travel=30.0, reset=None, prior_error=0.0,
         stiffness_online=False, stiffness_error=None,
-        nominal_sigma=DemoOptions.nominal_strain_sigma):
+        nominal_sigma=DemoOptions.nominal_strain_sigma, setpoint=True):
     """``reset`` (winch, s of tracking): that winch's estimator forgets its length then
     and identifies it again while the platform moves; ``prior_error`` m is added to every
     length prior (a wrong prior on purpose)."""
@@ -98,7 +103,8 @@ def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=
     prior_taken = [False] * n
     order = []
     truth_log, est_log = [], {i: [] for i in range(n)}
-    log = {'raised': [], 'named': [], 'poses': []}
+    log = {'raised': [], 'named': [], 'poses': [], 'monitor_strain': -math.inf,
+           'setpoint_strains': 0}
     last_angle = [0.0] * n
     reset_index = robot.names.index(reset[0]) if reset is not None else None
     reidentified = {'travel': None, 'error': None, 'travel_so_far': 0.0, 'active': False}
@@ -125,6 +131,13 @@ def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=
             strains = plat.update(K.Pose(path.position(tt)))
             for i, s in enumerate(sims):
                 s.strain_input = float(strains[i])
+            if setpoint and strain_prior and t - log['monitor_strain'] > SETPOINT_AFTER:
+                # no prediction from a measured pose: the statics at the commanded one
+                predicted = statics.setpoint_strains(robot, K.Pose(path.position(tt)))
+                if predicted is not None:
+                    log['setpoint_strains'] += 1
+                    for i, est in enumerate(ests):
+                        est.set_strain_prior(t, float(predicted[0][i]), float(predicted[1][i]))
         lengths = np.full(n, math.nan)
         for i, (sim, est) in enumerate(zip(sims, ests)):
             if phase == 'init':
@@ -171,6 +184,7 @@ def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=
         if phase == 'track':
             truth_log.append((tt, lengths.copy()))
     result = summarize(robot, est_log, truth_log, log, fault, init_travel, order)
+    result['setpoint_strains'] = log['setpoint_strains']
     if stiffness_online:
         ea = monitor.stiffness.stiffness
         result['stiffness'] = [
@@ -201,6 +215,7 @@ def handle(solution, monitor, ests, last_angle, robot, strain_prior, length_prio
             log['poses'].append((tt, solution.fk.pose.position, solution.fk.pose.orientation,
                                  solution.test.normalized, solution.fk.covariance))
     if strain_prior and solution.strains is not None:
+        log['monitor_strain'] = solution.stamp
         for i, est in enumerate(ests):
             est.set_strain_prior(solution.stamp, solution.strains[i], solution.strain_sigmas[i])
     if length_prior:
@@ -293,6 +308,9 @@ def main():
     parser.add_argument('--stiffness-error', type=float, default=None, metavar='E',
                         help='true EA = configured (1 +E), (1 -E), ... alternately, instead '
                         'of the demo\'s errors')
+    parser.add_argument('--no-setpoint-strain', action='store_true',
+                        help='no strain predicted from the commanded pose while the monitor '
+                        'has none (the live demo\'s behaviour today)')
     parser.add_argument('--stiffness-online', action='store_true',
                         help='refine each EA from the strain of the events alone')
     args = parser.parse_args()
@@ -306,7 +324,8 @@ def main():
         runs[seed] = run(args.robot, seed, args.duration, fault, not args.no_strain_prior,
                          not args.no_length_prior, reset=reset, prior_error=args.prior_error,
                          stiffness_online=args.stiffness_online,
-                         stiffness_error=args.stiffness_error)
+                         stiffness_error=args.stiffness_error,
+                         setpoint=not args.no_setpoint_strain)
         print(f'seed {seed} done', file=sys.stderr)
     cable_max = [w['max'] for r in runs.values() for w in r['winches'] if w['max'] is not None]
     cable_rms = [w['rms'] for r in runs.values() for w in r['winches'] if w['rms'] is not None]

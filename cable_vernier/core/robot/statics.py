@@ -113,3 +113,17 @@ def strain_covariance(robot: RobotDescription, pose: Pose, covariance: np.ndarra
     sigma_ea = np.array([c.stiffness_sigma for c in robot.cables]) \
         if stiffness_sigma is None else np.asarray(stiffness_sigma, dtype=float)
     return np.einsum('ij,jk,ik->i', d, covariance, d) + (e0 * sigma_ea) ** 2
+
+
+def setpoint_strains(robot: RobotDescription, pose: Pose
+                     ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The strains at the pose the controller commands, with their sigmas (each EA's
+    relative uncertainty; the platform misses its setpoint by millimetres, which moves the
+    statics by far less): what predicts the load while no measured pose passes the
+    consistency test (the cables not yet those of one platform). None outside the
+    wrench-feasible workspace."""
+    e = strains(robot, pose)
+    if e is None:
+        return None
+    sigma = np.array([c.stiffness_sigma for c in robot.cables]) * np.abs(e)
+    return e, sigma
