@@ -249,3 +249,25 @@ def test_strain_covariance_is_positive_and_grows_with_the_pose_uncertainty():
     small = statics.strain_covariance(CDPR8, pose, np.eye(6) * 1e-8)
     large = statics.strain_covariance(CDPR8, pose, np.eye(6) * 1e-4)
     assert np.all(small > 0) and np.all(large >= small)
+
+
+def test_setpoint_strains_are_the_statics_with_the_stiffness_uncertainty():
+    pose = pose8(7.0, 5.0, 3.0, 0.02)
+    e, sigma = statics.setpoint_strains(CDPR8, pose)
+    assert np.allclose(e, statics.strains(CDPR8, pose))
+    # the same sigma as the monitor's with an exact pose
+    assert np.allclose(sigma ** 2, statics.strain_covariance(CDPR8, pose, np.zeros((6, 6))))
+    assert np.all(sigma > 0.09 * e) and np.all(sigma < 0.11 * e)
+    assert statics.setpoint_strains(CDPR4, K.Pose(np.array([10.0, 10.0, 16.0]))) is None
+
+
+def test_the_6dof_load_changes_as_the_demo_path_starts():
+    # Why the blend needs a prediction (doc/robot.md): over the demo path's first 6 s the
+    # tension distribution of the 6-DOF robot moves a cable's strain by 4.8e-4 (12 mm of
+    # stretch on 25 m of cable and path), the 4-winch robot's by 0.6e-4 at most.
+    for robot, low, high in ((CDPR8, 4e-4, 1.0), (CDPR4, 0.0, 1e-4)):
+        path = Trajectory.around(robot.home, period=40.0)
+        e = np.array([statics.strains(robot, K.Pose(path.position(t)))
+                      for t in np.arange(0.0, 6.01, 0.5)])
+        change = float(np.max(e.max(axis=0) - e.min(axis=0)))
+        assert low < change < high
