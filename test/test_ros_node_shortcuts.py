@@ -1,18 +1,95 @@
-"""The estimator node's per-message shortcuts: the colour classifier's quiet range, the
-cable_length bytes from replay's encoder, the node clock read without rclpy's Time
-objects."""
+"""The estimator node's per-message shortcuts: its raw inputs decoded by replay's decoders
+(as rclpy's messages, through the same conversions; what they refuse goes to rclpy), the
+event handlers kept to its inputs, the colour classifier's quiet range, the cable_length
+bytes from replay's encoder, the node clock read without rclpy's Time objects."""
 import time
+
+from builtin_interfaces.msg import Time
 
 from cable_vernier.bag.fast_cdr import CableLengthEncoder
 from cable_vernier.config_file import load_config
 from cable_vernier.core.colors import ColourClassifier
+from cable_vernier.pipeline.conversions import image_to_readings, joint_state_to_angle
 from cable_vernier.ros.node_clock import NodeClock
+from cable_vernier.ros.node_inputs import input_decoder
 import numpy as np
 from rclpy.clock import ClockChange
 from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from ros_helpers import RosContext
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Image, JointState
+
+DECODE_JOINT = input_decoder(JointState, 'sensor_msgs/msg/JointState')
+DECODE_IMAGE = input_decoder(Image, 'sensor_msgs/msg/Image')
+
+
+def joint(names, positions, velocity=None, effort=None):
+    msg = JointState(name=names, position=positions,
+                     velocity=[0.5] * len(positions) if velocity is None else velocity,
+                     effort=[0.0] * len(positions) if effort is None else effort)
+    msg.header.stamp = Time(sec=1_700_000_123, nanosec=456_789_012)
+    msg.header.frame_id = 'drum_frame'
+    return msg
+
+
+def test_joint_states_decode_as_rclpy_gives_them():
+    for msg in (joint(['drum'], [1.25]), joint(['a', 'drum', 'b'], [0.1, -3.5, 7.0]),
+                joint(['a'], [2.0]), joint(['drum'], [float('nan')])):
+        decoded = DECODE_JOINT(serialize_message(msg))
+        assert type(decoded) is not JointState       # replay's decoder, not rclpy's
+        assert joint_state_to_angle(decoded, 'drum') == joint_state_to_angle(msg, 'drum')
+        header = decoded.header
+        assert (header.stamp.sec, header.stamp.nanosec, header.frame_id) == (
+            1_700_000_123, 456_789_012, 'drum_frame')
+
+
+def test_what_the_fast_decoder_refuses_is_deserialized_by_rclpy():
+    # rclpy leaves trailing bytes after an empty float64 sequence, which rosbags' rule (and
+    # so fast_cdr's) refuses: such a message still arrives, as rclpy's own.
+    msg = joint(['drum'], [1.5], velocity=[], effort=[])
+    decoded = DECODE_JOINT(serialize_message(msg))
+    assert type(decoded) is JointState
+    assert joint_state_to_angle(decoded, 'drum') == joint_state_to_angle(msg, 'drum')
+
+
+def test_images_decode_as_rclpy_gives_them():
+    rng = np.random.default_rng(3)
+    for encoding in ('rgb8', 'bgr8', 'mono8'):
+        channels = 1 if encoding == 'mono8' else 3
+        data = rng.integers(0, 256, 6 * channels, dtype=np.uint8)
+        msg = Image(height=6, width=1, encoding=encoding, step=channels, data=data.tobytes())
+        msg.header.stamp = Time(sec=5, nanosec=7)
+        decoded = DECODE_IMAGE(serialize_message(msg))
+        assert type(decoded) is not Image
+        (t1, r1), (t2, r2) = image_to_readings(decoded, 6), image_to_readings(msg, 6)
+        assert t1 == t2 and r1.dtype == r2.dtype and np.array_equal(r1, r2)
+    bad = Image(height=5, width=1, encoding='rgb8', step=3, data=bytes(15))
+    assert image_to_readings(DECODE_IMAGE(serialize_message(bad)), 6) == \
+        image_to_readings(bad, 6)
+
+
+def test_the_node_waits_on_event_handlers_of_its_inputs_only():
+    """rclpy's executor rebuilds its wait set with every event handler on each wake-up: the
+    node keeps the incompatible-QoS one on joint_states and color_readings (an input it
+    cannot hear would only be silence to it), none on its outputs and other inputs."""
+    from cable_vernier.ros.estimator_node import EstimatorNode
+    from rclpy.event_handler import QoSSubscriptionEventType
+    with RosContext() as ros:
+        node = EstimatorNode(context=ros.context)
+        try:
+            handlers = list(node.waitables)
+            inputs = [h.event_type for h in handlers
+                      if isinstance(h.event_type, QoSSubscriptionEventType)]
+            assert inputs == [QoSSubscriptionEventType.RCL_SUBSCRIPTION_REQUESTED_INCOMPATIBLE_QOS
+                              ] * 2
+            # the others: rclpy's own /parameter_events publisher (its two default handlers)
+            assert len(handlers) == 4
+            raw = {s.topic_name.rsplit('/', 1)[-1]: s.raw for s in node.subscriptions}
+            assert raw == {'joint_states': True, 'color_readings': True,
+                           'strain_prior': False, 'length_prior': False,
+                           'drive_fault': False}
+        finally:
+            node.destroy_node()
 
 
 def test_the_quiet_range_classifies_as_the_full_classifier():

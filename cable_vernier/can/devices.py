@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import logging
 import math
+import time
 from typing import Any, Callable, Protocol
 
 import can
@@ -103,9 +104,11 @@ class SimulatedCanDevices:
         self.winches.pop(winch_id, None)
         self.command_ids = {i: w for i, w in self.command_ids.items() if w != winch_id}
 
-    def send(self, arbitration_id: int, data: bytes, extended: bool = False) -> None:
+    def send(self, arbitration_id: int, data: bytes, extended: bool = False,
+             timestamp: float = 0.0) -> None:
+        # (the timestamp is kept only by a bus that preserves it: sim_node's virtual bus)
         message = can.Message(arbitration_id=arbitration_id, data=data,
-                              is_extended_id=extended)
+                              is_extended_id=extended, timestamp=timestamp)
         try:
             self.bus.send(message)
             self.frames_sent += 1
@@ -145,6 +148,10 @@ class SimulatedCanDevices:
     def step_winch(self, w: SimulatedWinch, dt: float) -> Any:
         codec = self.codec
         sample = w.simulator.step(dt, w.velocity_command())
+        # One instant for all the frames of the step, as a bus that timestamps in hardware
+        # gives: sent one by one, a thread switch in between delayed the colour frames by up
+        # to 20 ms behind the encoder frame of the same sample.
+        sampled = time.time()
         w.time += dt
         w.steps += 1
         w.last_sample = sample
@@ -156,7 +163,7 @@ class SimulatedCanDevices:
             w.last_angle = float(sample.angle)
             self.send(*codec.encode_encoder(w.winch_id, counts + w.counter_offset, w.sequence,
                                             float(velocity)),
-                      codec.is_extended('EncoderPosition'))
+                      codec.is_extended('EncoderPosition'), sampled)
             w.sequence += 1
         if ('colour' in w.devices and 'colour' not in w.silent
                 and w.steps % w.colour_every == 0):
@@ -171,14 +178,14 @@ class SimulatedCanDevices:
                 else:
                     frame = codec.encode_colour(w.winch_id, index + 1, w.cycle,
                                                 class_id=int(classes[index]), fault=fault)
-                self.send(*frame, extended)
+                self.send(*frame, extended, sampled)
             w.cycle += 1
         if w.time >= w.next_heartbeat:
             w.next_heartbeat = w.time + w.heartbeat_period
-            self.heartbeats(w)
+            self.heartbeats(w, sampled)
         return sample
 
-    def heartbeats(self, w: SimulatedWinch) -> None:
+    def heartbeats(self, w: SimulatedWinch, timestamp: float = 0.0) -> None:
         for device in w.devices:
             if device in w.silent:
                 continue
@@ -188,7 +195,7 @@ class SimulatedCanDevices:
                 continue            # this DBC (its mapping) gives the device no heartbeat
             self.send(*self.codec.encode_heartbeat(
                 w.winch_id, device, w.heartbeat_period, w.states.get(device, OPERATIONAL),
-                w.errors.get(device, 0)), self.codec.is_extended(name))
+                w.errors.get(device, 0)), self.codec.is_extended(name), timestamp)
 
 
 def simulated_winch(winch_id: int, config: Any, scenario: Any, seed: int = 0,

@@ -149,8 +149,12 @@ def shared_devices(key: tuple[str, ...]) -> SimulatedCanDevices:
     if devices is None:
         interface, channel, dbc, mapping, protocol = key
         codec = CanCodec(dbc or None, mapping or None)
+        # python-can's virtual bus then keeps the devices' timestamps (one per step) instead
+        # of stamping each frame as it is sent (not under CANopen: its frames carry none)
+        keep = {'preserve_timestamps': True} if interface == 'virtual' and \
+            protocol == 'dbc' else {}
         try:
-            bus = can.Bus(interface=interface, channel=channel)
+            bus = can.Bus(interface=interface, channel=channel, **keep)
         except Exception as exc:  # noqa: BLE001 - python-can raises many types here
             raise ConfigError('can.interface', f'cannot open {interface} {channel}: '
                               f'{exc}') from None

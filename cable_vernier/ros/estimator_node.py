@@ -44,6 +44,8 @@ from cable_vernier.pipeline.strain_prior import strain_prior_of
 from cable_vernier.pipeline.winch import EVENT_FIELDS, event_rows, Output, WinchPipeline
 from cable_vernier.ros.estimator_auto_init import AutoInit, AutoInitService
 from cable_vernier.ros.node_clock import NodeClock
+from cable_vernier.ros.node_inputs import (input_decoder, input_events, no_publisher_events,
+                                           no_subscription_events)
 from cable_vernier.ros.runner import run_nodes
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -113,10 +115,13 @@ class EstimatorNode(AutoInitService, Node):
         qos = QoSProfile(depth=depth)
         if self.p['best_effort_inputs']:
             qos.reliability = ReliabilityPolicy.BEST_EFFORT
-        self.length_pub = self.create_publisher(JointState, 'cable_length', 100)
-        self.sigma_pub = self.create_publisher(JointState, 'cable_length_sigma', 100)
-        self.events_pub = self.create_publisher(Float64MultiArray, 'vernier_events', 100)
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        # Event handlers only on the inputs (``node_inputs``): each costs every wake-up.
+        quiet = {'event_callbacks': no_publisher_events()}
+        self.length_pub = self.create_publisher(JointState, 'cable_length', 100, **quiet)
+        self.sigma_pub = self.create_publisher(JointState, 'cable_length_sigma', 100, **quiet)
+        self.events_pub = self.create_publisher(Float64MultiArray, 'vernier_events', 100,
+                                                **quiet)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10, **quiet)
         self.command_array = self.p['auto_init.command_type'] == 'float64_array'
         if self.command_array and not (self.p['auto_init.command_index']
                                        < self.p['auto_init.command_size']):
@@ -125,16 +130,24 @@ class EstimatorNode(AutoInitService, Node):
                               f'{self.p["auto_init.command_size"]}')
         self.command_pub = self.create_publisher(
             Float64MultiArray if self.command_array else Float64,
-            self.p['auto_init.command_topic'], 10)
-        self.create_subscription(JointState, 'joint_states', self.on_joint_state, qos)
-        self.create_subscription(Image, 'color_readings', self.on_color_readings, qos)
-        self.create_subscription(JointState, 'strain_prior', self.on_strain_prior, 10)
-        self.create_subscription(JointState, 'length_prior', self.on_length_prior, 10)
+            self.p['auto_init.command_topic'], 10, **quiet)
+        self.decode_joint = input_decoder(JointState, 'sensor_msgs/msg/JointState')
+        self.decode_image = input_decoder(Image, 'sensor_msgs/msg/Image')
+        logger = self.get_logger()
+        self.create_subscription(JointState, 'joint_states', self.on_joint_state, qos,
+                                 event_callbacks=input_events(logger, 'joint_states'),
+                                 raw=True)
+        self.create_subscription(Image, 'color_readings', self.on_color_readings, qos,
+                                 event_callbacks=input_events(logger, 'color_readings'),
+                                 raw=True)
+        squiet = {'event_callbacks': no_subscription_events()}
+        self.create_subscription(JointState, 'strain_prior', self.on_strain_prior, 10, **squiet)
+        self.create_subscription(JointState, 'length_prior', self.on_length_prior, 10, **squiet)
         self.length_prior_taken = False
         self.recent_angles: deque = deque(maxlen=512)    # (stamp, angle) of the inputs used
         # a CANopen drive's fault, from can_bridge (latched): auto-init fails with its reason
         self.create_subscription(String, 'drive_fault', self.on_drive_fault, QoSProfile(
-            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL), **squiet)
         self.drive_fault = ''
         # Its own group: while the coroutine waits, the default (mutually exclusive) group
         # stays free for the subscriptions and timers that drive it to completion.
@@ -166,15 +179,18 @@ class EstimatorNode(AutoInitService, Node):
     def now(self) -> float:
         return self.node_clock.now()
 
-    def on_joint_state(self, msg: JointState) -> None:
+    def on_joint_state(self, raw: bytes) -> None:
+        """A joint_states message as CDR bytes (``node_inputs``)."""
         try:
-            self.process_output(self.pipeline.on_joint_state(msg, self.node_clock.now()))
+            self.process_output(self.pipeline.on_joint_state(self.decode_joint(raw),
+                                                             self.node_clock.now()))
         except Exception as exc:  # noqa: BLE001 - see internal_error
             self.internal_error(exc)
 
-    def on_color_readings(self, msg: Image) -> None:
+    def on_color_readings(self, raw: bytes) -> None:
         try:
-            self.process_output(self.pipeline.on_color_readings(msg, self.node_clock.now()))
+            self.process_output(self.pipeline.on_color_readings(self.decode_image(raw),
+                                                                self.node_clock.now()))
         except Exception as exc:  # noqa: BLE001 - see internal_error
             self.internal_error(exc)
 
