@@ -33,7 +33,7 @@ from cable_vernier.config_file import load_config, load_scenario
 from cable_vernier.core.estimator import EstimatorParams
 from cable_vernier.core.simulator import FailureSpec, Segment, SimScenario, WinchSimulator
 from cable_vernier.pipeline.conversions import float_to_stamp
-from cable_vernier.pipeline.winch import WinchPipeline
+from cable_vernier.pipeline.winch import Output, WinchPipeline
 
 CONFIG = load_config('paper29')
 # Simulated winches: the benchmark's (two-layer drum 0.2 % off nominal, 3.5 mm layer pitch,
@@ -146,7 +146,8 @@ def run_case(length: float, seed: int, geometry: str, rate: float, noise: str,
         key = int(round(s.stamp * 1e9))
         truth[key] = s.true_length
         stamps.append(key)
-        out = pipe.on_joint_state(Messages.joint_state(s.stamp, s.angle))
+        out = Output()      # (what the pipeline returns may be its shared empty one)
+        out.extend(pipe.on_joint_state(Messages.joint_state(s.stamp, s.angle)))
         out.extend(pipe.on_color_readings(Messages.image(s.stamp, s.rgb)))
         for sample, header in out.lengths:
             k = header.stamp.sec * 10 ** 9 + header.stamp.nanosec

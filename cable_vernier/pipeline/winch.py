@@ -54,10 +54,26 @@ class Output:
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Output):
             return NotImplemented
-        return self.lengths == other.lengths and self.events == other.events
+        return list(self.lengths) == list(other.lengths) and \
+            list(self.events) == list(other.events)
 
     def __repr__(self) -> str:
-        return f'Output(lengths={self.lengths!r}, events={self.events!r})'
+        return f'Output(lengths={list(self.lengths)!r}, events={list(self.events)!r})'
+
+
+class _Nothing(Output):
+    """What most inputs release: one shared, read-only empty Output (an ``extend`` of it or
+    any assignment raises, instead of changing every later result)."""
+
+    __slots__ = ()
+    lengths = ()  # type: ignore[assignment]
+    events = ()  # type: ignore[assignment]
+
+    def __init__(self) -> None:
+        pass
+
+
+NOTHING = _Nothing()
 
 
 class WinchPipeline:
@@ -137,7 +153,7 @@ class WinchPipeline:
     def run(self, items) -> Output:
         """The released inputs through the estimator, in order."""
         if not items:
-            return Output()
+            return NOTHING
         est = self.estimator
         lengths: list[tuple[LengthSample, Any]] = []
         events: list[VernierEvent] = []
@@ -159,7 +175,9 @@ class WinchPipeline:
                 events += est.pop_events()
         if used:
             self.counters['joint_states_used'] += used
-        return Output(lengths, events)
+        if lengths or events:
+            return Output(lengths, events)
+        return NOTHING
 
     def reset(self) -> None:
         self.estimator.reset()
