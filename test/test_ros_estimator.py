@@ -245,8 +245,11 @@ def test_warm_start_after_a_restart(tmp_path):
         # The node has every sample of the stopped drum, and every length it published has
         # arrived (a busy machine delivers late).
         assert probe.spin(lambda: est.pipeline.last_angle == sim.sample.angle, 10.0)
-        assert probe.spin(lambda: probe.lengths and probe.lengths[-1].position[0] ==
-                          est.estimator.length, 10.0)
+        # (by stamp: at rest every length has the same value, and one still on its way would
+        # arrive below as if the new node had published it)
+        assert probe.spin(lambda: probe.lengths and abs(
+            stamp_ns(probe.lengths[-1]) - est.pipeline.last_stamp * 1e9) < 1e3 and
+            probe.lengths[-1].position[0] == est.estimator.length, 10.0)
         last = stamp_ns(probe.lengths[-1])
         ros.executor.remove_node(est)
         est.destroy_node()                      # saves the state on the way out
