@@ -416,8 +416,13 @@ def test_auto_init_across_processes_and_stop_on_sigterm():
             answer = Probe.call(probe, '/remote/winch_estimator/auto_init', timeout=30.0)
             assert answer.success, answer.message
             found = float(answer.message.split('length ')[1].split(' m')[0])
-            # (the sim goes on moving until the stop arrives: compare with what it went through)
-            assert min(probe.truth.values()) - 0.05 < found < max(probe.truth.values()) + 0.05
+            # (the sim goes on moving until the stop arrives: compare with what it went through
+            # up to the answer, every truth sample of it: this process, sim and probe in one
+            # executor, may be behind the estimator's on a busy machine)
+            answered = sim.get_clock().now().nanoseconds
+            assert probe.spin(lambda: probe.truth and max(probe.truth) >= answered)
+            seen = [v for k, v in probe.truth.items() if k <= answered]
+            assert min(seen) - 0.05 < found < max(seen) + 0.05
             assert probe.spin(lambda: len(probe.errors()) > 50)
             assert max(probe.errors()) < 0.03
             # A second run, interrupted by SIGTERM: the drum is told to stop.
