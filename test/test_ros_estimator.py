@@ -245,8 +245,11 @@ def test_warm_start_after_a_restart(tmp_path):
         # The node has every sample of the stopped drum, and every length it published has
         # arrived (a busy machine delivers late).
         assert probe.spin(lambda: est.pipeline.last_angle == sim.sample.angle, 10.0)
-        assert probe.spin(lambda: probe.lengths and probe.lengths[-1].position[0] ==
-                          est.estimator.length, 10.0)
+        # (by stamp: at rest every length has the same value, and one still on its way would
+        # arrive below as if the new node had published it)
+        assert probe.spin(lambda: probe.lengths and abs(
+            stamp_ns(probe.lengths[-1]) - est.pipeline.last_stamp * 1e9) < 1e3 and
+            probe.lengths[-1].position[0] == est.estimator.length, 10.0)
         last = stamp_ns(probe.lengths[-1])
         ros.executor.remove_node(est)
         est.destroy_node()                      # saves the state on the way out
@@ -413,8 +416,13 @@ def test_auto_init_across_processes_and_stop_on_sigterm():
             answer = Probe.call(probe, '/remote/winch_estimator/auto_init', timeout=30.0)
             assert answer.success, answer.message
             found = float(answer.message.split('length ')[1].split(' m')[0])
-            # (the sim goes on moving until the stop arrives: compare with what it went through)
-            assert min(probe.truth.values()) - 0.05 < found < max(probe.truth.values()) + 0.05
+            # (the sim goes on moving until the stop arrives: compare with what it went through
+            # up to the answer, every truth sample of it: this process, sim and probe in one
+            # executor, may be behind the estimator's on a busy machine)
+            answered = sim.get_clock().now().nanoseconds
+            assert probe.spin(lambda: probe.truth and max(probe.truth) >= answered)
+            seen = [v for k, v in probe.truth.items() if k <= answered]
+            assert min(seen) - 0.05 < found < max(seen) + 0.05
             assert probe.spin(lambda: len(probe.errors()) > 50)
             assert max(probe.errors()) < 0.03
             # A second run, interrupted by SIGTERM: the drum is told to stop.
