@@ -415,14 +415,21 @@ def platform_statistics(robot: RobotDescription, records: list[WinchRecord],
             'times': (np.array(stamps) - since_ns) * 1e-9, 'position_error': position}
 
 
-def run_demo(options: DemoOptions, progress: Progress | None = None) -> dict[str, Any]:
-    """Run the whole demo; returns per-winch results (and the error series for plotting)."""
+@dataclass
+class DemoSetup:
+    """What the live demo and the lockstep demo (``app.demo_lockstep``) share."""
+
+    robot: RobotDescription
+    trajectory: Trajectory
+    stiffness_error: np.ndarray
+    spec: BringupSpec
+
+
+def demo_setup(options: DemoOptions) -> DemoSetup:
     robot = demo_robot(options)
     n = len(robot.cables)
-    anchors = robot.exits
-    attachments = robot.attachments
     trajectory = Trajectory.around(robot.home, period=options.period)
-    start_lengths = trajectory.lengths(0.0, anchors, attachments)
+    start_lengths = trajectory.lengths(0.0, robot.exits, robot.attachments)
     stiffness_error = np.array([STIFFNESS_ERROR[i % len(STIFFNESS_ERROR)] for i in range(n)])
     start_strains = PlatformSimulation(robot, stiffness_error).update(
         kinematics.Pose(trajectory.position(0.0)))
@@ -431,6 +438,16 @@ def run_demo(options: DemoOptions, progress: Progress | None = None) -> dict[str
     nominal = nominal_strains(robot, kinematics.Pose(trajectory.position(0.0)),
                               options.nominal_strain_sigma if options.strain_prior else 0.0)
     spec = demo_spec(options, start_lengths, robot.names, start_strains, nominal)
+    return DemoSetup(robot, trajectory, stiffness_error, spec)
+
+
+def run_demo(options: DemoOptions, progress: Progress | None = None) -> dict[str, Any]:
+    """Run the whole demo; returns per-winch results (and the error series for plotting)."""
+    setup = demo_setup(options)
+    robot, trajectory, spec = setup.robot, setup.trajectory, setup.spec
+    stiffness_error = setup.stiffness_error
+    anchors = robot.exits
+    attachments = robot.attachments
     records = [WinchRecord(w.name, anchors[i], attachments[i]) for i, w in
                enumerate(spec.winches)]
     total = options.init_timeout + options.duration

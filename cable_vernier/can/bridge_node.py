@@ -324,28 +324,13 @@ class CanBridgeNode(Node):
         if isinstance(out, AngleOut):
             self.publish_angle(out, stamp_ns)
         elif isinstance(out, ColoursOut):
-            image = Image()
-            image.header.stamp = stamp_msg(int(round(out.stamp * 1e9)))
-            image.header.frame_id = self.p['frame_id']
-            image.height = int(out.readings.shape[0])
-            image.width = 1
-            image.encoding = out.encoding
-            image.is_bigendian = 0
-            image.step = 3 if out.encoding == 'rgb8' else 1
-            image.data = out.readings.tobytes()
-            self.colour_pubs[out.winch].publish(image)
+            self.colour_pubs[out.winch].publish(colours_message(out, self.p['frame_id']))
             self.published['color_readings'] += 1
         elif isinstance(out, BusEvent):
             self.bus_event(out)
 
     def publish_angle(self, out: AngleOut, stamp_ns: int) -> None:
-        msg = JointState()
-        msg.header.stamp = stamp_msg(stamp_ns)
-        msg.name = [self.p['drum_joint']]
-        msg.position = [out.angle]
-        msg.velocity = [out.velocity]
-        msg.effort = [0.0]
-        self.joint_pubs[out.winch].publish(msg)
+        self.joint_pubs[out.winch].publish(angle_message(out, stamp_ns, self.p['drum_joint']))
         self.published['joint_states'] += 1
 
     def bus_event(self, event: BusEvent) -> None:
@@ -511,6 +496,31 @@ def check_cob_ids(codec: CanCodec, specs: list[WinchSpec],
                     raise ConfigError(f'canopen_{device}_ids', f'node-ID {node_id} uses COB-ID '
                                       f'0x{cob:03x}, the DBC ID of {taken[cob]} '
                                       f'({codec.path}): choose another node-ID')
+
+
+def angle_message(out: AngleOut, stamp_ns: int, drum_joint: str) -> JointState:
+    """The ``joint_states`` of one decoded encoder sample (also the lockstep demo's)."""
+    msg = JointState()
+    msg.header.stamp = stamp_msg(stamp_ns)
+    msg.name = [drum_joint]
+    msg.position = [out.angle]
+    msg.velocity = [out.velocity]
+    msg.effort = [0.0]
+    return msg
+
+
+def colours_message(out: ColoursOut, frame_id: str) -> Image:
+    """The ``color_readings`` of one complete colour cycle (also the lockstep demo's)."""
+    image = Image()
+    image.header.stamp = stamp_msg(int(round(out.stamp * 1e9)))
+    image.header.frame_id = frame_id
+    image.height = int(out.readings.shape[0])
+    image.width = 1
+    image.encoding = out.encoding
+    image.is_bigendian = 0
+    image.step = 3 if out.encoding == 'rgb8' else 1
+    image.data = out.readings.tobytes()
+    return image
 
 
 def stamp_msg(nanoseconds: int):

@@ -289,9 +289,7 @@ class CanopenSide:
         d.configurations += 1
         d.configured_at = self.monotonic()
         if event.device == 'encoder':
-            winch = self.core.winches[state.spec.winch_id]
-            if winch.unwrapper.modulus != event.total_range:
-                winch.unwrapper = CounterUnwrapper(event.total_range)
+            use_range(self.core.winches[state.spec.winch_id], event.total_range)
             if not state.reset_pending:
                 state.hold = ''
             else:
@@ -328,8 +326,7 @@ class CanopenSide:
     def apply(self, state: CanopenWinchState) -> None:
         if not state.drive.ready:
             return
-        controlword, run = state.control.controlword()
-        target = int(round(state.control.wanted * state.units_per_rad)) if run else 0
+        controlword, target = drive_setpoint(state.control, state.units_per_rad)
         try:
             self.master.send_drive(state.spec.winch_id, controlword, target)
         except Exception as exc:  # noqa: BLE001 - closed bus, full buffer
@@ -395,6 +392,18 @@ class CanopenSide:
             if state.hold:
                 message += f'; {state.hold}'
         return level, message, values
+
+
+def use_range(winch: Any, total_range: int) -> None:
+    """A configured encoder's 0x6002: its winch unwraps the position modulo that range."""
+    if winch.unwrapper.modulus != total_range:
+        winch.unwrapper = CounterUnwrapper(total_range)
+
+
+def drive_setpoint(control: DriveControl, units_per_rad: float) -> tuple[int, int]:
+    """(controlword, 0x60FF target in drive units) for the drive's state and the wish."""
+    controlword, run = control.controlword()
+    return controlword, int(round(control.wanted * units_per_rad)) if run else 0
 
 
 def reception_ns(now_ns: int, wall: float, timestamp: float) -> int:

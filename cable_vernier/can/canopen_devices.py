@@ -282,11 +282,18 @@ class SimulatedDrive402(_Device):
 class SimulatedCanopenDevices:
     """One canopen.Network over a python-can bus, for the simulated devices of a process."""
 
-    def __init__(self, bus: Any) -> None:
+    def __init__(self, bus: Any, connect: bool = True) -> None:
         self.bus = bus
         self.network = canopen.Network(bus)
-        self.network.connect()           # a can.Notifier on the bus: SDO and NMT served
+        if connect:
+            self.network.connect()       # a can.Notifier on the bus: SDO and NMT served
+        # (connect=False: the caller hands every frame to ``deliver``, in its own thread:
+        # the lockstep demo)
         self.devices: dict[int, _Device] = {}
+
+    def deliver(self, message: Any) -> None:
+        """One frame from the bus to the devices (what the notifier does when connected)."""
+        self.network.notify(message.arbitration_id, message.data, message.timestamp)
 
     def add(self, device: _Device) -> _Device:
         self.devices[device.node_id] = device

@@ -182,31 +182,38 @@ class SimNode(Node):
         previous = self.sample
         sample = self.sim.step(self.dt, command)
         self.sample = sample
-        sec, nanosec = float_to_stamp(stamp)
-        joint = JointState()
-        joint.header.stamp.sec, joint.header.stamp.nanosec = sec, nanosec
-        joint.name = [self.p['drum_joint']]
-        joint.position = [float(sample.angle)]
-        joint.velocity = [float(self.sim.omega)]
-        joint.effort = [0.0]
+        joint, image = sensor_messages(stamp, self.p['drum_joint'], self.p['frame_id'],
+                                       sample, float(self.sim.omega))
         self.joint_pub.publish(joint)
-
-        image = Image()
-        image.header.stamp = joint.header.stamp
-        image.header.frame_id = self.p['frame_id']
-        image.height = int(sample.rgb.shape[0])
-        image.width = 1
-        image.encoding = 'rgb8'
-        image.step = 3
-        image.data = sample.rgb.tobytes()
         self.colour_pub.publish(image)
-
         self.truth_pub.publish(truth_message(joint.header.stamp, self.p['cable_name'],
                                              previous, sample, self.dt))
 
     def stop(self) -> None:
         self.command = 0.0
         self.command_time = None
+
+
+def sensor_messages(stamp: float, drum_joint: str, frame_id: str, sample: Any,
+                    omega: float) -> tuple[JointState, Image]:
+    """What winch_sim publishes for one simulated sample stamped ``stamp`` (s):
+    ``joint_states`` and ``color_readings`` (also the lockstep demo's topic path)."""
+    sec, nanosec = float_to_stamp(stamp)
+    joint = JointState()
+    joint.header.stamp.sec, joint.header.stamp.nanosec = sec, nanosec
+    joint.name = [drum_joint]
+    joint.position = [float(sample.angle)]
+    joint.velocity = [float(omega)]
+    joint.effort = [0.0]
+    image = Image()
+    image.header.stamp = joint.header.stamp
+    image.header.frame_id = frame_id
+    image.height = int(sample.rgb.shape[0])
+    image.width = 1
+    image.encoding = 'rgb8'
+    image.step = 3
+    image.data = sample.rgb.tobytes()
+    return joint, image
 
 
 def truth_message(stamp, cable_name: str, previous, sample, dt: float) -> JointState:
