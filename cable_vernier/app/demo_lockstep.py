@@ -42,8 +42,8 @@ import uuid
 import can
 import numpy as np
 
-from cable_vernier.app.demo import (cable_speed, demo_setup, DemoOptions, platform_statistics,
-                                    statistics, WinchRecord)
+from cable_vernier.app.demo import cable_speed, demo_setup, DemoOptions, WinchRecord
+from cable_vernier.app.demo_statistics import platform_statistics, statistics
 from cable_vernier.can.bridge import BridgeCore, ColoursOut, WinchSpec
 from cable_vernier.can.bridge_node import angle_message, colours_message
 from cable_vernier.can.canopen_bridge import drive_setpoint, use_range

@@ -50,6 +50,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         'simulated encoders, colour sensors and drives are CAN devices on a '
                         'python-can virtual bus, decoded by a can_bridge node; canopen: the '
                         'same with CiA 406 encoders and CiA 402 drives as canopen LocalNodes')
+    parser.add_argument('--lockstep', action='store_true',
+                        help='no ROS graph: the same winches, estimators and control law '
+                        'stepped in simulated time, so a seed gives the same figures every '
+                        'run (--via ros or canopen; doc/can.md)')
+    parser.add_argument('--compare', action='store_true',
+                        help='with --lockstep: run the topic path and the CANopen path on the '
+                        'seed and print the differences of their figures')
 
 
 def mm(value: Any) -> str:
@@ -90,13 +97,20 @@ def plot(result: dict[str, Any], path: str) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from cable_vernier.app.demo import demo_robot, DemoOptions, parse_fault, run_demo
+    from cable_vernier.core.errors import ConfigError
     fault = parse_fault(args.fault, args.fault_at) if args.fault else None
     options = DemoOptions(winches=args.winches, duration=args.duration, rate=args.rate,
                           init_velocity=args.init_velocity, seed=args.seed, via=args.via,
                           robot=args.robot, fault=fault,
                           strain_prior=not args.no_strain_prior,
                           length_prior=not args.no_length_prior)
+    if args.compare and not args.lockstep:
+        raise ConfigError('--compare', 'only with --lockstep')
+    if args.lockstep and args.via == 'can':
+        raise ConfigError('--lockstep', 'paths: --via ros or --via canopen (not can)')
     robot = demo_robot(options)           # the errors of --robot, --winches, --fault first
+    if args.lockstep:
+        return lockstep(args, options)
     result = run_demo(options)
     if args.plot:
         plot(result, args.plot)
@@ -154,3 +168,49 @@ def run(args: argparse.Namespace) -> int:
         print(f'cable-vernier demo: {len(failed)} winch(es) not initialized', file=sys.stderr)
         return 1
     return 0
+
+
+def lockstep(args: argparse.Namespace, options: Any) -> int:
+    """``--lockstep`` (and ``--compare``): the demo in simulated time, no ROS graph."""
+    from cable_vernier.app.demo_lockstep import compare_paths, run_lockstep
+    if args.compare:
+        result = compare_paths(options)
+        if args.json:
+            print_json(result)
+        else:
+            print(f'Lockstep demo, seed {options.seed}, {options.duration:g} s of tracking: '
+                  'CANopen path minus topic path')
+            print(f'{"winch":<8} {"max ros":>8} {"max co":>8} {"diff":>8} {"RMS ros":>8} '
+                  f'{"RMS co":>8} {"diff":>8} {"angle diff":>10}   (mm, mm, ..., counts)')
+            for w in result['winches']:
+                def pair(key: str) -> str:
+                    return f'{mm(w[key]["ros"]):>8} {mm(w[key]["canopen"]):>8}'
+                angle = w['angle_difference_counts_max']
+                print(f'{w["name"]:<8} {pair("max")} {mm(w["max_difference"]):>8} '
+                      f'{pair("rms")} {mm(w["rms_difference"]):>8} '
+                      f'{"-" if angle is None else f"{angle:.0f}":>10}')
+            print(f'worst |max difference|: {mm(result["worst_max_difference"])} mm')
+        bad = result['worst_max_difference'] is None or any(
+            w['samples']['ros'] != w['samples']['canopen'] for w in result['winches'])
+        return 1 if bad else 0
+    result = run_lockstep(options)
+    keys = ('name', 'initialized', 'init_travel', 'rms', 'max', 'encoder_only_max',
+            'encoder_only_rms', 'length_found', 'init_time', 'samples')
+    winches = [{k: w.get(k) for k in keys} for w in result['winches']]
+    if args.json:
+        print_json({'winches': winches, 'platform': result['platform'], 'via': result['via'],
+                    'lockstep': True, 'seed': options.seed, 'robot': result['robot'],
+                    'duration': options.duration, 'transport': result['transport'],
+                    'wall_time': round(result['wall_time'], 1)})
+    else:
+        print(f'Lockstep demo over {result["via"]}, seed {options.seed}, '
+              f'{options.duration:g} s of tracking ({result["wall_time"]:.0f} s wall time)')
+        print(f'{"winch":<8} {"init":<5} {"found (m)":>9} {"travel (m)":>10} {"RMS (mm)":>9} '
+              f'{"max (mm)":>9} {"encoder-only max (mm)":>22}')
+        for w in winches:
+            found = '-' if w['length_found'] is None else f'{w["length_found"]:.3f}'
+            travel = '-' if w['init_travel'] is None else f'{w["init_travel"]:.2f}'
+            print(f'{w["name"]:<8} {"yes" if w["initialized"] else "NO":<5} {found:>9} '
+                  f'{travel:>10} {mm(w["rms"]):>9} {mm(w["max"]):>9} '
+                  f'{mm(w["encoder_only_max"]):>22}')
+    return 1 if any(not w['initialized'] or not w['samples'] for w in winches) else 0
