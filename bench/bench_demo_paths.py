@@ -16,6 +16,7 @@ same max error within 1 mm on the same seed), two ways, on each seed.
 
     rosns python bench/bench_demo_paths.py [--seeds 0,1,2] [--runs 3] [--duration 45]
                                            [--no-live] [--no-lockstep]
+                                           [--paths ros,canopen]
 
 Prints one JSON object (figures in mm).
 """
@@ -30,9 +31,9 @@ import time
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
 
 from cable_vernier.app.demo import DemoOptions  # noqa: E402
-from cable_vernier.app.demo_lockstep import compare_paths  # noqa: E402
 
 PATHS = ('ros', 'canopen')
+paths = list(PATHS)        # --paths
 
 
 def mm(value):
@@ -40,6 +41,7 @@ def mm(value):
 
 
 def lockstep(seed, duration):
+    from cable_vernier.app.demo_lockstep import compare_paths
     result = compare_paths(DemoOptions(seed=seed, duration=duration))
     return {'winches': {w['name']: {
         'max_ros': mm(w['max']['ros']), 'max_canopen': mm(w['max']['canopen']),
@@ -79,18 +81,18 @@ def spread(values):
 
 
 def live(seed, runs, duration):
-    raw = {via: [] for via in PATHS}
+    raw = {via: [] for via in paths}
     for _ in range(runs):
-        for via in PATHS:          # alternating: a change of load hits both paths
+        for via in paths:          # alternating: a change of load hits both paths
             raw[via].append(live_run(via, seed, duration))
             print(f'seed {seed} {via} run {len(raw[via])} done', file=sys.stderr)
-    ok = {via: [r for r in raw[via] if 'max' in r] for via in PATHS}
-    names = sorted(set().union(*(r['max'] for via in PATHS for r in ok[via])))
+    ok = {via: [r for r in raw[via] if 'max' in r] for via in paths}
+    names = sorted(set().union(*(r['max'] for via in paths for r in ok[via])))
     winches = {}
     for name in names:
         entry = {}
         stats = {}
-        for via in PATHS:
+        for via in paths:
             values = [r['max'][name] for r in ok[via] if r['max'].get(name) is not None]
             if not values:
                 continue
@@ -115,7 +117,9 @@ def main():
     parser.add_argument('--duration', type=float, default=45.0)
     parser.add_argument('--no-live', action='store_true')
     parser.add_argument('--no-lockstep', action='store_true')
+    parser.add_argument('--paths', default='ros,canopen', help='live paths (default both)')
     args = parser.parse_args()
+    paths[:] = args.paths.split(',')
     seeds = [int(s) for s in args.seeds.split(',')]
     result = {'benchmark': 'demo_paths', 'seeds': seeds, 'duration': args.duration,
               'runs': args.runs, 'cpu_count': os.cpu_count(),

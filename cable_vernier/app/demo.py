@@ -319,6 +319,9 @@ def demo_spec(options: DemoOptions, lengths: np.ndarray, names: list[str],
                  'sim.seed': options.seed + i + 1,
                  'sim.drum.radius_error': [0.004, -0.003, 0.002, -0.005][i % 4],
                  'sim.sensors.miss': 0.02, 'sim.sensors.jitter': 0.002,
+                 # the marks' noise per passage, not per step: the live demo's timing
+                 # (when auto-init starts, late ticks) then moves no mark (doc/can.md)
+                 'sim.sensors.keyed_passages': True,
                  # the strain comes from the robot's statics (robot_sim), from the start
                  'sim.strain.static': float(strains[i])}))
     return BringupSpec(winches=winches, common={'config_file': options.config})

@@ -265,9 +265,11 @@ class CanopenPath:
         self.bridge_bus.shutdown()
 
 
-def run_lockstep(options: DemoOptions) -> dict[str, Any]:
+def run_lockstep(options: DemoOptions, rest: float = 0.0) -> dict[str, Any]:
     """The demo of ``options`` (``via`` 'ros' or 'canopen') in lockstep; the live demo's
-    per-winch figures, plus each winch's drum angles by stamp (``angles``)."""
+    per-winch figures, plus each winch's drum angles by stamp (``angles``). ``rest``: s of
+    simulated time the drums stay at rest before auto-init starts (the live demo starts it
+    when its services answer, after a rest that varies from run to run)."""
     if options.via not in PATHS:
         raise ValueError(f'lockstep paths: {PATHS} (got {options.via!r})')
     setup = demo_setup(options)
@@ -304,7 +306,10 @@ def run_lockstep(options: DemoOptions) -> dict[str, Any]:
     transport.start()
     try:
         while True:
-            if track_k is None and (all(done) or k * dt > options.init_timeout):
+            resting = k * dt < rest
+            if resting:
+                pass
+            elif track_k is None and (all(done) or k * dt - rest > options.init_timeout):
                 track_k = k
                 blend_from = [s.rho for s in sims]
                 for r, b in zip(records, blend_from):
@@ -317,7 +322,9 @@ def run_lockstep(options: DemoOptions) -> dict[str, Any]:
                 if strains is not None:
                     for sim, e in zip(sims, strains):
                         sim.strain_input = float(e)
-            if tt is None:
+            if resting:
+                commands = [0.0] * n
+            elif tt is None:
                 commands = [0.0 if done[i] else sign[i] * options.init_velocity
                             for i in range(n)]
             else:
@@ -345,7 +352,7 @@ def run_lockstep(options: DemoOptions) -> dict[str, Any]:
                             r.estimate.append((ns, float(length.length)))
                         elif not done[i]:
                             done[i] = True
-                            r.init_time = k * dt
+                            r.init_time = k * dt - rest
                             r.init_end_length = float(sample.true_length)
                             r.init_answer = float(length.length)
                         solution = monitor.add(i, length.stamp, float(length.length),

@@ -43,6 +43,13 @@ def _number(data: Mapping[str, Any], key: str, prefix: str, default: float | Non
     return value
 
 
+def _flag(data: Mapping[str, Any], key: str, prefix: str, default: bool = False) -> bool:
+    value = data.get(key, default)
+    if not isinstance(value, bool):
+        raise ConfigError(f'{prefix}.{key}', f'must be true or false (got {value!r})')
+    return value
+
+
 def _integer(data: Mapping[str, Any], key: str, prefix: str, default: int | None,
              low: int = 0) -> int:
     value = data.get(key, default)
@@ -105,6 +112,10 @@ class SensorSpec:
     misread: float = 0.0              # probability that a passage shows another palette colour
     miss: float = 0.0                 # probability that a passage is not seen at all
     spurious: float = 0.0             # probability of an extra pulse between two marks
+    # True: each mark passage's draws (jitter, misread, miss, spurious) are its own, keyed by
+    # (seed, sensor, mark region, visit), so a run that moves a step later or takes other
+    # steps (a live demo) sees the same marks; False: one stream with the RGB noise.
+    keyed_passages: bool = False
 
 
 @dataclass(frozen=True)
@@ -237,7 +248,8 @@ class SimScenario:
             latency=_number(s, 'latency', 'sensors', 0.0, low=0.0, high=1.0),
             misread=_number(s, 'misread', 'sensors', 0.0, low=0.0, high=1.0),
             miss=_number(s, 'miss', 'sensors', 0.0, low=0.0, high=1.0),
-            spurious=_number(s, 'spurious', 'sensors', 0.0, low=0.0, high=1.0))
+            spurious=_number(s, 'spurious', 'sensors', 0.0, low=0.0, high=1.0),
+            keyed_passages=_flag(s, 'keyed_passages', 'sensors'))
 
         st = _mapping(data, 'strain', {'static', 'amplitude', 'period'})
         strain = StrainSpec(

@@ -58,6 +58,9 @@ class SimSample:
     velocity_command: float = 0.0
 
 
+PASSAGE_STREAM = 0x9A55      # the mark passages' draws: their own streams (_new_passage)
+
+
 # Simulator -----------------------------------------------------------------------------------
 class WinchSimulator:
     """One winch: step(dt, drum velocity command) -> SimSample, deterministic for a seed."""
@@ -108,6 +111,8 @@ class WinchSimulator:
         self._history.append((0.0, self.rho, strain))
         # Per sensor: the mark region it is in and that passage's random draws.
         self._region = [-10 ** 9] * self.sensors
+        self._seed = seed
+        self._visits: dict[tuple[int, int], int] = {}
         self._shift = [0.0] * self.sensors
         self._shown = [0] * self.sensors           # colour shown for the passage (0 = missed)
         self._ghost: list[tuple[float, int] | None] = [None] * self.sensors
@@ -207,6 +212,15 @@ class WinchSimulator:
     def _new_passage(self, k: int, region: int) -> None:
         spec = self.sensor_spec
         rng = self.rng
+        if spec.keyed_passages:
+            # The passage's draws depend on which passage it is (sensor, mark region, how
+            # often this sensor entered it), not on how many steps came before: the RGB noise
+            # of every step would otherwise shift them, and a run that starts moving a step
+            # later (a live demo) would see every mark elsewhere.
+            visit = self._visits.get((k, region), 0)
+            self._visits[(k, region)] = visit + 1
+            rng = np.random.default_rng([self._seed, PASSAGE_STREAM, k, region & 0xFFFFFFFF,
+                                         visit])
         self._region[k] = region
         self._shift[k] = float(rng.normal(0.0, spec.jitter)) if spec.jitter > 0 else 0.0
         colour = self.sequence[region - 1] if 1 <= region <= self.marks else 0

@@ -70,6 +70,9 @@ def scenario_specs(sc: SimScenario, radius_error: float) -> list[ParamSpec]:
                   'another colour', 0.0, 1.0, True),
         ParamSpec('sim.sensors.spurious', s.spurious, '', 'probability of an extra pulse '
                   'between two marks', 0.0, 1.0, True),
+        ParamSpec('sim.sensors.keyed_passages', s.keyed_passages, '', 'each mark passage '
+                  'draws its own noise (keyed by sensor, mark and visit), so a run that moves '
+                  'at other instants sees the same marks', read_only=True),
         ParamSpec('sim.strain.static', st.static, '', 'static cable strain', -0.1, 0.1, True),
         ParamSpec('sim.strain.amplitude', st.amplitude, '', 'amplitude of the sinusoidal '
                   'strain', 0.0, 0.1, True),
