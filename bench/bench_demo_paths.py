@@ -85,7 +85,8 @@ def live(seed, runs, duration):
     for _ in range(runs):
         for via in paths:          # alternating: a change of load hits both paths
             raw[via].append(live_run(via, seed, duration))
-            print(f'seed {seed} {via} run {len(raw[via])} done', file=sys.stderr)
+            print(f'seed {seed} {via} run {len(raw[via])}: {json.dumps(raw[via][-1])}',
+                  file=sys.stderr, flush=True)
     ok = {via: [r for r in raw[via] if 'max' in r] for via in paths}
     names = sorted(set().union(*(r['max'] for via in paths for r in ok[via])))
     winches = {}
@@ -127,7 +128,8 @@ def main():
     for seed in seeds:
         if not args.no_lockstep:
             result['lockstep'][seed] = lockstep(seed, args.duration)
-            print(f'seed {seed} lockstep done', file=sys.stderr)
+            print(f'seed {seed} lockstep: {json.dumps(result["lockstep"][seed])}',
+                  file=sys.stderr, flush=True)
         if not args.no_live:
             result['live'][seed] = live(seed, args.runs, args.duration)
     worst = [r['worst_max_difference'] for r in result['lockstep'].values()]
