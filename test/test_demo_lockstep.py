@@ -10,7 +10,8 @@ import subprocess
 import sys
 
 from cable_vernier.app.demo import DemoOptions
-from cable_vernier.app.demo_lockstep import compare_paths, run_lockstep
+from cable_vernier.app import demo_lockstep
+from cable_vernier.app.demo_lockstep import CanopenPath, compare_paths, run_lockstep
 
 
 def test_lockstep_canopen_path_gives_the_topic_path_figures():
@@ -52,3 +53,22 @@ def test_demo_lockstep_command_line():
     refused = subprocess.run([sys.executable, '-m', 'cable_vernier.cli', 'demo', '--compare'],
                              capture_output=True, text=True, env=env, timeout=60)
     assert refused.returncode == 2 and '--compare' in refused.stderr
+
+
+class LosingPath(CanopenPath):
+    """The CANopen path whose first encoder drops its PDOs for 0.05 s (its fault hook)."""
+
+    steps = 0
+
+    def step(self, dt, commands, stamp):
+        self.steps += 1
+        self.encoders[0].drop_pdos = 300 <= self.steps < 305
+        return super().step(dt, commands, stamp)
+
+
+def test_the_comparison_sees_lost_pdos(monkeypatch):
+    monkeypatch.setitem(demo_lockstep.TRANSPORTS, 'canopen', LosingPath)
+    options = DemoOptions(winches=1, duration=1.0, init_velocity=8.0, seed=1)
+    [w] = compare_paths(options)['winches']
+    samples = w['angle_samples']
+    assert samples['ros'] - samples['canopen'] == 5 == samples['ros'] - samples['common']

@@ -265,6 +265,9 @@ class CanopenPath:
         self.bridge_bus.shutdown()
 
 
+TRANSPORTS = {'ros': TopicPath, 'canopen': CanopenPath}
+
+
 def run_lockstep(options: DemoOptions, rest: float = 0.0) -> dict[str, Any]:
     """The demo of ``options`` (``via`` 'ros' or 'canopen') in lockstep; the live demo's
     per-winch figures, plus each winch's drum angles by stamp (``angles``). ``rest``: s of
@@ -283,7 +286,7 @@ def run_lockstep(options: DemoOptions, rest: float = 0.0) -> dict[str, Any]:
     pipes = [WinchPipeline(config, DRUM_JOINT, estimator_params(w.estimator))
              for w, config in zip(spec.winches, configs)]
     names = [w.name for w in spec.winches]
-    transport = (TopicPath if options.via == 'ros' else CanopenPath)(sims, names, configs)
+    transport = TRANSPORTS[options.via](sims, names, configs)
     plat = PlatformSimulation(robot, setup.stiffness_error)
     monitor = RobotMonitor(robot)
     radius = float(configs[0].drum.radius)
