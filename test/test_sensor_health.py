@@ -5,6 +5,8 @@ mark the simulator does not show on a passage was counted missed at every revers
 and 'stuck' (across a reversal the drum comes back to the angle it had 0.2 s earlier, which
 read as 'no motion')."""
 import math
+from pathlib import Path
+import sys
 
 import pytest
 
@@ -52,7 +54,7 @@ def test_a_colour_rising_at_rest_then_carried_by_the_drum_is_not_a_stuck_sensor(
 
     def run(angle_of):
         detector = PulseDetector(sensors=1, mark_width=0.02, nominal_radius=0.1,
-                                 counts_per_rev=4096, glint_time=0.1)
+                                 counts_per_rev=4096, glint_time=0.1, max_edge_step=0.0098)
         stamps = [i * 0.001 for i in range(1000)]          # 1 kHz encoder
         times, angles = deque(stamps), deque(angle_of(t) for t in stamps)
         found = []
@@ -67,3 +69,40 @@ def test_a_colour_rising_at_rest_then_carried_by_the_drum_is_not_a_stuck_sensor(
     held = run(lambda t: 0.0)              # the drum never moves: stuck after a glint's time
     stuck = [f for f in held if isinstance(f, Stuck)]
     assert len(stuck) == 1 and 'longer than a glint' in stuck[0].reason, held
+
+
+def test_a_pulse_sampled_too_sparsely_gives_no_event():
+    # Readings 40 mm of cable apart across a 20 mm mark (5 Hz at 0.2 m/s): its centre is
+    # known to about 8 mm, not to event_sigma: no event. The same mark read every 2 mm is one.
+    from collections import deque
+
+    from cable_vernier.core.tracking.pulses import PulseDetector, PulseEnd
+
+    def run(step):
+        detector = PulseDetector(sensors=1, mark_width=0.02, nominal_radius=0.1,
+                                 counts_per_rev=4096, glint_time=0.1, max_edge_step=0.0098)
+        speed = 0.2                                        # m/s of cable
+        dt = step / speed
+        stamps = [i * dt for i in range(int(5.0 / dt))]            # 1 m of cable
+        angle_of = [t * speed / 0.1 for t in stamps]
+        times, angles = deque(stamps), deque(angle_of)
+        found = []
+        for t, theta in zip(stamps, angle_of):
+            on = 0.5 <= t * speed < 0.52 + 1e-9             # the mark from 0.50 to 0.52 m
+            found += detector.reading(t, theta, [3 if on else 0], 10.0, times, angles)
+        return [f for f in found if isinstance(f, PulseEnd)]
+
+    dense = run(0.002)
+    assert [f.void for f in dense] == [''] and abs(dense[0].theta * 0.1 - 0.51) < 0.002, dense
+    sparse = run(0.04)
+    assert [f.void for f in sparse] == ['sparse'], sparse
+
+
+def test_colour_readings_too_sparse_for_the_drum_speed_publish_no_wrong_length():
+    # 5 Hz colour readings at auto-init speed (0.2 m/s, a mark 20 mm wide): before, the
+    # events placed centimetres off with a 2 mm sigma made 1481 of 1507 published lengths
+    # wrong (up to 69 mm, 5.7 sigma).
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'bench'))
+    import bench_safety
+    row = bench_safety.run_case(30.0, 1, 'unknown', 5.0, 'paper29_60m')
+    assert row['wrong_samples'] == 0 and row['wrong_declarations'] == 0, row

@@ -93,7 +93,8 @@ class LengthEstimator(Readout, Choices):
         self.counters: dict[str, int] = {}
         # coiled_at_zero given but contradicted by the events (kept across resets)
         self.pulses = PulseDetector(self.sensors, self.mark_width, self.nominal_radius,
-                                    config.drum.counts_per_rev, p.glint_time)
+                                    config.drum.counts_per_rev, p.glint_time,
+                                    2.0 * math.sqrt(6.0) * p.event_sigma)
         self.geometry_dropped = False
         self.identify = self.identification_type(config, p, self.index, self.layers)
         self.gate = Gate(p, self.index, self.layers)
@@ -383,7 +384,8 @@ class LengthEstimator(Readout, Choices):
 
     def _colour_at(self, t: float, ids: list[int]) -> None:
         if not self.pulses.on and not any(ids):
-            return                    # the common case: no mark anywhere, nothing open
+            self.pulses.t_prev = t    # the common case: no mark anywhere, nothing open
+            return
         theta = angle_at(self._times, self._angles, t)
         if theta is None:
             self.counters['colour_too_old'] += 1

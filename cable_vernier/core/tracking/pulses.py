@@ -12,7 +12,14 @@ with the colour most often seen. A pulse gives no event (void) when
 - 'no motion': it opened while the drum had not turned (``moving``) over the 0.2 s before;
 - 'stuck': it spans more than ``max_angle`` = (stuck_travel + mark_width) / r of drum;
 - 'reversed': the drum went beyond its edges by more than mark_width / (4 r_nominal) (a
-  reversal inside the mark: the centre is not between the edges).
+  reversal inside the mark: the centre is not between the edges);
+- 'sparse': an edge falls between two readings more than ``max_edge_step`` of cable apart
+  (r_nominal x drum angle; at the rise, from the reading before it, or unknown). An edge
+  is uniform over its step s, so the centre's error has the standard deviation
+  sqrt((s_rise^2 + s_fall^2) / 48); the estimator sets max_edge_step = 2 sqrt(6)
+  event_sigma, the step at which this equals the event_sigma it assumes. Colour readings
+  too sparse for the drum's speed (a low sample rate, a stalled process) then give no
+  event rather than one placed centimetres off with a millimetre sigma.
 
 A pulse is one mark: while it is open, another colour is flicker (a vote, counted in
 ``flicker``), and so is no colour while the drum has not turned over the 0.2 s before (the
@@ -116,6 +123,7 @@ class Pulse:
     theta_min: float = 0.0
     theta_max: float = 0.0
     void: str = ''
+    rise_step: float = 0.0    # rad, drum angle between the rise and the reading before it
 
 
 class Stuck(NamedTuple):
@@ -129,7 +137,7 @@ class PulseEnd(NamedTuple):
     """A closed pulse of sensor ``k`` (0-based): its event (``void`` '') or why none."""
 
     k: int
-    void: str                 # '', 'no motion', 'stuck' or 'reversed'
+    void: str                 # '', 'no motion', 'stuck', 'sparse' or 'reversed'
     stamp: float = math.nan   # s, t_c
     theta: float = math.nan   # rad, theta_c
     colour: int = 0
@@ -142,8 +150,9 @@ class PulseDetector:
     """Open pulses of every sensor; ``on`` counts them."""
 
     def __init__(self, sensors: int, mark_width: float, nominal_radius: float,
-                 counts_per_rev: int, glint_time: float) -> None:
+                 counts_per_rev: int, glint_time: float, max_edge_step: float) -> None:
         self.sensors = sensors
+        self.max_edge_angle = max_edge_step / nominal_radius
         self.glint_time = glint_time
         self.mark_width = mark_width
         self.nominal_radius = nominal_radius
@@ -155,11 +164,16 @@ class PulseDetector:
         self.pulses = [Pulse() for _ in range(self.sensors)]
         self.on = 0
         self.flicker = 0          # samples of an open pulse read as flicker (counted)
+        # Stamp of the previous colour reading (the caller sets it for the readings it
+        # does not pass on: no mark anywhere, nothing open)
+        self.t_prev = -math.inf
 
     def reading(self, t: float, theta: float, ids: list[int], max_angle: float,
                 times: deque[float], angles: deque[float]) -> list[Finding]:
         """One colour reading (class ids per sensor) at ``t``, drum angle ``theta``."""
         found: list[Finding] = []
+        t_prev = self.t_prev
+        self.t_prev = t
         for k in range(self.sensors):
             colour = ids[k]
             pulse = self.pulses[k]
@@ -193,7 +207,7 @@ class PulseDetector:
                             found.append(Stuck(k, 'colour appeared without drum motion and '
                                                   'stayed longer than a glint'))
                     continue
-                found.append(self._end(k, pulse))
+                found.append(self._end(k, pulse, theta))
             if colour:
                 self.on += 1
                 pulse.on = True
@@ -201,17 +215,23 @@ class PulseDetector:
                 pulse.votes = {colour: 1}
                 pulse.theta_rise = pulse.theta_last = pulse.theta_min = pulse.theta_max = theta
                 pulse.t_rise = pulse.t_last = t
+                before = angle_at(times, angles, t_prev)
+                pulse.rise_step = math.inf if before is None else abs(theta - before)
                 # A colour that appears at rest is a glint or a mark's edge in the noise, not a
                 # fault: its rise is not a mark's edge, so it gives no event; a sensor really
                 # stuck on it is found once the drum has moved stuck_travel.
                 pulse.void = '' if moving(times, angles, t, theta, self.still) else 'no motion'
         return found
 
-    def _end(self, k: int, pulse: Pulse) -> PulseEnd:
+    def _end(self, k: int, pulse: Pulse, theta: float) -> PulseEnd:
+        """Close the pulse of sensor ``k`` at the reading of drum angle ``theta``."""
         pulse.on = False
         self.on -= 1
         if pulse.void:
             return PulseEnd(k, pulse.void)
+        limit = self.max_edge_angle
+        if pulse.rise_step > limit or abs(theta - pulse.theta_last) > limit:
+            return PulseEnd(k, 'sparse')
         lo = min(pulse.theta_rise, pulse.theta_last)
         hi = max(pulse.theta_rise, pulse.theta_last)
         tol = 0.25 * self.mark_width / self.nominal_radius
