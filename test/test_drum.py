@@ -236,3 +236,27 @@ def test_a_change_is_refitted_from_the_events_own_lengths():
     used = {round(e.rho, 9) for e in est.new_events if e.accepted}
     assert len(est._accepted) > 6
     assert all(round(rho, 9) in used for _, rho, _ in est._accepted)
+
+
+def test_a_change_is_met_where_the_events_put_it_not_where_the_track_took_it():
+    # The track took the change 0.3 m (3 rad) late: the event just past the true change
+    # was counted on the old side and bent its line. Before: the sides as given, the
+    # meeting point 31 mm off here (on drum_bare_radius learned, seed 114, a learned change
+    # kept 0.17 m off: 5.7 mm at its next crossing); now the events are assigned by the
+    # change point that fits them best.
+    from cable_vernier.core.tracking.layer_jumps import change_point, intersect
+    rng = np.random.default_rng(1)
+    theta = np.arange(-30.0, 40.0, 3.8) + 0.3
+    rho = (50.0 + np.where(theta < 10.0, 0.106, 0.102) * (theta - 10.0)
+           + rng.normal(0.0, 0.002, theta.size))
+    events = list(zip(theta.tolist(), rho.tolist()))
+    old = [ev for ev in events if ev[0] < 13.0]
+    new = [ev for ev in events if ev[0] >= 13.0]
+    assert change_point(events, 1.0, 4e-6, 4e-6, 0.106, 0.102, 0.002) == pytest.approx(
+        10.0, abs=0.5)
+    b, var, r_old, r_new = intersect(old, new, 4e-6, 4e-6, 0.106, 0.102, 0.002)
+    assert abs(b - 50.0) < 2.0 * math.sqrt(var) and abs(b - 50.0) < 0.01
+    assert r_old == pytest.approx(0.106, abs=2e-4) and r_new == pytest.approx(0.102, abs=2e-4)
+    # Paid out the other way (the new layer at smaller angles): the same change.
+    b2, _, _, _ = intersect(new, old, 4e-6, 4e-6, 0.102, 0.106, 0.002)
+    assert b2 == pytest.approx(b, abs=0.005)

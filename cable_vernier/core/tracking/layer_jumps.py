@@ -15,6 +15,9 @@ import logging
 import math
 from typing import Iterable, TYPE_CHECKING
 
+import numpy as np
+
+from cable_vernier.core.config import DrumConfig
 from cable_vernier.core.tracking.drum_model import DrumFit
 from cable_vernier.core.tracking.kalman import LengthTrack, Noise
 
@@ -24,12 +27,85 @@ TWO_PI = 2.0 * math.pi
 
 def intersect(side_old: list[tuple[float, float]], side_new: list[tuple[float, float]],
               var_old: float, var_new: float, r_old: float, r_new: float,
-              event_sigma: float) -> tuple[float, float, float, float]:
+              event_sigma: float, ramp: float = 0.0) -> tuple[float, float, float, float]:
+    """Where the lines rho = c + r u of the two sides meet, its variance, and the two
+    fitted radii (``meet``). The sides are given by where the track took the change, which
+    may be off: an event past the true change counted on the old side bends that side's
+    line (two events 0.13 m past it put a learned change 0.17 m off, 5.7 mm at its next
+    crossing). So the events of both sides are assigned again by the change point that
+    fits them best (``change_point``), those within ``ramp`` rad of it (half the
+    crossover, where the cable climbs and is on neither line) left out."""
+    way = 1.0 if (sum(th for th, _ in side_new) / len(side_new)
+                  >= sum(th for th, _ in side_old) / len(side_old)) else -1.0
+    events = side_old + side_new
+    theta_b = change_point(events, way, var_old, var_new, r_old, r_new, event_sigma)
+    if theta_b is not None:
+        old = [ev for ev in events if (ev[0] - theta_b) * way < -ramp]
+        new = [ev for ev in events if (ev[0] - theta_b) * way > ramp]
+        if len(old) >= 3 and len(new) >= 3:
+            side_old, side_new = old, new
+    return meet(side_old, side_new, var_old, var_new, r_old, r_new, event_sigma)[:4]
+
+
+def change_point(events: list[tuple[float, float]], way: float, var_old: float,
+                 var_new: float, r_old: float, r_new: float, event_sigma: float,
+                 grid: int = 200) -> float | None:
+    """The angle x of the layer change that fits the events best: the kinked line
+    rho = c + r_old (theta - x) before it (``way``: the direction the change was crossed
+    in), c + r_new (theta - x) after it, each radius with its prior, least squares in
+    (c, r_old, r_new) for each x on a grid between the events, refined once around the
+    best; None with fewer than 3 events on a side."""
+    ordered = sorted(events, key=lambda ev: ev[0] * way)
+    if len(ordered) < 6:
+        return None
+    floor = (1e-4) ** 2
+    q_o, q_n = 1.0 / max(var_old, floor), 1.0 / max(var_new, floor)
+    w = 1.0 / event_sigma ** 2
+
+    base = w * sum(rho * rho for _, rho in ordered) + q_o * r_old ** 2 + q_n * r_new ** 2
+    n_all = len(ordered)
+    sum_rho = sum(rho for _, rho in ordered)
+
+    def cost(x: float) -> float:
+        # Least squares in (c, r_o, r_n) with the radius priors: the minimum is
+        # w y'y + q r0'r0 - g' sol (normal equations A sol = g).
+        s_o = s2_o = ru_o = s_n = s2_n = ru_n = 0.0
+        for th, rho in ordered:
+            u = th - x
+            if u * way <= 0.0:
+                s_o += u
+                s2_o += u * u
+                ru_o += u * rho
+            else:
+                s_n += u
+                s2_n += u * u
+                ru_n += u * rho
+        a = np.array([[w * n_all, w * s_o, w * s_n], [w * s_o, w * s2_o + q_o, 0.0],
+                      [w * s_n, 0.0, w * s2_n + q_n]])
+        g = np.array([w * sum_rho, w * ru_o + q_o * r_old, w * ru_n + q_n * r_new])
+        return base - float(g @ np.linalg.solve(a, g))
+
+    lo, hi = ordered[2][0], ordered[-3][0]
+    if (hi - lo) * way <= 0.0:
+        return None
+    best = lo
+    for _ in range(2):
+        xs = [lo + (hi - lo) * k / grid for k in range(grid + 1)]
+        costs = [cost(x) for x in xs]
+        k = int(np.argmin(costs))
+        best = xs[k]
+        lo, hi = xs[max(k - 1, 0)], xs[min(k + 1, grid)]
+    return best
+
+
+def meet(side_old: list[tuple[float, float]], side_new: list[tuple[float, float]],
+         var_old: float, var_new: float, r_old: float, r_new: float,
+         event_sigma: float) -> tuple[float, float, float, float, float]:
     """Where the lines rho = c + r u of the two sides meet (u = theta - mean theta), and
-    its variance, and the two fitted radii. Each side's c and r are fitted from its
-    events, r with the learned value as a prior: a radius 0.2 mm off moves the meeting
-    point by 0.2 mm x the angle to the events / the radius step (10 cm was seen with r
-    taken as known)."""
+    its variance, the two fitted radii and the angle there (NaN: parallel lines). Each
+    side's c and r are fitted from its events, r with the learned value as a prior: a
+    radius 0.2 mm off moves the meeting point by 0.2 mm x the angle to the events / the
+    radius step (10 cm was seen with r taken as known)."""
     ref = sum(th for th, _ in side_old + side_new) / len(side_old + side_new)
     floor = (1e-4) ** 2                   # a learned radius: a prior, not the truth
     lines = []
@@ -46,13 +122,15 @@ def intersect(side_old: list[tuple[float, float]], side_new: list[tuple[float, f
         lines.append((c, r, a11 / det, -a01 / det, a00 / det))   # c, r, cov
     (c_o, r_o, vcc_o, vcr_o, vrr_o), (c_n, r_n, vcc_n, vcr_n, vrr_n) = lines
     step = r_n - r_o
+    if abs(step) < 1e-12:
+        return c_o, math.inf, r_o, r_n, math.nan
     u = (c_o - c_n) / step
     # rho* = c_o + r_o u*: gradients in (c, r) of each side.
     g_co, g_ro = 1.0 + r_o / step, u + r_o * u / step
     g_cn, g_rn = -r_o / step, -r_o * u / step
     var = (g_co * g_co * vcc_o + 2.0 * g_co * g_ro * vcr_o + g_ro * g_ro * vrr_o
            + g_cn * g_cn * vcc_n + 2.0 * g_cn * g_rn * vcr_n + g_rn * g_rn * vrr_n)
-    return c_o + r_o * u, var, r_o, r_n
+    return c_o + r_o * u, var, r_o, r_n, ref + u
 
 
 class LayerJumps:
@@ -60,6 +138,7 @@ class LayerJumps:
     jumps, pending, bounds, learned)."""
 
     if TYPE_CHECKING:
+        drum: DrumConfig
         pitch: float
         event_sigma: float
         path_length: float
@@ -154,7 +233,7 @@ class LayerJumps:
         r_old = self.learned.get(old, (active.r - dr, 0.0))[0]
         b, var_b, r_o, r_n = intersect(side_old, side_new, (0.5 * self.pitch) ** 2,
                                        (0.5 * self.pitch) ** 2, r_old, active.r,
-                                       self.event_sigma)
+                                       self.event_sigma, math.pi * self.drum.crossover)
         if abs(r_n - r_o) < 0.5 * self.pitch or (r_n - r_o) * dr < 0.0:
             LOG.info('layer change at %.3f m not kept: radius %.5f -> %.5f m', rho_x, r_o, r_n)
             return

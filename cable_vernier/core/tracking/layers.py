@@ -506,7 +506,7 @@ class LayerModel(LayerJumps):
         rho_fit, var_fit, _, _ = intersect(side_old, side_new,
                                            self.learned.get(old, (r_old, 0.0))[1],
                                            active.radius_variance, r_old, r_new,
-                                           self.event_sigma)
+                                           self.event_sigma, math.pi * self.drum.crossover)
         # Back to zero strain, where the layer changes are kept.
         rho_fit = (rho_fit + self.path_length) / (1.0 + active.e) - self.path_length
         prior = self.bounds[index]
