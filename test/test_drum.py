@@ -260,3 +260,13 @@ def test_a_change_is_met_where_the_events_put_it_not_where_the_track_took_it():
     # Paid out the other way (the new layer at smaller angles): the same change.
     b2, _, _, _ = intersect(new, old, 4e-6, 4e-6, 0.102, 0.106, 0.002)
     assert b2 == pytest.approx(b, abs=0.005)
+
+
+def test_a_learned_change_is_kept_where_it_is_not_where_it_was_taken():
+    # drum_bare_radius, layers learned, seed 114: the change was taken 0.5 m late (the two
+    # events 0.13 m past it showed 3.5 mm, inside the noise), both counted on the old side,
+    # and kept at 48.045 m (true 47.875 m): its first re-crossing cost 5.7 mm (now 2.4 mm).
+    result = run('drum_bare_radius', learned=True, legs=[0, 1, 2], seed=114)
+    rows = result['crossings']
+    assert [r['first'] for r in rows[:2]] == [True, False], rows
+    assert rows[1]['max'] < 0.004, rows
