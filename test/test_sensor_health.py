@@ -106,3 +106,29 @@ def test_colour_readings_too_sparse_for_the_drum_speed_publish_no_wrong_length()
     import bench_safety
     row = bench_safety.run_case(30.0, 1, 'unknown', 5.0, 'paper29_60m')
     assert row['wrong_samples'] == 0 and row['wrong_declarations'] == 0, row
+
+
+def test_marks_passed_between_sparse_readings_are_not_missed_events():
+    # 20 Hz readings at 0.5 m/s (25 mm of cable between two, more than a 20 mm mark): the
+    # marks that passed unseen do not make healthy sensors 'dead' (before: 4 of 6 were).
+    scenario = SimScenario.from_mapping({
+        'initial_length': 20.0, 'rate': 20.0, 'sensors': {'jitter': 0.001},
+        'drum': {'coiled_at_zero': 62.0, 'path_length': 16.0},
+        'trajectory': [{'length': 30.0, 'speed': 0.5}, {'length': 22.0, 'speed': 0.5}]},
+        CONFIG)
+    sim = WinchSimulator(CONFIG, scenario, seed=3)
+    est = LengthEstimator(CONFIG, EstimatorParams.from_mapping(
+        {'coiled_at_zero': 62.0, 'path_length': 16.0}))
+    first = True
+    published = 0
+    for s in sim.run(max_time=60.0):
+        out = est.on_encoder(s.stamp, s.angle)
+        if first:
+            est.set_length(s.true_length, 0.001)
+            first = False
+        if out is not None:
+            published += 1
+            assert abs(out.length - s.true_length) < 3.0 * out.sigma
+        est.on_colours(s.stamp, s.rgb)
+    assert published > 300
+    assert est.health.state == ['ok'] * 6, est.health.state

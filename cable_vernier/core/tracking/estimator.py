@@ -54,6 +54,9 @@ LOG = logging.getLogger(__name__)
 _new_sample = tuple.__new__
 _isfinite = math.isfinite
 _UNINITIALIZED = EstimatorState.UNINITIALIZED
+# s: colour readings further apart than this are checked for a drum that turned too far in
+# between to see marks (at 1 kHz and 500 Hz they are not: the check costs a lookup)
+SPARSE_CHECK_GAP = 0.0025
 
 
 class LengthEstimator(Readout, Choices):
@@ -383,8 +386,11 @@ class LengthEstimator(Readout, Choices):
         self._pending.append((stamp, ids))
 
     def _colour_at(self, t: float, ids: list[int]) -> None:
-        if not self.pulses.on and not any(ids):
-            self.pulses.t_prev = t    # the common case: no mark anywhere, nothing open
+        pulses = self.pulses
+        if t - pulses.t_prev > SPARSE_CHECK_GAP and self._tracking:
+            self._check_sparse(t, pulses.t_prev)
+        if not pulses.on and not any(ids):
+            pulses.t_prev = t         # the common case: no mark anywhere, nothing open
             return
         theta = angle_at(self._times, self._angles, t)
         if theta is None:
@@ -392,13 +398,22 @@ class LengthEstimator(Readout, Choices):
             return
         radius = self._r if self._tracking else self.identify.radius
         max_angle = (self.params.stuck_travel + self.mark_width) / radius
-        pulses = self.pulses
         for found in pulses.reading(t, theta, ids, max_angle, self._times, self._angles):
             if isinstance(found, Stuck):
                 self.health.set(found.k, 'stuck', found.reason)
             else:
                 self._end_pulse(found)
         self.counters['colour_flicker'] = pulses.flicker
+
+    def _check_sparse(self, t: float, t_prev: float) -> None:
+        """Readings far apart (a low rate, a stall): if the drum turned more in between than a
+        pulse's edge may fall between readings, no sensor can have seen the marks passed."""
+        times, angles = self._times, self._angles
+        now = angle_at(times, angles, t)
+        before = angle_at(times, angles, t_prev)
+        if now is not None and (before is None or
+                                abs(now - before) > self.pulses.max_edge_angle):
+            self.health.unobserved(self._travel)
 
     def _end_pulse(self, end: PulseEnd) -> None:
         k = end.k

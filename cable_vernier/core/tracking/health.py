@@ -6,6 +6,8 @@ strain e, the event is at rho + e L) and the sensor saw no mark over
 
     window = 2 health_margin + mark_width + 0.05 m  of cable travel.
 
+A mark passed while the colour readings were too sparse to see it (``unobserved``: the drum
+turned more between two readings than a pulse's edge may fall between) is no miss.
 ``dead_after`` misses in a row make it 'dead'; a mark seen over more than ``stuck_travel``,
 or a colour that appeared while the drum stood still and outlasted ``glint_time``, makes it
 'stuck' (set by the pulse detector's findings; a shorter one is a glint, discarded). Either
@@ -59,6 +61,11 @@ class SensorHealth:
         """Sensor ``k`` (0-based) saw a mark: it is not missing events."""
         self.pulse_travel[k] = travel
         self.missed[k] = 0
+
+    def unobserved(self, travel: float) -> None:
+        """The colour readings were too sparse to see a mark (the drum moved more between two
+        of them than a pulse may span between readings): a mark passed then is not a miss."""
+        self.pulse_travel = [travel] * len(self.pulse_travel)
 
     def check(self, rho: float, e: float, travel: float) -> None:
         """Count expected events each sensor missed once the length is past them."""
