@@ -6,6 +6,7 @@ Each test pins a symptom seen on bags of an independent winch model: healthy sen
 'stuck' when the colour flickered at rest; lengths 37 mm off and the right drum geometry
 dropped with sensors 4 mm off and marks 3 mm off."""
 import math
+import re
 
 import numpy as np
 import pytest
@@ -134,8 +135,10 @@ def test_tolerances_are_validated():
 # The issue's tolerances: sensors up to 4 mm from k dm, marks up to 3 mm from their places.
 OFFSETS = [0.004, -0.0035, 0.001, -0.004, 0.0025, -0.001]
 MARK_ERRORS = [float(v) for v in np.random.default_rng(5).uniform(-0.003, 0.003, 29)]
-# Learned with the default priors (2 mm, 1.5 mm); 'fixed': the nominal mast and cable.
-FIXED = {'sensor_offset_sigma': 0.0, 'mark_error_sigma': 0.0}
+# Learned with the default priors (2 mm, 1.5 mm); 'fixed': the nominal mast and cable,
+# not checked against the events; 'stated': the same, checked (the default).
+STATED = {'sensor_offset_sigma': 0.0, 'mark_error_sigma': 0.0}
+FIXED = {**STATED, 'calibration_alarm': 0.0}
 
 
 def built_scenario() -> SimScenario:
@@ -155,7 +158,7 @@ def built_runs():
     sc = built_scenario()
     base = {'coiled_at_zero': 62.0, 'path_length': 16.0}
     return {name: run(sc, EstimatorParams.from_mapping({**base, **extra}), known=False)
-            for name, extra in (('fixed', FIXED), ('learned', {}))}
+            for name, extra in (('fixed', FIXED), ('learned', {}), ('stated', STATED))}
 
 
 def test_without_calibration_the_offsets_bias_the_length_beyond_its_sigma(built_runs):
@@ -191,6 +194,54 @@ def test_offsets_learned_online_neither_bias_the_length_nor_drop_the_geometry(bu
     assert np.sqrt(np.mean(gap ** 2)) < 1.2e-3
     assert cal.pairs > 300
     assert math.sqrt(cal.common_variance) < cal.sensor_sigma
+
+
+def test_tolerances_stated_exact_but_wrong_are_found_and_learned(built_runs):
+    # The same mast and cable stated as known exactly: the events contradict it, the
+    # estimator says so (naming a sensor and a mark) and learns them with the wider
+    # tolerances checked against (4 / 3 mm), instead of publishing the biased length.
+    data, est = built_runs['stated']
+    cal = est.calibration
+    assert cal.enabled and (cal.sensor_sigma, cal.mark_sigma) == (0.004, 0.003)
+    assert re.search(r'contradict the stated .* sensor \d .* mark \d+', cal.warning)
+    assert est.status()['calibration_warning'] == cal.warning
+    error = data[:, 2] - data[:, 1]
+    late = data[:, 4] >= 60.0
+    assert np.max(np.abs(error[late])) <= 5e-3
+    # Until the events contradict the statement, the sigma follows it (1 % of the samples
+    # beyond 3 sigma over the whole run); once learned, it knows what is unknown.
+    assert np.mean(np.abs(error[late]) > 3.0 * data[late, 3]) < 0.005
+
+
+def pairs(cal: Calibration, offsets: list[float], errors: list[float], count: int,
+          seed: int = 1) -> None:
+    """Events in a row, the sensors and marks of paper29 passing at 0.1 m/rad, each moved by
+    its sensor's offset and its mark's error plus 2 mm of noise."""
+    rng = np.random.default_rng(seed)
+    theta = 0.0
+    for i in range(count):
+        sensor, mark = 1 + i % 6, 1 + (i * 7) % 29
+        rho = 2.0 * (29 - mark) + 2.4 * (sensor - 1)
+        seen = rho + offsets[sensor - 1] + errors[mark - 1] + rng.normal(0.0, 0.002)
+        theta = seen / 0.1
+        cal.observe(mark, sensor, rho, theta, 0.1, 0.0, 0.3 * i, ('layer',), 0.0)
+        cal.forget_last() if i % 5 == 4 else None
+
+
+def test_the_tolerance_check_on_pairs():
+    levers = [2.0 * (29 - m) + 0.6 for m in range(1, 30)]
+    exact = Calibration(6, 29, 0.0, 0.0, 0.002, 5.0, levers, (0.004, 0.003), 11.5)
+    assert not exact.enabled and exact.wider is not None
+    pairs(exact, [0.0] * 6, [0.0] * 29, 3000)
+    assert exact.warning == '' and not exact.enabled and exact.evidence < 0.0
+    wrong = Calibration(6, 29, 0.0, 0.0, 0.002, 5.0, levers, (0.004, 0.003), 11.5)
+    pairs(wrong, OFFSETS, MARK_ERRORS, 300)
+    assert wrong.enabled and wrong.wider is None and 'sensor' in wrong.warning
+    assert wrong.pairs > 0 and wrong.correction(1, 1) != 0.0
+    # stated as wide as the check, or the check off: nothing to check
+    assert Calibration(6, 29, 0.004, 0.003, 0.002, 5.0, levers, (0.004, 0.003),
+                       11.5).wider is None
+    assert Calibration(6, 29, 0.0, 0.0, 0.002, 5.0, levers, (0.004, 0.003)).wider is None
 
 
 def test_a_stored_calibration_gives_the_same_corrections():

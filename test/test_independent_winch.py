@@ -15,6 +15,8 @@ second event that confirms it), and never a wrong length (5 cm).
 """
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from independent.bag_writer import write_bag
@@ -141,18 +143,28 @@ def test_no_false_fault_on_a_glint_at_rest(plain_given):
     assert stops(plain_given, PLAIN_STOP) == []
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    'sensors up to 2.5 mm off and marks with 3 mm print errors (4.8 mm max), drum right, '
-    'offsets stated as known exactly (0): the strain model takes the length at t 26 s with '
-    'a strain of -4.1e-4 (compression) fitted to the print errors, and the length stays '
-    'about 20 mm short to the end (max 21.4 mm, RMS 16.9 mm; bound 9.3 mm)'))
-def test_mast_and_marks_off_without_calibration(bags):
+def test_mast_and_marks_off_stated_exact(bags):
+    # Sensors up to 2.5 mm off and marks with 3 mm print errors (4.8 mm max), drum right,
+    # offsets stated as known exactly (0). The strain model took the length at 26 s with a
+    # strain of -4.1e-4 (compression) fitted to them and stayed about 20 mm short to the
+    # end (max 21.4 mm, RMS 16.9 mm). The events contradict the stated tolerances: the
+    # estimator says so on /diagnostics, naming a sensor and a mark, and learns them.
     figures = replay(bags, 'tolerances_given', 'tolerances')
     never_wrong(figures)
     # no worse than one event read with the worst sensor offset and the worst mark error
     mast = figures['mast']
     bound = abs(mast.sensor_offsets).max() + abs(mast.mark_errors).max() + JITTER
     assert figures['max'] <= bound, figures['crossings']
+    warning = figures['calibration_warning']
+    assert warning is not None, 'the stated tolerances were never found wrong'
+    stamp, level, message = warning
+    assert level == 'WARN' and stamp < 30.0, warning
+    assert re.search(r'contradict the stated .* sensor \d .* mark \d+', message), message
+
+
+def test_no_calibration_warning_when_the_tolerances_hold(plain_given):
+    # the mast and cable exact, the default 2 / 1.5 mm stated (checked against 4 / 3 mm)
+    assert plain_given['calibration_warning'] is None, plain_given['calibration_warning']
 
 
 @pytest.mark.parametrize('variant', ['tolerances_default', 'tolerances_calibrated'])

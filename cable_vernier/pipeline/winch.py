@@ -200,6 +200,10 @@ class WinchPipeline:
         if failed:
             level = max(level, WARN)
             message += '; failed sensor ' + ', '.join(f'{k} ({health[k - 1]})' for k in failed)
+        status = est.status()
+        if status.get('calibration_warning'):
+            level = max(level, WARN)
+            message += '; ' + str(status['calibration_warning'])
         values: dict[str, Any] = {'state': state, 'length': length, 'sigma': sigma,
                                   'radius': est.radius, 'hypotheses_alive': est.hypotheses_alive,
                                   'strain': est.strain}
@@ -209,6 +213,6 @@ class WinchPipeline:
         values['last_bad_input'] = self.last_reason
         for key, value in est.counters.items():
             values[f'estimator.{key}'] = value
-        for key, value in est.status().items():
+        for key, value in status.items():
             values.setdefault(f'estimator.{key}', value)
         return level, message, values

@@ -18,6 +18,7 @@ from independent.bag_writer import EPOCH_NS
 WRONG = 0.05        # m: a length further than this from the truth is a wrong length
 SETTLED = 0.005     # m: the issue's 5 mm target
 APPROACH = 1.0      # m: a crossing's errors count from this far before the change
+LEVELS = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}    # diagnostic_msgs/DiagnosticStatus
 
 
 def replay_cli(bag: Path, config: Path, params: Path, out: Path) -> dict:
@@ -34,7 +35,7 @@ def replay_cli(bag: Path, config: Path, params: Path, out: Path) -> dict:
 
 def read_outputs(out: Path, namespace: str = '/winch1') -> tuple[np.ndarray, np.ndarray, list]:
     """Stamps (s from the model's t = 0) and values of NS/cable_length, and the /diagnostics
-    statuses as (stamp, {key: value}, message)."""
+    statuses as (stamp, {key: value}, message, level: OK / WARN / ERROR / STALE)."""
     stamps, lengths, diagnostics = [], [], []
     for name in sorted(out.glob('*.mcap')):
         with open(name, 'rb') as stream:
@@ -45,7 +46,11 @@ def read_outputs(out: Path, namespace: str = '/winch1') -> tuple[np.ndarray, np.
                     for status in msg.status:
                         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
                         values = {kv.key: kv.value for kv in status.values}
-                        diagnostics.append((stamp - EPOCH_NS * 1e-9, values, status.message))
+                        level = LEVELS.get(int.from_bytes(bytes(status.level), 'little')
+                                           if isinstance(status.level, (bytes, bytearray))
+                                           else int(status.level), '?')
+                        diagnostics.append((stamp - EPOCH_NS * 1e-9, values, status.message,
+                                            level))
                     continue
                 ns = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
                 stamps.append((ns - EPOCH_NS) * 1e-9)
@@ -146,7 +151,7 @@ def score(run, stamps: np.ndarray, lengths: np.ndarray, diagnostics: list,
     figures['recrossing_max'] = max(later) if later else None
     # sensor health and the estimator's state from /diagnostics
     bad = []
-    for stamp, values, _ in diagnostics:
+    for stamp, values, _, _ in diagnostics:
         for key, value in values.items():
             if key.startswith('sensor_') and value != 'ok':
                 bad.append((round(stamp, 1), key, value))
@@ -157,11 +162,15 @@ def score(run, stamps: np.ndarray, lengths: np.ndarray, diagnostics: list,
     figures['lost'] = int(last.get('estimator.lost', 0))
     figures['init_restarts'] = int(last.get('estimator.init_restarts', 0))
     figures['layer_geometry'] = last.get('estimator.layer_geometry')
-    dropped = [(round(s, 1), m) for s, v, m in diagnostics
+    dropped = [(round(s, 1), m) for s, v, m, _ in diagnostics
                if v.get('estimator.layer_geometry') == 'dropped']
     figures['geometry_dropped_at'] = dropped[0][0] if dropped else None
+    # the first status saying the stated mast and cable tolerances are wrong
+    warned = [(round(s, 1), level, v['estimator.calibration_warning'])
+              for s, v, _, level in diagnostics if v.get('estimator.calibration_warning')]
+    figures['calibration_warning'] = warned[0] if warned else None
     reasons = []
-    for _, values, _ in diagnostics:
+    for _, values, _, _ in diagnostics:
         reason = values.get('estimator.reason', '')
         if reason and reason not in reasons:
             reasons.append(reason)

@@ -39,13 +39,33 @@ Once published, the widened R applies (on paper29_60m_tolerances the published s
 1.8-3.7 mm, median over the first 2 m of travel). Learned by default: the priors are the
 mast's and the cable's build tolerances (``estimator.sensor_offset_sigma`` 2 mm,
 ``mark_error_sigma`` 1.5 mm).
+
+Checked against the events: tolerances stated smaller than ``estimator.sensor_offset_check``
+/ ``mark_error_check`` (0, known exactly, included) are tested against those wider ones. A
+second calibration with the wider priors learns from the same pairs, and each pair adds to
+the evidence for it the log-ratio of the two predictive densities,
+
+    evidence += ln N(y_w; 0, s_w) - ln N(y; 0, s)     (held at >= -calibration_alarm),
+
+y, s this calibration's innovation and variance, y_w, s_w the wider one's: the log Bayes
+factor of the wider tolerances, whose priors pay for their freedom (under the stated ones it
+drifts down). Once it exceeds ``calibration_alarm`` nats the stated tolerances are
+contradicted: ``warning`` says so and names the sensor and the mark furthest from their
+stated values, and the wider calibration, with what it learned, replaces this one (the
+tracker uses its offsets from the next event on, and the published sigma its common shift).
+Stated exactly and wrong, the strain model fitted the mast's errors (a strain of -4e-4,
+compression, over a trend of the sensor offsets) and gave the length 20 mm off while the
+strain-free model stayed within 2 mm.
 """
 from __future__ import annotations
 
+import logging
 import math
 from typing import Any, Mapping, NamedTuple
 
 import numpy as np
+
+LOG = logging.getLogger(__name__)
 
 
 class EventNoise(NamedTuple):
@@ -63,7 +83,10 @@ class Calibration:
     outlier = 4.0     # sigmas beyond which a pair is not used (a spurious or shifted pulse)
 
     def __init__(self, sensors: int, marks: int, sensor_sigma: float, mark_sigma: float,
-                 event_sigma: float, max_travel: float, levers: list[float]) -> None:
+                 event_sigma: float, max_travel: float, levers: list[float],
+                 check_sigmas: tuple[float, float] = (0.0, 0.0), alarm: float = 0.0) -> None:
+        """``check_sigmas`` (sensor, mark) and ``alarm`` (nats, 0: off): the wider tolerances
+        the stated ones are tested against (module doc)."""
         self.sensors = sensors
         self.marks = marks
         self.sensor_sigma = sensor_sigma
@@ -77,6 +100,9 @@ class Calibration:
         w[:sensors] = 1.0 / sensors
         w[sensors:] = 1.0 / marks
         self._w = w
+        self.alarm = alarm
+        wide = (max(sensor_sigma, check_sigmas[0]), max(mark_sigma, check_sigmas[1]))
+        self._check_sigmas = wide if alarm > 0.0 and wide != (sensor_sigma, mark_sigma) else None
         self.clear()
 
     def clear(self) -> None:
@@ -94,6 +120,12 @@ class Calibration:
                 self.P = self.P - np.outer(pu, pu) / float(u @ pu)
         self.pairs = 0                # observations used
         self.refused = 0              # observations beyond ``outlier`` sigmas
+        self.evidence = 0.0           # nats for the wider tolerances (``_check``)
+        self.warning = ''             # why the stated tolerances were found wrong
+        self.wider: Calibration | None = None
+        if self._check_sigmas is not None:
+            self.wider = Calibration(self.sensors, self.marks, *self._check_sigmas,
+                                     self.event_sigma, self.max_travel, self.levers)
         self._changed()
         self.forget_last()
 
@@ -153,16 +185,62 @@ class Calibration:
         h[self.sensors + mark_i - 1] -= 1.0
         if not h.any():
             return                    # the same mark on the same sensor: nothing to learn
-        ph = self.P @ h
-        s = float(h @ ph) + (2.0 * self.event_sigma ** 2 + d * d * var_r
-                             + length_noise * abs(travel - travel_i))
-        y = z - float(h @ self.x)
+        noise = (2.0 * self.event_sigma ** 2 + d * d * var_r
+                 + length_noise * abs(travel - travel_i))
+        ph, y, s = self._innovation(h, z, noise)
+        if self.wider is not None:
+            self._check(h, z, noise, y, s)
+        if not self.enabled:
+            return
         if y * y > self.outlier ** 2 * s:
             self.refused += 1
             return
+        self._update(ph, y, s)
+
+    def _innovation(self, h: np.ndarray, z: float, noise: float
+                    ) -> tuple[np.ndarray, float, float]:
+        """P h, y = z - h' x and s = h' P h + noise of a pair observation."""
+        ph = self.P @ h
+        return ph, z - float(h @ self.x), float(h @ ph) + noise
+
+    def _update(self, ph: np.ndarray, y: float, s: float) -> None:
         self.x = self.x + ph * (y / s)
         self.P = self.P - np.outer(ph, ph) / s
         self.pairs += 1
+        self._changed()
+
+    def _check(self, h: np.ndarray, z: float, noise: float, y: float, s: float) -> None:
+        """The pair through the wider calibration, and the evidence for it (module doc)."""
+        wider = self.wider
+        ph_w, y_w, s_w = wider._innovation(h, z, noise)
+        if y_w * y_w > self.outlier ** 2 * s_w:
+            wider.refused += 1        # an outlier for both: no evidence either way
+            return
+        wider._update(ph_w, y_w, s_w)
+        self.evidence = max(-self.alarm, self.evidence + 0.5 * (
+            y * y / s - y_w * y_w / s_w + math.log(s / s_w)))
+        if self.evidence > self.alarm:
+            self._adopt(wider)
+
+    def _adopt(self, wider: 'Calibration') -> None:
+        """The stated tolerances are contradicted: the wider calibration replaces them."""
+        sensor = max(range(self.sensors), key=lambda k: abs(wider._mean[k]))
+        mark = max(range(self.marks), key=lambda j: abs(wider._mean[self.sensors + j]))
+        offsets, errors = wider.sensor_offsets(), wider.mark_errors()
+        self.warning = (
+            f'the events contradict the stated mast and cable tolerances (sensor offsets '
+            f'{self.sensor_sigma * 1e3:.1f} mm, mark errors {self.mark_sigma * 1e3:.1f} mm) '
+            f'by {self.evidence:.1f} nats over {wider.pairs} pairs: sensor {sensor + 1} '
+            f'{offsets[sensor][0] * 1e3:+.1f} +- {offsets[sensor][1] * 1e3:.1f} mm, mark '
+            f'{mark + 1} {errors[mark][0] * 1e3:+.1f} +- {errors[mark][1] * 1e3:.1f} mm; '
+            f'learned from now on with {wider.sensor_sigma * 1e3:.1f} / '
+            f'{wider.mark_sigma * 1e3:.1f} mm')
+        LOG.warning('%s', self.warning)
+        self.sensor_sigma, self.mark_sigma = wider.sensor_sigma, wider.mark_sigma
+        self.enabled = True
+        self.x, self.P = wider.x.copy(), wider.P.copy()
+        self.pairs, self.refused = wider.pairs, wider.refused
+        self.wider = None
         self._changed()
 
     # Read-out and storage ----------------------------------------------------------------

@@ -101,7 +101,9 @@ class LengthEstimator(Readout, Choices):
         # learned once, kept across resets (a property of the mast and the cable)
         self.calibration = Calibration(self.sensors, self.marks, p.sensor_offset_sigma,
                                        p.mark_error_sigma, p.event_sigma, p.calibration_travel,
-                                       [self.index.lever(m) for m in range(1, self.marks + 1)])
+                                       [self.index.lever(m) for m in range(1, self.marks + 1)],
+                                       (p.sensor_offset_check, p.mark_error_check),
+                                       p.calibration_alarm)
         self.strain_prior = StrainPrior(self.path_length, nominal=p.strain_nominal,
                                         nominal_sigma=p.strain_nominal_sigma)
         self.reset()
@@ -519,7 +521,8 @@ class LengthEstimator(Readout, Choices):
             # under the strain-free model) fits its radius to the wrong events, and the
             # next identification's odometry would use it (20 % off was seen).
             self.layers.learn_radius(here, active, self._tracks, self._theta_now())
-        if calibration.enabled and healthy and not self.evidence.left and here >= 0:
+        if ((calibration.enabled or calibration.wider is not None) and healthy
+                and not self.evidence.left and here >= 0):
             # (inside an uncertain layer change the radius is a blend, not the odometry's)
             c = self.counters
             calibration.observe(mark, sensor, nominal[best] + active.e * L, theta, active.r,

@@ -173,6 +173,17 @@ class EstimatorParams:
     mark_error_sigma: float = _p(0.0015, 'm', 'print tolerance of each mark (standard '
                                  'deviation of its error from (K - k1) dc + b), learned from '
                                  'the events; 0: known exactly', 0.0, 0.1)
+    # Tolerances stated smaller (0 included) are tested against these wider ones: once the
+    # events favour them by calibration_alarm nats, /diagnostics warns and they are learned.
+    sensor_offset_check: float = _p(0.004, 'm', 'wider mounting tolerance that a smaller '
+                                    'sensor_offset_sigma is tested against, and learned with '
+                                    'once the events contradict it', 0.0, 0.1)
+    mark_error_check: float = _p(0.003, 'm', 'wider print tolerance that a smaller '
+                                 'mark_error_sigma is tested against, and learned with once '
+                                 'the events contradict it', 0.0, 0.1)
+    calibration_alarm: float = _p(11.5, 'nat', 'evidence by which the events must favour '
+                                  'sensor_offset_check / mark_error_check over the stated '
+                                  'tolerances to warn and learn with them; 0: no check')
     calibration_travel: float = _p(5.0, 'm', 'longest cable travel between two events that '
                                    'calibrate the offsets against each other', 0.01, 1000.0)
 

@@ -141,6 +141,8 @@ class Readout:
                                  else 'predicted' if self.layers.nominal else 'learned')
         out['confirming'] = int(self.confirming)
         out['shift_margin'] = self.shift_margin
+        # the stated mast and cable tolerances contradicted by the events (``calibration``)
+        out['calibration_warning'] = self.calibration.warning
         out['hypotheses_alive'] = self.hypotheses_alive
         for i, h in enumerate(self.health.state):
             out[f'sensor_{i + 1}'] = h
