@@ -273,5 +273,12 @@ def test_unknown_offsets_do_not_delay_the_first_length():
     fixed, _ = run(sc, EstimatorParams.from_mapping({**base, **FIXED}), known=False)
     assert est.calibration.enabled and len(fixed) > 0
     assert learned[0, 0] == fixed[0, 0]
-    # Published, the sigma knows the offsets are unknown (their common shift at least).
-    assert np.all(learned[:, 3] ** 2 >= est.calibration.common_variance)
+    # Published, the sigma knows the offsets are unknown (their common shift at least), and
+    # the trend of the print errors along the cable, held at zero while learning.
+    cal = est.calibration
+    scale = np.array([cal.scale_variance(length) for length in learned[:, 2]])
+    assert np.all(learned[:, 3] ** 2 >= cal.common_variance + scale)
+    # 29 marks 2 m apart, 1.5 mm each: the trend's slope is known to 1.5 mm / 90.1 m; the
+    # sensors' mean depth 6.6 m below the exit, the levers' mean 40.6 m
+    assert math.sqrt(cal.scale_variance(14.0)) == pytest.approx(
+        0.0015 / math.sqrt(8120.0) * abs(14.0 + 6.6 - 40.6), rel=1e-6)

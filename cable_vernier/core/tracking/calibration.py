@@ -28,7 +28,13 @@ then drifted along k dm, trading against the drum radius.) Only differences are 
 common shift of every c (an error of h or b) keeps its prior, var_common = w' P w with w
 the mean over sensors plus the mean over marks. The tracker then uses each event at
 rho + c with R = sigma_event^2 + (var c - var_common), and the published length variance
-gets var_common on top: until an offset is known, the length's sigma says so.
+gets var_common on top: until an offset is known, the length's sigma says so. The trend
+held at zero is not known either: print errors independent per mark make one of slope a,
+var(a) = sigma_m^2 / sum (L(k1) - mean L)^2, which moves the events near the length rho by
+a (rho + mean sensor depth - mean L); the published variance gets that too
+(``scale_variance``). On the independent winch model (marks sigma 3 mm, seed 0) the marks
+seen held a trend of -8.5e-5 (2 of its sigmas): the length, right on average to the common
+shift, was off by up to +-2.5 mm along the cable (1.3 mm RMS about its mean).
 
 Confirming: while an identified length waits for its confirmation (``evidence``), its events
 keep the method's own noise R = sigma_event^2. The confirmation refutes whole Vernier steps
@@ -84,9 +90,11 @@ class Calibration:
 
     def __init__(self, sensors: int, marks: int, sensor_sigma: float, mark_sigma: float,
                  event_sigma: float, max_travel: float, levers: list[float],
-                 check_sigmas: tuple[float, float] = (0.0, 0.0), alarm: float = 0.0) -> None:
+                 check_sigmas: tuple[float, float] = (0.0, 0.0), alarm: float = 0.0,
+                 depth: float = 0.0) -> None:
         """``check_sigmas`` (sensor, mark) and ``alarm`` (nats, 0: off): the wider tolerances
-        the stated ones are tested against (module doc)."""
+        the stated ones are tested against (module doc); ``depth``: the sensors' mean
+        distance below the mast exit, m (an event of lever L is at L - depth on average)."""
         self.sensors = sensors
         self.marks = marks
         self.sensor_sigma = sensor_sigma
@@ -100,6 +108,10 @@ class Calibration:
         w[:sensors] = 1.0 / sensors
         w[sensors:] = 1.0 / marks
         self._w = w
+        self.depth = depth
+        spread = np.array(levers, dtype=float) - (float(np.mean(levers)) if levers else 0.0)
+        self._lever_mean = float(np.mean(levers)) if levers else 0.0
+        self._spread = float(spread @ spread)
         self.alarm = alarm
         wide = (max(sensor_sigma, check_sigmas[0]), max(mark_sigma, check_sigmas[1]))
         self._check_sigmas = wide if alarm > 0.0 and wide != (sensor_sigma, mark_sigma) else None
@@ -144,6 +156,14 @@ class Calibration:
     def correction(self, mark: int, sensor: int) -> float:
         """c(k1, k) = o_k + m_k1, m."""
         return self._mean[sensor - 1] + self._mean[self.sensors + mark - 1]
+
+    def scale_variance(self, length: float) -> float:
+        """Variance of the length ``length`` from the print errors' trend held at zero
+        (module doc), m^2."""
+        if self._spread <= 0.0:
+            return 0.0
+        arm = length + self.depth - self._lever_mean
+        return self.mark_sigma ** 2 / self._spread * arm * arm if self.enabled else 0.0
 
     def variance(self, mark: int, sensor: int) -> float:
         """var c(k1, k) beyond the common shift (what differs from event to event), m^2."""

@@ -103,7 +103,8 @@ class LengthEstimator(Readout, Choices):
                                        p.mark_error_sigma, p.event_sigma, p.calibration_travel,
                                        [self.index.lever(m) for m in range(1, self.marks + 1)],
                                        (p.sensor_offset_check, p.mark_error_check),
-                                       p.calibration_alarm)
+                                       p.calibration_alarm, self.h - config.mast.sensor_spacing
+                                       * (self.sensors + 1) / 2.0)
         self.strain_prior = StrainPrior(self.path_length, nominal=p.strain_nominal,
                                         nominal_sigma=p.strain_nominal_sigma)
         self.reset()

@@ -5,9 +5,10 @@ The published sigma is that of the active track at the latest angle (``LengthTra
 with ``length_noise`` per metre travelled), plus the doubt of a wrong drum geometry
 (``gating.GeometryDoubt``) while one is suspected:
 
-    sigma = sqrt(P_track + (|y_0| + (d_cable / r) |s - s_0|)^2 + var_common)
+    sigma = sqrt(P_track + (|y_0| + (d_cable / r) |s - s_0|)^2 + var_common + var_scale)
 
-with var_common the common shift of the mast and cable offsets (``calibration``).
+with var_common the common shift of the mast and cable offsets and var_scale that of the
+print errors' trend along the cable at this length (``calibration``).
 """
 from __future__ import annotations
 
@@ -153,6 +154,7 @@ class Readout:
         var = self._active.variance(theta, self._travel, self.params.length_noise)
         # the common shift of the mast and cable offsets, never learned (0 when not learned)
         var += self.calibration.common_variance
+        var += self.calibration.scale_variance(self._active.predict(theta))
         if self.doubt.since is not None:
             residual, since = self.doubt.since
             doubt = residual + self.cable_diameter / self._active.r * abs(self._travel - since)
