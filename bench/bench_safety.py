@@ -287,17 +287,22 @@ def grid(quick: bool = False, seeds: int = 2) -> list[dict[str, Any]]:
                                                  ('paper29_60m', 'misreads5')):
             cases.append({'length': length, 'seed': 2, 'geometry': geometry, 'rate': 200.0,
                           'noise': noise, 'motion': 'oscillate'})
+        # Colour readings too sparse for the drum's speed (a low rate, a stalled process):
+        # at 5 Hz a mark may pass unseen, at 20 Hz its edges are 10-25 mm apart in readings.
+        for rate, geometry in itertools.product((5.0, 20.0), ('unknown', 'known')):
+            cases.append({'length': length, 'seed': 1, 'geometry': geometry, 'rate': rate,
+                          'noise': 'paper29_60m'})
     return cases
 
 
 def reduced(cases: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """A shorter sweep for a busy machine: no 1 kHz, every case beyond the node's defaults
-    (strain, stale prior, deeper drum, wrong coiled_at_zero, oscillation), a third of the
-    others."""
+    (strain, stale prior, deeper drum, wrong coiled_at_zero, oscillation, sparse readings),
+    a third of the others."""
     cases = [c for c in cases if c['rate'] != 1000.0]
     beyond = ('strain', 'prior', 'drum_overrides', 'coiled_error', 'motion')
-    special = [c for c in cases if any(k in c for k in beyond)]
-    plain = [c for c in cases if not any(k in c for k in beyond)]
+    special = [c for c in cases if any(k in c for k in beyond) or c['rate'] < 100.0]
+    plain = [c for c in cases if not any(k in c for k in beyond) and c['rate'] >= 100.0]
     return special + plain[::3]
 
 

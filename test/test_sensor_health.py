@@ -132,3 +132,6 @@ def test_marks_passed_between_sparse_readings_are_not_missed_events():
         est.on_colours(s.stamp, s.rgb)
     assert published > 300
     assert est.health.state == ['ok'] * 6, est.health.state
+    # ... and the reason no event came is said (WARN on /diagnostics through the pipeline)
+    assert est.counters['pulses_sparse'] >= 5
+    assert 'too sparse for the drum speed' in est.status()['sparse_warning']

@@ -219,9 +219,10 @@ class WinchPipeline:
             level = max(level, WARN)
             message += '; failed sensor ' + ', '.join(f'{k} ({health[k - 1]})' for k in failed)
         status = est.status()
-        if status.get('calibration_warning'):
-            level = max(level, WARN)
-            message += '; ' + str(status['calibration_warning'])
+        for warning in ('calibration_warning', 'sparse_warning'):
+            if status.get(warning):
+                level = max(level, WARN)
+                message += '; ' + str(status[warning])
         values: dict[str, Any] = {'state': state, 'length': length, 'sigma': sigma,
                                   'radius': est.radius, 'hypotheses_alive': est.hypotheses_alive,
                                   'strain': est.strain}

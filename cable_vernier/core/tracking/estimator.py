@@ -121,7 +121,8 @@ class LengthEstimator(Readout, Choices):
             'encoder_samples', 'colour_readings', 'events_used', 'events_rejected',
             'events_during_init', 'pulses_discarded', 'bad_input', 'colour_too_old',
             'colour_dropped', 'encoder_jumps', 'lost', 'init_restarts', 'layer_changes',
-            'sensor_failures', 'model_switches', 'colour_flicker')}
+            'sensor_failures', 'model_switches', 'colour_flicker', 'pulses_sparse')}
+        self.sparse_warning = ''      # set by a 'sparse' pulse, cleared by the next event
         self._times: deque[float] = deque(maxlen=p.encoder_buffer)
         self._angles: deque[float] = deque(maxlen=p.encoder_buffer)
         self._pending: deque[tuple[float, Any]] = deque()
@@ -426,7 +427,15 @@ class LengthEstimator(Readout, Choices):
             self.health.saw_mark(k, self._travel)
         if end.void:
             self.counters['pulses_discarded'] += 1
+            if end.void == 'sparse':
+                self.counters['pulses_sparse'] += 1
+                limit = self.pulses.max_edge_angle * self.nominal_radius * 1000.0
+                self.sparse_warning = (
+                    'colour readings too sparse for the drum speed: marks give no events (an '
+                    f'edge fell more than {limit:.1f} mm of cable between two readings); '
+                    'lower the speed or raise the colour rate')
             return
+        self.sparse_warning = ''
         self._on_event(end.stamp, k + 1, end.colour, end.theta)
 
     # Events ------------------------------------------------------------------------------

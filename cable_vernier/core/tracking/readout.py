@@ -144,6 +144,7 @@ class Readout:
         out['shift_margin'] = self.shift_margin
         # the stated mast and cable tolerances contradicted by the events (``calibration``)
         out['calibration_warning'] = self.calibration.warning
+        out['sparse_warning'] = self.sparse_warning
         out['hypotheses_alive'] = self.hypotheses_alive
         for i, h in enumerate(self.health.state):
             out[f'sensor_{i + 1}'] = h
