@@ -59,10 +59,11 @@ RADIUS_ERROR = [0.004, -0.003, 0.002, -0.005]
 def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=True,
         init_velocity=4.0, init_timeout=40.0, max_travel=30.0, reset=None, prior_error=0.0,
         stiffness_online=False, stiffness_error=None,
-        nominal_sigma=DemoOptions.nominal_strain_sigma):
+        nominal_sigma=DemoOptions.nominal_strain_sigma, observer=None):
     """``reset`` (winch, s of tracking): that winch's estimator forgets its length then
     and identifies it again while the platform moves; ``prior_error`` m is added to every
-    length prior (a wrong prior on purpose)."""
+    length prior (a wrong prior on purpose). ``observer(i, sample, estimator, monitor, tt)``
+    is called after each winch's sample has been given to its estimator (bench_stiffness)."""
     robot = load_robot(robot_name)
     config = load_config('paper29')
     n = len(robot.cables)
@@ -139,6 +140,8 @@ def run(robot_name, seed, duration, fault=None, strain_prior=True, length_prior=
                 reidentified['travel_so_far'] += abs(sim.rho - before)
             out = est.on_encoder(sample.stamp, sample.angle)
             est.on_colours(sample.stamp, sample.rgb)
+            if observer is not None:
+                observer(i, sample, est, monitor, tt)
             if shadows:
                 shadows[i].on_encoder(sample.stamp, sample.angle)
                 shadows[i].on_colours(sample.stamp, sample.rgb)

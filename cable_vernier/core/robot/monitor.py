@@ -35,6 +35,8 @@ class MonitorParams:
     # m: strains only from a pose no cable misses by more: a suspended platform's tensions
     # change fast with its height, and lengths centimetres apart put it anywhere
     strain_residual: float = 0.02
+    # s: an event between two strain predictions further apart is not used for the EA
+    event_strain_gap: float = 0.5
     stiffness: StiffnessParams = field(default_factory=StiffnessParams)
 
 
@@ -76,8 +78,12 @@ class RobotMonitor:
         # predicted strains use it. Configured strains e_c = T / EA_conf of the last pose:
         self.stiffness = StiffnessEstimator(robot, self.params.stiffness)
         self.configured_strains: np.ndarray | None = None
+        # e_c of the recent strain predictions, for the events (``add_event``), and the
+        # events that wait for the predictions to pass their stamp
+        self.configured_history: deque = deque(maxlen=256)
+        self.pending_events: list[deque] = [deque(maxlen=1000) for _ in robot.cables]
         self.counters = {'samples': 0, 'refused': 0, 'solves': 0, 'undetermined': 0,
-                         'inconsistent': 0, 'flags': 0}
+                         'inconsistent': 0, 'flags': 0, 'events_without_strain': 0}
 
     def add(self, winch: int, stamp: float, length: float, sigma: float) -> Solution | None:
         """One length sample of winch ``winch`` (index in the description); the solution
@@ -101,6 +107,41 @@ class RobotMonitor:
             return False
         return self.stiffness.add(winch, stamp, float(self.configured_strains[winch]),
                                   strain, sigma)
+
+    def add_event(self, winch: int, stamp: float, theta: float, nominal: float, span: float,
+                  layer: int, sensor: int) -> None:
+        """One event winch ``winch``'s estimator accepted (``VernierEvent``: drum angle, table
+        length, span, layer): refines that cable's EA (``strain_events``) once the strain the
+        statics gave at the configured EA is known at its stamp."""
+        if math.isfinite(stamp):
+            self.pending_events[winch].append((stamp, theta, nominal, span, layer, sensor))
+            self._events_at_strains()
+
+    def _events_at_strains(self) -> None:
+        """The pending events at e_c interpolated at their stamps (between two predictions
+        at most ``event_strain_gap`` apart; older than the history, or in a gap: dropped)."""
+        history = self.configured_history
+        if not history:
+            return
+        newest = history[-1][0]
+        gap = self.params.event_strain_gap
+        for winch, pending in enumerate(self.pending_events):
+            while pending and pending[0][0] <= newest:
+                stamp, theta, nominal, span, layer, sensor = pending.popleft()
+                k = bisect_left(history, (stamp,))      # history[k-1] < stamp <= history[k]
+                if k >= len(history) or (k == 0 and history[0][0] != stamp):
+                    self.counters['events_without_strain'] += 1
+                    continue
+                t1, e1 = history[k]
+                if t1 == stamp:
+                    e = e1[winch]
+                else:
+                    t0, e0 = history[k - 1]
+                    if t1 - t0 > gap:
+                        self.counters['events_without_strain'] += 1
+                        continue
+                    e = e0[winch] + (stamp - t0) / (t1 - t0) * (e1[winch] - e0[winch])
+                self.stiffness.add_event(winch, theta, nominal, span, layer, sensor, float(e))
 
     def solve(self) -> Solution | None:
         newest = [b.stamps[-1] if b.stamps else -math.inf for b in self.buffers]
@@ -171,6 +212,9 @@ class RobotMonitor:
             e = var = None
             if e_c is not None:
                 self.configured_strains = e_c
+                if not self.configured_history or t > self.configured_history[-1][0]:
+                    self.configured_history.append((t, e_c))
+                    self._events_at_strains()
                 ea = self.stiffness.stiffness
                 e = e_c * robot.stiffness / ea
                 var = statics.strain_covariance(robot, fk.pose, fk.covariance, stiffness=ea,

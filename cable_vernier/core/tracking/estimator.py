@@ -496,8 +496,9 @@ class LengthEstimator(Readout, Choices):
         if not healthy:
             self.health.set(k, 'ok', 'consistent event')
         self.counters['events_used'] += 1
-        self.new_events.append(VernierEvent(t, sensor, mark, colour, rho_event, res, True,
-                                            'used'))
+        self.new_events.append(VernierEvent(
+            t, sensor, mark, colour, rho_event, res, True, 'used', theta, nominal[best],
+            self.path_length + nominal[best] - L, self._active.steps[self._active.pos][0]))
         self._events_tracked += 1
         evidence = self.evidence
         if evidence.left and evidence.fitted() and not self._strain_unsettled(theta, t):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import Enum
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -58,3 +59,9 @@ class VernierEvent:
     residual: float                   # m, rho minus the prediction before the update
     accepted: bool
     reason: str = ''                  # why it was rejected / what it was used for
+    # accepted events while tracking (else NaN / -1): what the stiffness refinement needs
+    # (core/robot/stiffness.py), independent of the length the track predicted
+    theta: float = math.nan           # rad, drum angle at the mark centre
+    nominal: float = math.nan         # m, the event's table length (eq. 4, no strain)
+    span: float = math.nan            # m, cable from the drum to the sensor (path - h + k dm)
+    layer: int = -1                   # drum layer of the track (-1: inside a change)
