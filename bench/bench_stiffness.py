@@ -103,8 +103,8 @@ def main():
     for robot in args.robots.split(','):
         runs[robot] = {}
         for seed in [int(s) for s in args.seeds.split(',')]:
-            runs[robot][seed] = {m: run(robot, seed, args.duration, args.error, m, args.every)
-                          for m in modes}
+            runs[robot][seed] = {
+                m: run(robot, seed, args.duration, args.error, m, args.every) for m in modes}
             print(f'{robot} seed {seed} done', file=sys.stderr)
         by_mode = {m: [runs[robot][s][m] for s in runs[robot]] for m in modes}
         row = {}

@@ -7,6 +7,7 @@ from cable_vernier.core.kinematics import Frame, Trajectory
 from cable_vernier.core.robot import kinematics as K
 from cable_vernier.core.robot.monitor import MonitorParams, RobotMonitor
 import numpy as np
+import pytest
 
 CDPR4 = load_robot('cdpr4')
 PATH = Trajectory.around(Frame().centre())
@@ -235,3 +236,104 @@ def test_cdpr_monitor_program_takes_serialized_lengths_from_another_process():
         if process.poll() is None:
             process.kill()
             process.wait()
+
+
+def test_monitor_node_refines_an_ea_from_vernier_events():
+    """cdpr_monitor on a real graph: exact lengths of the four winches for 3 s (strains
+    predicted every 0.1 s), and winch2's vernier_events rows (EVENT_FIELDS) made from the
+    event model of core/robot/strain_events.py with its true EA 20 % below the configured
+    one (k = 1.25): the monitor finds it, says so in /diagnostics, and its strain_prior
+    uses it."""
+    from cable_vernier.core.robot import statics
+    from cable_vernier.pipeline.winch import EVENT_FIELDS
+    from cable_vernier.ros.monitor_node import MonitorNode
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.parameter import Parameter
+    from ros_helpers import RosContext, spin_until
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    k_true = 1.25
+    with RosContext() as ros:
+        monitor = MonitorNode(context=ros.context, parameter_overrides=[
+            Parameter('robot', value='cdpr4'), Parameter('diagnostics_period', value=0.1)])
+        ros.executor.add_node(monitor)
+        driver = ros.node('fake_winches')
+        statuses, strains = [], []
+        driver.create_subscription(
+            DiagnosticArray, '/diagnostics',
+            lambda m: statuses.extend(s for s in m.status if 'consistency' in s.name), 100)
+        driver.create_subscription(JointState, '/winch2/strain_prior', strains.append, 100)
+        lengths = [driver.create_publisher(JointState, f'/winch{i + 1}/cable_length', 1000)
+                   for i in range(4)]
+        sigmas = [driver.create_publisher(JointState, f'/winch{i + 1}/cable_length_sigma',
+                                          1000) for i in range(4)]
+        events = driver.create_publisher(Float64MultiArray, '/winch2/vernier_events', 100)
+        assert spin_until(ros.executor, lambda: all(
+            p.get_subscription_count() > 0 for p in lengths + sigmas + [events]))
+        t0 = 1000.0
+
+        def stamped(stamp, value):
+            m = JointState(name=['cable'], position=[value])
+            m.header.stamp.sec = int(stamp)
+            m.header.stamp.nanosec = int(round((stamp - int(stamp)) * 1e9))
+            return m
+        for k in range(300):
+            t = k * 0.01
+            for i, length in enumerate(K.lengths(CDPR4, K.Pose(PATH.position(t)))):
+                sigmas[i].publish(stamped(t0 + t, 1e-3))
+                lengths[i].publish(stamped(t0 + t, float(length)))
+            ros.executor.spin_once(timeout_sec=0.0)
+        assert spin_until(ros.executor, lambda: len(monitor.monitor.configured_history) > 20,
+                          timeout=20.0), monitor.monitor.counters
+        rng = np.random.default_rng(3)
+        spans = [3.4, 5.8, 8.2, 10.6, 13.0, 15.4]
+        rows = []
+        for j in range(3000):
+            t = 0.3 + 2.4 * j / 3000
+            e_c = statics.strains(CDPR4, K.Pose(PATH.position(t)))[1]
+            theta = 0.01 * j
+            span = spans[j % 6]
+            nominal = 20.0 + 0.1 * theta + k_true * e_c * span + rng.normal(0, 2e-4)
+            row = dict(stamp=t0 + t, sensor=j % 6 + 1, mark=5, colour=1, rho=nominal,
+                       residual=0.0, accepted=1.0, theta=theta, nominal=nominal, span=span,
+                       layer=1)
+            rows += [float(row[f]) for f in EVENT_FIELDS]
+        width = len(EVENT_FIELDS)
+        for start in range(0, len(rows), 500 * width):
+            chunk = rows[start:start + 500 * width]
+            msg = Float64MultiArray()
+            msg.layout.dim = [
+                MultiArrayDimension(label='event', size=len(chunk) // width, stride=len(chunk)),
+                MultiArrayDimension(label=','.join(EVENT_FIELDS), size=width, stride=width)]
+            msg.data = chunk
+            events.publish(msg)
+        stiffness = monitor.monitor.stiffness
+        assert spin_until(ros.executor, lambda: stiffness.counters['events'] >= 2990,
+                          timeout=20.0), (stiffness.counters, monitor.counters)
+        fit = stiffness.fits[1]
+        assert fit is not None and abs(fit.k - k_true) < 3 * fit.sigma and fit.sigma < 0.05
+        assert stiffness.status[1].startswith('refined'), stiffness.status[1]
+        assert stiffness.status[0] == 'configured: no events'
+        ea = CDPR4.stiffness[1]
+        assert abs(stiffness.stiffness[1] / (ea / k_true) - 1.0) < 0.08
+        n = len(statuses)
+        assert spin_until(ros.executor, lambda: len(statuses) > n + 1)
+        values = {kv.key: kv.value for kv in statuses[-1].values}
+        assert values['winch2.stiffness_status'].startswith('refined')
+        assert float(values['winch2.stiffness']) == pytest.approx(stiffness.stiffness[1], rel=1e-6)
+        assert values['winch1.stiffness_status'] == 'configured: no events'
+        # the strain prior of the next solve uses the refined EA
+        m = len(strains)
+        for k in range(300, 330):
+            t = k * 0.01
+            for i, length in enumerate(K.lengths(CDPR4, K.Pose(PATH.position(t)))):
+                sigmas[i].publish(stamped(t0 + t, 1e-3))
+                lengths[i].publish(stamped(t0 + t, float(length)))
+            ros.executor.spin_once(timeout_sec=0.0)
+        assert spin_until(ros.executor, lambda: len(strains) > m, timeout=10.0)
+        last = strains[-1]
+        t = last.header.stamp.sec + last.header.stamp.nanosec * 1e-9 - t0
+        configured = statics.strains(CDPR4, K.Pose(PATH.position(t)))[1]
+        assert last.position[0] / configured == pytest.approx(
+            ea / stiffness.stiffness[1], rel=0.01)

@@ -22,8 +22,10 @@ DEFAULT_MAX_SKEW = 0.1   # s, StampOrder: a stream lagging more no longer holds 
 # Per stream: its message counter and its bad-input counter (also the topic in reasons).
 _STREAM_COUNTERS = {ENCODER: ('joint_states', 'bad_joint_states'),
                     COLOURS: ('color_readings', 'bad_color_readings')}
-# One row of vernier_events per matched event; accepted is 1.0 or 0.0.
-EVENT_FIELDS = ('stamp', 'sensor', 'mark', 'colour', 'rho', 'residual', 'accepted')
+# One row of vernier_events per matched event; accepted is 1.0 or 0.0; theta, nominal,
+# span, layer (VernierEvent) are for cdpr_monitor's stiffness refinement.
+EVENT_FIELDS = ('stamp', 'sensor', 'mark', 'colour', 'rho', 'residual', 'accepted',
+                'theta', 'nominal', 'span', 'layer')
 
 
 def event_rows(events: list[VernierEvent]) -> list[float]:
@@ -31,7 +33,8 @@ def event_rows(events: list[VernierEvent]) -> list[float]:
     data: list[float] = []
     for e in events:
         data += [float(e.stamp), float(e.sensor), float(e.mark), float(e.colour),
-                 float(e.rho), float(e.residual), 1.0 if e.accepted else 0.0]
+                 float(e.rho), float(e.residual), 1.0 if e.accepted else 0.0,
+                 float(e.theta), float(e.nominal), float(e.span), float(e.layer)]
     return data
 
 

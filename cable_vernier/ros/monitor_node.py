@@ -6,7 +6,12 @@ and ``/<winch>/cable_length_sigma`` (what winch_estimator publishes) and ``/diag
 (each winch's level and message, reported back in the monitor's own status). A length goes
 with the latest sigma received (the estimator publishes it when it changed by 5 % or every
 0.1 s); lengths before any sigma are counted (``without_sigma``), not used. Samples of
-different winches are matched by stamp, not by arrival (``core.robot.monitor``). Publishes:
+different winches are matched by stamp, not by arrival (``core.robot.monitor``). With
+``refine_stiffness`` it subscribes each ``/<winch>/vernier_events`` too: the accepted events'
+drum angle, table length and span refine that cable's EA (``core.robot.strain_events``), and
+the predicted strains use it once the events know it (doc/robot.md, "Stiffness online";
+``/diagnostics`` gives ``<winch>.stiffness``, ``.stiffness_sigma``, ``.stiffness_status``).
+Publishes:
 
 - ``platform_pose`` (geometry_msgs/PoseWithCovarianceStamped, frame ``frame_id``): the pose
   and its covariance (x, y, z, rotation about X, Y, Z; the translational model's rotation
@@ -34,6 +39,7 @@ from __future__ import annotations
 
 from array import array
 from collections import deque
+import math
 import struct
 import sys
 from typing import Any
@@ -54,6 +60,7 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 DEFAULTS = MonitorParams()
 NODE_SPECS = [
@@ -80,6 +87,9 @@ NODE_SPECS = [
               'from a pose no cable misses by more', 0.0, 100.0, True),
     ParamSpec('publish_strain_prior', True, '', 'publish /<winch>/strain_prior (the '
               'estimators follow it between events)', read_only=True),
+    ParamSpec('refine_stiffness', True, '', 'refine each cable\'s EA from the events its '
+              'estimator accepted (/<winch>/vernier_events; doc/robot.md, "Stiffness '
+              'online"); the predicted strains then use it', read_only=True),
     ParamSpec('publish_length_prior', True, '', 'publish /<winch>/length_prior for the '
               'winches without a length once the others fix the pose (a prior for their '
               'identification)', read_only=True),
@@ -91,6 +101,28 @@ NODE_SPECS = [
 
 
 _DOUBLE = struct.Struct('<d')
+_EVENT_KEYS = ('stamp', 'sensor', 'accepted', 'theta', 'nominal', 'span', 'layer')
+
+
+def events_columns(msg: Any) -> list[dict[str, float]] | None:
+    """The accepted rows of a vernier_events message that carry a drum angle, by the
+    labels of its second dimension (EVENT_FIELDS); None when it has not those columns."""
+    dims = msg.layout.dim
+    if len(dims) != 2:
+        return None
+    labels = dims[1].label.split(',')
+    width = dims[1].size
+    if width != len(labels) or any(k not in labels for k in _EVENT_KEYS) or \
+            len(msg.data) % max(width, 1):
+        return None
+    index = {k: labels.index(k) for k in _EVENT_KEYS}
+    data = msg.data
+    rows = []
+    for start in range(0, len(data), width):
+        row = {k: float(data[start + j]) for k, j in index.items()}
+        if row['accepted'] == 1.0 and math.isfinite(row['theta']):
+            rows.append(row)
+    return rows
 
 
 def stamp_and_first(raw: bytes) -> tuple[int, float] | None:
@@ -136,7 +168,7 @@ class MonitorNode(Node):
             period=self.p['period'], strain_period=self.p['strain_period'],
             strain_residual=self.p['strain_residual']))
         self.counters = {'lengths': 0, 'sigmas': 0, 'without_sigma': 0, 'poses': 0,
-                         'length_priors': 0, 'undecodable': 0}
+                         'length_priors': 0, 'undecodable': 0, 'events': 0}
         self.sigmas: list[float | None] = [None for _ in self.robot.cables]
         self.winch_status: dict[str, tuple[int, str]] = {}
         self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, 'platform_pose', 100)
@@ -157,6 +189,9 @@ class MonitorNode(Node):
                                                           10))
             self.prior_pubs.append(self.create_publisher(JointState, f'/{name}/length_prior',
                                                          10))
+            if self.p['refine_stiffness']:
+                self.create_subscription(Float64MultiArray, f'/{name}/vernier_events',
+                                         self.on_events(i), 100)
         self.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, 100)
         self.create_timer(self.p['diagnostics_period'], self.publish_diagnostics)
 
@@ -191,6 +226,18 @@ class MonitorNode(Node):
                 counters['without_sigma'] += 1
                 return
             self.feed(i, sample[0], sample[1], sigma)
+        return callback
+
+    def on_events(self, i: int):
+        def callback(msg: Float64MultiArray) -> None:
+            columns = events_columns(msg)
+            if columns is None:
+                self.counters['undecodable'] += 1
+                return
+            for row in columns:
+                self.counters['events'] += 1
+                self.monitor.add_event(i, row['stamp'], row['theta'], row['nominal'],
+                                       row['span'], int(row['layer']), int(row['sensor']))
         return callback
 
     def feed(self, i: int, ns: int, length: float, sigma: float) -> None:
@@ -304,6 +351,14 @@ class MonitorNode(Node):
                 level, message = WARN, f'pose determined, consistency {test.message}'
             else:
                 level, message = OK, test.message
+        stiffness = m.stiffness
+        values['stiffness_events'] = stiffness.counters['events']
+        for i, (name, ea, rel) in enumerate(zip(self.robot.names, stiffness.stiffness,
+                                                stiffness.relative_sigma)):
+            values[f'{name}.stiffness'] = float(ea)
+            values[f'{name}.stiffness_sigma'] = float(rel)
+            values[f'{name}.stiffness_status'] = stiffness.status[i] \
+                if self.p['refine_stiffness'] else 'configured: refine_stiffness off'
         for name, (lv, text) in self.winch_status.items():
             values[f'{name}.level'] = lv
             values[f'{name}.message'] = text
