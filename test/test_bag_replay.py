@@ -18,7 +18,7 @@ from cable_vernier.bag.replay_stats import RESOLUTION
 from cable_vernier.cli import main
 from cable_vernier.config_file import load_config
 from cable_vernier.core.simulator import SimScenario, WinchSimulator
-from cable_vernier.pipeline.winch import WinchPipeline
+from cable_vernier.pipeline.winch import EVENT_FIELDS, WinchPipeline
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 T = STORE.types
@@ -130,7 +130,7 @@ def test_replay_gives_the_pipeline_lengths_and_true_errors(mcap_bag, tmp_path):
     assert [m.name for m in lengths[:1]] == [['cable']]
     first = runs[0].stamps[0]
     assert winch['initialized_at'] == pytest.approx(first - 50.0 - 1 / RATE, abs=1e-6)
-    rows = np.concatenate([m.data for m in events]).reshape(-1, 7)
+    rows = np.concatenate([m.data for m in events]).reshape(-1, len(EVENT_FIELDS))
     assert len(rows) == winch['counters']['events'] > 0
     assert set(rows[:, 6]) <= {0.0, 1.0} and (rows[:, 1] >= 1).all()
     assert len(diagnostics) == pytest.approx(SECONDS, abs=1.5)
