@@ -8,6 +8,10 @@ their newest stamps); each winch's length there is interpolated between the two 
 around it (never extrapolated). A winch whose newest sample is older than ``max_age`` s
 behind the newest of all has no length (not identified, stopped, lost), nor one whose two
 samples around the time are further apart than ``max_gap``.
+
+Each cable's EA is refined from the events its estimator accepted (``add_event``: drum
+angle, table length, span, layer), taken at the configured strain e_c the statics gave at
+their stamps (``strain_events``, ``stiffness``); the predicted strains use it.
 """
 from __future__ import annotations
 
