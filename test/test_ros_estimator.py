@@ -133,8 +133,9 @@ def test_auto_init_identifies_the_length_then_stops_the_drum():
         assert max(b - a for a, b in zip(stamps, stamps[1:])) <= 0.1e9 + 0.02e9
         assert probe.events, 'no vernier_events'
         layout = probe.events[-1].layout.dim
-        assert layout[1].label == 'stamp,sensor,mark,colour,rho,residual,accepted'
-        assert len(probe.events[-1].data) == layout[0].size * 7
+        assert layout[1].label == ('stamp,sensor,mark,colour,rho,residual,accepted,theta,'
+                                   'nominal,span,layer')
+        assert len(probe.events[-1].data) == layout[0].size * 11
         status, values = probe.status_when(lambda s, v: s.level == DiagnosticStatus.OK)
         assert values['state'] == 'tracking' and float(values['sigma']) < 0.02
         # Already initialized: answered at once, nothing moves.
