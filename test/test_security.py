@@ -271,7 +271,8 @@ def test_the_monitor_enclave_meets_the_estimators_and_cannot_move_a_drum():
     for ns in sorted(winches):
         estimator = policy[f'/cable_vernier{ns}/winch_estimator'][(ns, 'winch_estimator')]
         read = {t for t in monitor['subscribe'] if t.startswith(ns + '/')}
-        assert read == {f'{ns}/cable_length', f'{ns}/cable_length_sigma'}, read
+        assert read == {f'{ns}/cable_length', f'{ns}/cable_length_sigma',
+                        f'{ns}/vernier_events'}, read
         assert read <= estimator['publish']
         given = {t for t in monitor['publish'] if t.startswith(ns + '/')}
         assert given == {f'{ns}/strain_prior', f'{ns}/length_prior'}, given
