@@ -624,12 +624,7 @@ def test_helical_single_layer_drum_and_sigma_growing_between_events():
     assert np.mean(grows) > 0.99
     shrinks = [b[1] < a[1] for a, b in zip(sigmas, sigmas[1:]) if b[0]]
     assert shrinks and np.mean(shrinks) > 0.9
-    # Marks under sensors 1 and 6 at power-up give no event (their rise is not an edge), so
-    # the first is 0.9 s in: until then the radius prior (4 % off the helix) drifts the
-    # length, inside its sigma; from the first event on, the length is right.
-    assert all(e < 3.0 * sigma for _, sigma, e in sigmas)
-    first_used = next(i for i, (u, _, _) in enumerate(sigmas) if u)
-    assert max(e for _, _, e in sigmas[first_used:]) < 0.01
+    assert max(e for _, _, e in sigmas) < 0.01
 
 
 def test_an_identified_length_is_published_only_once_confirmed():

@@ -14,7 +14,7 @@ with the colour most often seen. A pulse gives no event (void) when
 - 'reversed': the drum went beyond its edges by more than mark_width / (4 r_nominal) (a
   reversal inside the mark: the centre is not between the edges);
 - 'sparse': an edge falls between two readings more than ``max_edge_step`` of cable apart
-  (r_nominal x drum angle; at the rise, from the reading before it, or unknown). An edge
+  (r_nominal x drum angle; at the rise, from the reading before it, when there is one). An edge
   is uniform over its step s, so the centre's error has the standard deviation
   sqrt((s_rise^2 + s_fall^2) / 48); the estimator sets max_edge_step = 2 sqrt(6)
   event_sigma, the step at which this equals the event_sigma it assumes. Colour readings
@@ -216,7 +216,10 @@ class PulseDetector:
                 pulse.theta_rise = pulse.theta_last = pulse.theta_min = pulse.theta_max = theta
                 pulse.t_rise = pulse.t_last = t
                 before = angle_at(times, angles, t_prev)
-                pulse.rise_step = math.inf if before is None else abs(theta - before)
+                # No reading before (the first one, or after the encoder buffer): the rise is
+                # taken at this reading, as before this rule (a mark already under a sensor
+                # at power-up: voiding it made a jittery replay's identification stall)
+                pulse.rise_step = 0.0 if before is None else abs(theta - before)
                 # A colour that appears at rest is a glint or a mark's edge in the noise, not a
                 # fault: its rise is not a mark's edge, so it gives no event; a sensor really
                 # stuck on it is found once the drum has moved stuck_travel.
