@@ -80,6 +80,25 @@ def sigterm_as_interrupt():
         signal.signal(signal.SIGTERM, previous)
 
 
+@contextlib.contextmanager
+def signals_as_stop(stop: threading.Event):
+    """SIGTERM and Ctrl-C set ``stop`` instead of raising inside a spin: the recorder leaves
+    its loop between two spins, and the executor it drains with is intact (an interrupt
+    raised mid-wait lost acknowledged messages on a loaded machine)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        stop.set()
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
 def topic_list(counts: dict[str, int], types: dict[str, str]) -> list[dict]:
     return [{'name': t, 'type': types.get(t, ''), 'count': counts[t]} for t in sorted(counts)]
 
@@ -98,10 +117,11 @@ def run_record(args: argparse.Namespace) -> int:
             if not args.json:
                 print(f'recording into {args.out} ({args.storage}); Ctrl-C to stop',
                       file=sys.stderr)
+            stop = threading.Event()
             try:
-                with sigterm_as_interrupt():
-                    recorder.run(ros.executor, args.duration)
-            except KeyboardInterrupt:
+                with signals_as_stop(stop):
+                    recorder.run(ros.executor, args.duration, stop)
+            except KeyboardInterrupt:      # before the handlers were in place
                 pass
             recorder.drain(ros.executor)   # what DDS delivered before the stop is kept
     finally:

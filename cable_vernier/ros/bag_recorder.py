@@ -121,11 +121,13 @@ class Recorder:
                 next_poll = now + DISCOVERY_PERIOD
             executor.spin_once(timeout_sec=0.02)
 
-    def drain(self, executor: Any, timeout: float = 2.0, idle: int = 3) -> None:
+    def drain(self, executor: Any, timeout: float = 3.0, idle: int = 10) -> None:
         """Store what has arrived but was not taken yet (after a stop): spin until ``idle``
         spins in a row, each waiting up to 0.05 s, store nothing, or ``timeout`` s. (Spins
         that do not wait can all be taken by other ready entities, or come before the wait
-        set sees a message the reader already acknowledged: CI lost the last of 50.)"""
+        set sees a message the reader already acknowledged: CI lost the last of 50; with 3
+        idle spins, on a loaded CI run, 33 of 50: each spin takes one callback, and other
+        ready entities can take several in a row.)"""
         deadline = time.monotonic() + timeout
         quiet = 0
         while quiet < idle and self.error is None and time.monotonic() < deadline:
