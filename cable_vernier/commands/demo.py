@@ -63,6 +63,21 @@ def mm(value: Any) -> str:
     return '-' if value is None else f'{value * 1000:.1f}'
 
 
+def print_winches(winches: list, residual: bool) -> None:
+    """The per-winch table of the live and the lockstep demo (``residual``: the monitor's
+    worst normalized residual, live only)."""
+    last = f' {"worst |w|":>9}' if residual else ''
+    print(f'{"winch":<8} {"init":<5} {"found (m)":>9} {"travel (m)":>10} {"RMS (mm)":>9} '
+          f'{"max (mm)":>9} {"encoder-only max (mm)":>22}{last}')
+    for w in winches:
+        found = '-' if w['length_found'] is None else f'{w["length_found"]:.3f}'
+        travel = '-' if w['init_travel'] is None else f'{w["init_travel"]:.2f}'
+        print(f'{w["name"]:<8} {"yes" if w["initialized"] else "NO":<5} {found:>9} '
+              f'{travel:>10} {mm(w["rms"]):>9} {mm(w["max"]):>9} '
+              f'{mm(w["encoder_only_max"]):>22}'
+              + (f' {w["worst_normalized_residual"]:>9.1f}' if residual else ''))
+
+
 def plot(result: dict[str, Any], path: str) -> str:
     import matplotlib
     matplotlib.use('Agg')
@@ -134,15 +149,7 @@ def run(args: argparse.Namespace) -> int:
         print(f'Simulated CDPR {result["robot"]} ({robot.model}), {n} winch{plural}; '
               f'auto-init then {args.duration:g} s of tracking '
               f'({result["wall_time"]:.0f} s wall time)')
-        print(f'{"winch":<8} {"init":<5} {"found (m)":>9} {"travel (m)":>10} {"RMS (mm)":>9} '
-              f'{"max (mm)":>9} {"encoder-only max (mm)":>22} {"worst |w|":>9}')
-        for w in winches:
-            found = '-' if w['length_found'] is None else f'{w["length_found"]:.3f}'
-            travel = '-' if w['init_travel'] is None else f'{w["init_travel"]:.2f}'
-            worst = w['worst_normalized_residual']
-            print(f'{w["name"]:<8} {"yes" if w["initialized"] else "NO":<5} {found:>9} '
-                  f'{travel:>10} {mm(w["rms"]):>9} {mm(w["max"]):>9} '
-                  f'{mm(w["encoder_only_max"]):>22} {worst:>9.1f}')
+        print_winches(winches, residual=True)
         print(f'platform position error from {result["judged_from"]:g} s of tracking: RMS '
               f'{mm(platform["position_rms"])} mm, max {mm(platform["position_max"])} mm'
               + (f', orientation RMS {platform["orientation_rms"] * 1000:.2f} mrad'
@@ -205,12 +212,5 @@ def lockstep(args: argparse.Namespace, options: Any) -> int:
     else:
         print(f'Lockstep demo over {result["via"]}, seed {options.seed}, '
               f'{options.duration:g} s of tracking ({result["wall_time"]:.0f} s wall time)')
-        print(f'{"winch":<8} {"init":<5} {"found (m)":>9} {"travel (m)":>10} {"RMS (mm)":>9} '
-              f'{"max (mm)":>9} {"encoder-only max (mm)":>22}')
-        for w in winches:
-            found = '-' if w['length_found'] is None else f'{w["length_found"]:.3f}'
-            travel = '-' if w['init_travel'] is None else f'{w["init_travel"]:.2f}'
-            print(f'{w["name"]:<8} {"yes" if w["initialized"] else "NO":<5} {found:>9} '
-                  f'{travel:>10} {mm(w["rms"]):>9} {mm(w["max"]):>9} '
-                  f'{mm(w["encoder_only_max"]):>22}')
+        print_winches(winches, residual=False)
     return 1 if any(not w['initialized'] or not w['samples'] for w in winches) else 0
