@@ -135,3 +135,23 @@ def test_marks_passed_between_sparse_readings_are_not_missed_events():
     # ... and the reason no event came is said (WARN on /diagnostics through the pipeline)
     assert est.counters['pulses_sparse'] >= 5
     assert 'too sparse for the drum speed' in est.status()['sparse_warning']
+
+
+def test_a_mark_met_when_readings_resume_after_a_long_gap_gives_no_event():
+    # Colour readings stop for longer than the encoder buffer while the drum turns, and
+    # resume inside a mark: its rise is not an edge (before: an event up to half a mark off).
+    from collections import deque
+
+    from cable_vernier.core.tracking.pulses import PulseDetector, PulseEnd
+    detector = PulseDetector(sensors=1, mark_width=0.02, nominal_radius=0.1,
+                             counts_per_rev=4096, glint_time=0.1, max_edge_step=0.0098)
+    speed = 0.2
+    stamps = [i * 0.001 for i in range(3000)]
+    times = deque(stamps[-500:], maxlen=500)             # the buffer: the last 0.5 s
+    angles = deque((t * speed / 0.1 for t in times), maxlen=500)
+    found = detector.reading(0.1, 0.1 * speed / 0.1, [0], 10.0, times, angles)  # long ago
+    for t in stamps[2600:2800]:                          # resumes at 2.6 s inside a mark
+        on = 0.519 <= t * speed < 0.54
+        found += detector.reading(t, t * speed / 0.1, [3 if on else 0], 10.0, times, angles)
+    ends = [f for f in found if isinstance(f, PulseEnd)]
+    assert [f.void for f in ends] == ['sparse'], ends

@@ -216,10 +216,15 @@ class PulseDetector:
                 pulse.theta_rise = pulse.theta_last = pulse.theta_min = pulse.theta_max = theta
                 pulse.t_rise = pulse.t_last = t
                 before = angle_at(times, angles, t_prev)
-                # No reading before (the first one, or after the encoder buffer): the rise is
-                # taken at this reading, as before this rule (a mark already under a sensor
-                # at power-up: voiding it made a jittery replay's identification stall)
-                pulse.rise_step = 0.0 if before is None else abs(theta - before)
+                if before is not None:
+                    pulse.rise_step = abs(theta - before)
+                elif t_prev == -math.inf:
+                    # The first reading: its rise is taken here, as before this rule (a mark
+                    # already under a sensor at power-up: voiding it made a jittery replay's
+                    # identification stall)
+                    pulse.rise_step = 0.0
+                else:             # readings resumed after more than the encoder buffer
+                    pulse.rise_step = math.inf
                 # A colour that appears at rest is a glint or a mark's edge in the noise, not a
                 # fault: its rise is not a mark's edge, so it gives no event; a sensor really
                 # stuck on it is found once the drum has moved stuck_travel.
