@@ -97,7 +97,7 @@ class LengthEstimator(Readout, Choices):
         # coiled_at_zero given but contradicted by the events (kept across resets)
         self.pulses = PulseDetector(self.sensors, self.mark_width, self.nominal_radius,
                                     config.drum.counts_per_rev, p.glint_time,
-                                    2.0 * math.sqrt(6.0) * p.event_sigma)
+                                    4.0 * math.sqrt(6.0) * p.event_sigma)
         self.geometry_dropped = False
         self.identify = self.identification_type(config, p, self.index, self.layers)
         self.gate = Gate(p, self.index, self.layers)

@@ -16,10 +16,12 @@ with the colour most often seen. A pulse gives no event (void) when
 - 'sparse': an edge falls between two readings more than ``max_edge_step`` of cable apart
   (r_nominal x drum angle; at the rise, from the reading before it, when there is one). An edge
   is uniform over its step s, so the centre's error has the standard deviation
-  sqrt((s_rise^2 + s_fall^2) / 48); the estimator sets max_edge_step = 2 sqrt(6)
-  event_sigma, the step at which this equals the event_sigma it assumes. Colour readings
-  too sparse for the drum's speed (a low sample rate, a stalled process) then give no
-  event rather than one placed centimetres off with a millimetre sigma.
+  sqrt((s_rise^2 + s_fall^2) / 48); the estimator sets max_edge_step = 4 sqrt(6)
+  event_sigma, the step at which this is twice the event_sigma it assumes (at 2 sqrt(6),
+  where they are equal, the demo's 100 Hz readings of cables at 1-1.5 m/s lost events it
+  needed: 6.3 mm max instead of 2.5). Colour readings too sparse for the drum's speed (a
+  low sample rate, a stalled process) then give no event rather than one placed
+  centimetres off with a millimetre sigma.
 
 A pulse is one mark: while it is open, another colour is flicker (a vote, counted in
 ``flicker``), and so is no colour while the drum has not turned over the 0.2 s before (the
