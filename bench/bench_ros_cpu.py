@@ -61,7 +61,8 @@ def drain(kind: str) -> dict:
             executor.spin_once(timeout_sec=0.0)
         cpu = time.thread_time() - start
         pairs = min(counts['joint_states'], counts['color_readings'])
-        result = {'pairs': pairs, 'sent': sent, 'cpu_us_per_pair': round(cpu / pairs * 1e6, 1)}
+        result = {'pairs': pairs, 'sent': sent,    # None: nothing arrived (say so, no crash)
+                  'cpu_us_per_pair': round(cpu / pairs * 1e6, 1) if pairs else None}
         if kind == 'estimator':
             result['lengths_published'] = counts['lengths_published']
         executor.remove_node(node)
@@ -80,7 +81,7 @@ def main() -> None:
             print(f'{kind}: {runs[kind][-1]}', file=sys.stderr)
 
     def best(kind):
-        full = [r['cpu_us_per_pair'] for r in runs[kind] if r['pairs'] == r['sent']]
+        full = [r['cpu_us_per_pair'] for r in runs[kind] if r['pairs'] and r['pairs'] == r['sent']]
         return min(full) if full else None
     est, bare = best('estimator'), best('bare')
     print(json.dumps({
